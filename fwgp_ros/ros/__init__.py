@@ -1,0 +1,1 @@
+"""Thin rclpy adapters shared by the nodes: parameters, QoS, messages, the loop, main()."""

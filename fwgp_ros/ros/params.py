@@ -1,0 +1,89 @@
+"""Parameters declared with descriptors and validated once at startup.
+
+A bad value must stop the node with a message naming the parameter, not crash it later.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
+from rclpy.node import Node
+
+Check = Callable[[Any], str | None]
+
+
+class ParameterError(ValueError):
+    """A parameter is missing, of the wrong type or out of range."""
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: Any
+    description: str
+    checks: tuple[Check, ...] = ()
+
+
+def declare(node: Node, params: Sequence[Param]) -> dict[str, Any]:
+    """Declare ``params`` read-only on ``node`` and return their validated values."""
+    values: dict[str, Any] = {}
+    for p in params:
+        descriptor = ParameterDescriptor(description=p.description, read_only=True)
+        try:
+            value = node.declare_parameter(p.name, p.default, descriptor).value
+        except (InvalidParameterTypeException, ParameterException) as exc:
+            raise ParameterError(
+                f"parameter '{p.name}': wrong type (expected {type(p.default).__name__}"
+                f" like {p.default!r}): {exc}"
+            ) from exc
+        if isinstance(p.default, list | tuple) and value is not None:
+            value = list(value)
+        for check in p.checks:
+            problem = check(value)
+            if problem:
+                raise ParameterError(f"parameter '{p.name}' = {value!r}: {problem}")
+        values[p.name] = value
+    return values
+
+
+def positive(v: Any) -> str | None:
+    return None if _finite(v) and v > 0 else "must be a finite number > 0"
+
+
+def non_negative(v: Any) -> str | None:
+    return None if _finite(v) and v >= 0 else "must be a finite number >= 0"
+
+
+def one_of(*options: str) -> Check:
+    def check(v: Any) -> str | None:
+        return None if v in options else f"must be one of {list(options)}"
+
+    return check
+
+
+def length(n: int) -> Check:
+    def check(v: Any) -> str | None:
+        return None if len(v) == n else f"must have {n} elements, has {len(v)}"
+
+    return check
+
+
+def all_finite(v: Any) -> str | None:
+    return None if all(_finite(x) for x in v) else "every element must be a finite number"
+
+
+def all_non_negative(v: Any) -> str | None:
+    return None if all(_finite(x) and x >= 0 for x in v) else "every element must be >= 0"
+
+
+def all_positive(v: Any) -> str | None:
+    return None if all(_finite(x) and x > 0 for x in v) else "every element must be > 0"
+
+
+def _finite(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)

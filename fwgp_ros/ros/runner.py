@@ -1,0 +1,58 @@
+"""``main()`` plumbing shared by every node: init, clean exit on Ctrl-C and SIGTERM.
+
+rclpy's own signal handlers are disabled so that a signal only sets a flag: the node's loop
+ends its current period, the node releases what it holds and the process exits with 0.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from fwgp_ros.ros.params import ParameterError
+
+
+class LoopingNode(Node):
+    """A node that owns its loop: it runs until ``stop`` is set, serving callbacks itself."""
+
+    def run(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
+        raise NotImplementedError
+
+
+def run_node(
+    factory: Callable[[], LoopingNode], name: str, args: Sequence[str] | None = None
+) -> int:
+    """Build the node with ``factory`` and run its loop until a signal; return the exit code."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    executor = SingleThreadedExecutor()
+    node: LoopingNode | None = None
+    try:
+        try:
+            node = factory()
+        except ParameterError as exc:
+            rclpy.logging.get_logger(name).fatal(str(exc))
+            return 2
+        executor.add_node(node)
+        node.run(executor, stop)
+        return 0
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def spin_until(executor: SingleThreadedExecutor, remaining: Callable[[], float]) -> None:
+    """Serve callbacks until ``remaining()`` reaches 0; always one non-blocking pass first."""
+    executor.spin_once(timeout_sec=0.0)
+    while (left := remaining()) > 0:
+        executor.spin_once(timeout_sec=left)

@@ -1,0 +1,101 @@
+"""Absolute-deadline loop timing and its statistics, shared by every node's loop.
+
+The VM stalls for tens of milliseconds at times, so loops keep absolute deadlines (no drift)
+and count misses honestly: a period misses when its work ends after the next deadline.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+
+class DeadlineClock:
+    """Deadlines k·period after the start; after a lag of ``max_lag_periods`` it re-anchors."""
+
+    def __init__(
+        self,
+        period: float,
+        max_lag_periods: int = 25,
+        now: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if period <= 0:
+            raise ValueError(f"period must be positive, got {period}")
+        self.period = period
+        self.max_lag_periods = max_lag_periods
+        self._now = now
+        self.deadline = now()
+        self.dropped_periods = 0
+
+    def remaining(self) -> float:
+        """Seconds until the current deadline (negative when late)."""
+        return self.deadline - self._now()
+
+    def advance(self) -> None:
+        """Move to the next deadline; drop the backlog if the loop fell too far behind."""
+        self.deadline += self.period
+        lag = self._now() - self.deadline
+        if lag > self.max_lag_periods * self.period:
+            skipped = int(lag // self.period)
+            self.deadline += skipped * self.period
+            self.dropped_periods += skipped
+
+
+class LoopStats:
+    """Per-window loop figures for /diagnostics: rate, period jitter, deadline misses."""
+
+    def __init__(self, period: float, now: Callable[[], float] = time.monotonic) -> None:
+        self.period = period
+        self._now = now
+        self.total_ticks = 0
+        self.total_misses = 0
+        self._start_window()
+
+    def _start_window(self) -> None:
+        self._window_start = self._now()
+        self._last_tick: float | None = None
+        self._intervals: list[float] = []
+        self._work: list[float] = []
+        self._ticks = 0
+        self._misses = 0
+
+    def tick_started(self) -> float:
+        now = self._now()
+        if self._last_tick is not None:
+            self._intervals.append(now - self._last_tick)
+        self._last_tick = now
+        self._ticks += 1
+        self.total_ticks += 1
+        return now
+
+    def tick_finished(self, started: float, deadline: float) -> None:
+        """``deadline`` is the start of this tick's slot; work must end within one period."""
+        now = self._now()
+        self._work.append(now - started)
+        if now > deadline + self.period:
+            self._misses += 1
+            self.total_misses += 1
+
+    def summary(self) -> dict[str, float]:
+        """Figures of the window since the last call, then start a new window."""
+        elapsed = max(self._now() - self._window_start, 1e-9)
+        intervals = np.asarray(self._intervals) if self._intervals else np.zeros(1)
+        work = np.asarray(self._work) if self._work else np.zeros(1)
+        figures = {
+            "rate_hz": self._ticks / elapsed,
+            "period_p50_ms": 1e3 * float(np.percentile(intervals, 50)),
+            "period_p99_ms": 1e3 * float(np.percentile(intervals, 99)),
+            "period_max_ms": 1e3 * float(intervals.max()),
+            "work_p50_us": 1e6 * float(np.percentile(work, 50)),
+            "work_p99_us": 1e6 * float(np.percentile(work, 99)),
+            "deadline_misses": float(self._misses),
+            "deadline_miss_pct": 100.0 * self._misses / max(self._ticks, 1),
+            "ticks": float(self._ticks),
+            "window_s": elapsed,
+        }
+        last = self._last_tick
+        self._start_window()
+        self._last_tick = last
+        return figures

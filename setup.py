@@ -1,0 +1,33 @@
+"""ament_python package: console scripts go to lib/fwgp_ros so `ros2 run fwgp_ros <exe>` finds them."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "fwgp_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["fwgp_ros", "fwgp_ros.*", "sim_bridge", "sim_bridge.*"]),
+    package_data={"sim_bridge": ["models/*.xml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+        (f"share/{PACKAGE}/models", glob("sim_bridge/models/*.xml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="fwgp_ros developers",
+    maintainer_email="fwgp-ros@example.org",
+    description="Learned task-space tracking control with sparse online GP forward models.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "wam_sim = sim_bridge.sim_node:main",
+            "fwgp_demo = fwgp_ros.demo:main",
+        ],
+    },
+)

@@ -1,0 +1,232 @@
+"""``wam_sim``: the MuJoCo WAM behind the same topics a real arm driver would offer.
+
+Each control period it applies the latest valid effort command (or, when commands are older
+than ``command_timeout``, the hold: gravity compensation plus damping), steps the physics and
+publishes the state. ``realtime`` steps on the wall clock; ``lockstep`` waits for the torque
+computed from the state it just published and publishes ``/clock``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER, THETA_REST
+from fwgp_ros.ros import qos
+from fwgp_ros.ros.messages import diagnostic_status, joint_state, point_stamped, to_stamp
+from fwgp_ros.ros.params import (
+    Param,
+    ParameterError,
+    all_finite,
+    all_non_negative,
+    all_positive,
+    declare,
+    length,
+    non_negative,
+    one_of,
+    positive,
+)
+from fwgp_ros.ros.runner import LoopingNode, run_node, spin_until
+from fwgp_ros.timing import DeadlineClock, LoopStats
+from sim_bridge.mjcf import TORQUE_LIMITS
+from sim_bridge.wam import WamSim
+
+PARAMS = (
+    Param("mode", "realtime", "realtime: step on the wall clock; lockstep: wait for each torque",
+          (one_of("realtime", "lockstep"),)),
+    Param("model", "end_effector", "end_effector (arm) or ball (arm with a ball on a 20 cm string)",
+          (one_of("end_effector", "ball"),)),
+    Param("tracked_point", "end_effector", "point on task_space/measured: end_effector or ball",
+          (one_of("end_effector", "ball"),)),
+    Param("rate_hz", 500.0, "control rate [Hz]; the physics sub-steps at 2 kHz", (positive,)),
+    Param("command_timeout", 0.1, "s of sim time without a valid command before the hold",
+          (positive,)),
+    Param("lockstep_timeout", 0.05, "wall s lockstep waits for a command before stepping anyway",
+          (positive,)),
+    Param("measurement_noise_std", 0.0, "std [m] of Gaussian noise on task_space/measured",
+          (non_negative,)),
+    Param("noise_seed", 0, "seed of the measurement noise", ()),
+    Param("torque_limits", list(TORQUE_LIMITS), "per-joint torque bound [N m]; larger is clamped",
+          (length(7), all_positive)),
+    Param("hold_damping", [10.0, 10.0, 5.0, 5.0, 0.5, 0.5, 0.05],
+          "viscous damping [N m s/rad] of the hold", (length(7), all_non_negative)),
+    Param("joint_damping", [0.0] * 7, "joint viscous friction [N m s/rad] in the physics",
+          (length(7), all_non_negative)),
+    Param("initial_positions", THETA_REST.tolist(), "posture [rad] at start and on ~/reset",
+          (length(7), all_finite)),
+    Param("frame_id", "wam_base", "frame of the task-space points", ()),
+    Param("diagnostics_period", 1.0, "s between /diagnostics messages", (positive,)),
+)
+
+
+class WamSimNode(LoopingNode):
+    def __init__(self) -> None:
+        super().__init__("wam_sim")
+        p = declare(self, PARAMS)
+        if p["tracked_point"] == "ball" and p["model"] != "ball":
+            raise ParameterError("parameter 'tracked_point' = 'ball' needs model = 'ball'")
+        q0 = np.array(p["initial_positions"])
+        if np.any(q0 < JOINT_LOWER) or np.any(q0 > JOINT_UPPER):
+            raise ParameterError("parameter 'initial_positions': outside the joint limits")
+        self.p = p
+        self.q0 = q0
+        self.period = 1.0 / p["rate_hz"]
+        try:
+            self.sim = WamSim(p["model"], self.period, np.array(p["torque_limits"]),
+                              np.array(p["joint_damping"]))
+        except ValueError as exc:
+            raise ParameterError(f"parameter 'rate_hz': {exc}") from exc
+        self.sim.reset(q0)
+        self.hold_damping = np.array(p["hold_damping"])
+        self.rng = np.random.default_rng(p["noise_seed"])
+        self.lockstep = p["mode"] == "lockstep"
+
+        self.command = np.zeros(7)
+        self.command_time = -np.inf  # sim time of the last valid command
+        self.commands_received = 0
+        self.counts = {"commands_rejected": 0, "commands_clamped": 0, "hold_periods": 0,
+                       "lockstep_timeouts": 0}
+        self.epoch = 0.0 if self.lockstep else time.time()
+
+        self.pub_joints = self.create_publisher(JointState, "joint_states", qos.STREAM_PUB)
+        self.pub_measured = self.create_publisher(PointStamped, "task_space/measured",
+                                                  qos.STREAM_PUB)
+        self.pub_ee = self.create_publisher(PointStamped, "task_space/end_effector",
+                                            qos.STREAM_PUB)
+        self.pub_ball = (self.create_publisher(PointStamped, "task_space/ball", qos.STREAM_PUB)
+                         if self.sim.has_ball else None)
+        self.pub_clock = (self.create_publisher(Clock, "/clock", qos.STREAM_PUB)
+                          if self.lockstep else None)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(Float64MultiArray, "effort_controller/commands",
+                                 self.on_command, qos.COMMAND)
+        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.get_logger().info(
+            f"{p['mode']} {p['model']} model at {p['rate_hz']:g} Hz, tracking {p['tracked_point']}"
+            f", torque limits {np.round(self.sim.torque_limits, 2).tolist()} N m"
+        )
+
+    def on_command(self, msg: Float64MultiArray) -> None:
+        tau = np.asarray(msg.data, dtype=float)
+        if tau.shape != (7,) or not np.all(np.isfinite(tau)):
+            self.counts["commands_rejected"] += 1
+            problem = (f"{tau.size} values, expected 7" if tau.shape != (7,)
+                       else "NaN or Inf values")
+            self.get_logger().error(f"rejected effort command: {problem}; keeping the last "
+                                    "valid command", throttle_duration_sec=1.0)
+            return
+        limits = self.sim.torque_limits
+        if np.any(np.abs(tau) > limits):
+            self.counts["commands_clamped"] += 1
+            self.get_logger().warn("effort command above the torque limits: clamped",
+                                   throttle_duration_sec=1.0)
+            tau = np.clip(tau, -limits, limits)
+        self.command = tau
+        self.command_time = self.sim.time
+        self.commands_received += 1
+
+    def on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        now = self.sim.time
+        self.sim.reset(self.q0)
+        self.sim.data.time = now  # stamps must never run backwards
+        self.command_time = -np.inf
+        response.success = True
+        response.message = f"reset to {self.q0.tolist()}"
+        self.get_logger().info(response.message)
+        return response
+
+    def torque(self) -> np.ndarray:
+        if self.sim.time - self.command_time > self.p["command_timeout"]:
+            self.counts["hold_periods"] += 1
+            return self.sim.hold_torque(self.hold_damping)
+        return self.command
+
+    def publish_state(self) -> None:
+        stamp = to_stamp(self.epoch + self.sim.time)
+        self.pub_joints.publish(joint_state(stamp, JOINT_NAMES, self.sim.positions,
+                                            self.sim.velocities, self.sim.applied_torque))
+        frame = self.p["frame_id"]
+        tool = self.sim.tool_position()
+        self.pub_ee.publish(point_stamped(stamp, frame, tool))
+        ball = self.sim.ball_position() if self.pub_ball is not None else None
+        if self.pub_ball is not None:
+            self.pub_ball.publish(point_stamped(stamp, frame, ball))
+        measured = ball if self.p["tracked_point"] == "ball" else tool
+        noise = self.p["measurement_noise_std"]
+        if noise > 0:
+            measured = measured + self.rng.normal(0.0, noise, 3)
+        self.pub_measured.publish(point_stamped(stamp, frame, measured))
+        if self.pub_clock is not None:
+            self.pub_clock.publish(Clock(clock=stamp))
+
+    def run(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
+        clock = DeadlineClock(self.period)
+        stats = LoopStats(self.period)
+        diag_due = time.monotonic() + self.p["diagnostics_period"]
+        sim_time_at_diag = self.sim.time
+        self.publish_state()
+        while not stop.is_set():
+            if self.lockstep:
+                self.wait_for_command(executor, stop)
+                slot = time.monotonic()
+            else:
+                spin_until(executor, clock.remaining)
+                slot = clock.deadline
+                clock.advance()
+            started = stats.tick_started()
+            self.sim.step(self.torque())
+            self.publish_state()
+            stats.tick_finished(started, slot)
+            if started >= diag_due:
+                figures = stats.summary()
+                rtf = (self.sim.time - sim_time_at_diag) / figures["window_s"]
+                sim_time_at_diag = self.sim.time
+                self.publish_diagnostics(figures, rtf, clock.dropped_periods)
+                diag_due = started + self.p["diagnostics_period"]
+
+    def wait_for_command(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
+        """Lockstep: serve callbacks until a command newer than the last state arrives."""
+        seen = self.commands_received
+        give_up = time.monotonic() + self.p["lockstep_timeout"]
+        executor.spin_once(timeout_sec=0.0)
+        while self.commands_received == seen and not stop.is_set():
+            left = give_up - time.monotonic()
+            if left <= 0:
+                self.counts["lockstep_timeouts"] += 1
+                return
+            executor.spin_once(timeout_sec=left)
+
+    def publish_diagnostics(self, figures: dict[str, float], rtf: float, dropped: int) -> None:
+        age = self.sim.time - self.command_time
+        values: dict[str, float | int | str] = {
+            "mode": self.p["mode"], **figures, "real_time_factor": rtf,
+            "command_age_s": age if np.isfinite(age) else -1.0, "dropped_periods": dropped,
+            "sim_time_s": self.sim.time, **self.counts,
+        }
+        problems = []
+        if not np.isfinite(age) or age > self.p["command_timeout"]:
+            problems.append("no recent effort command: holding")
+        if figures["deadline_misses"] > 0:
+            problems.append(f"{int(figures['deadline_misses'])} deadline misses")
+        msg = DiagnosticArray()
+        msg.header.stamp = to_stamp(self.epoch + self.sim.time)
+        msg.status = [diagnostic_status(f"{self.get_fully_qualified_name()}: loop",
+                                        "wam_sim", values, problems)]
+        self.pub_diag.publish(msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(WamSimNode, "wam_sim", args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
