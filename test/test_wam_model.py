@@ -1,0 +1,111 @@
+"""The MJCF models against the published kinematics and basic physics."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, forward_kinematics
+from sim_bridge import mjcf
+from sim_bridge.wam import WamSim
+
+G = 9.81
+
+
+@pytest.mark.parametrize("model", ["end_effector", "ball"])
+def test_tool_site_equals_dh_forward_kinematics(model: str) -> None:
+    sim = WamSim(model)
+    rng = np.random.default_rng(1)
+    errors = []
+    for _ in range(1000):
+        q = rng.uniform(JOINT_LOWER, JOINT_UPPER)
+        sim.data.qpos[:7] = q
+        mujoco.mj_kinematics(sim.model, sim.data)
+        errors.append(np.linalg.norm(sim.tool_position() - forward_kinematics(q)))
+    assert max(errors) < 1e-6
+
+
+@pytest.mark.parametrize("filename", sorted(mjcf.MODEL_FILES))
+def test_committed_models_are_generated_from_the_tables(filename: str) -> None:
+    committed = (mjcf.MODEL_DIR / filename).read_text()
+    assert committed == mjcf.build_mjcf(mjcf.MODEL_FILES[filename]), (
+        "run `python -m sim_bridge.mjcf` to regenerate the models"
+    )
+
+
+def test_models_carry_the_published_masses_limits_and_torque_bounds() -> None:
+    sim = WamSim("end_effector")
+    assert sim.model.body_mass.sum() == pytest.approx(19.4588, abs=1e-3)
+    np.testing.assert_allclose(sim.model.jnt_range[:, 0], JOINT_LOWER)
+    np.testing.assert_allclose(sim.model.jnt_range[:, 1], JOINT_UPPER)
+    np.testing.assert_allclose(sim.torque_limits, mjcf.TORQUE_LIMITS)
+    assert sim.substeps == 4
+
+
+def test_zero_torque_the_arm_falls() -> None:
+    sim = WamSim("end_effector")
+    start = sim.tool_position()
+    for _ in range(250):  # 0.5 s
+        sim.step(np.zeros(7))
+    assert np.linalg.norm(sim.tool_position() - start) > 0.05
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_gravity_compensation_holds_within_1mm_for_5s(seed: int) -> None:
+    sim = WamSim("end_effector")
+    rng = np.random.default_rng(seed)
+    q0 = rng.uniform(0.7 * JOINT_LOWER, 0.7 * JOINT_UPPER)
+    sim.reset(q0)
+    start = sim.tool_position()
+    assert np.all(np.abs(sim.gravity_torque()) <= sim.torque_limits), "posture not holdable"
+    for _ in range(2500):  # 5 s at 500 Hz
+        sim.step(sim.gravity_torque())
+    assert np.linalg.norm(sim.tool_position() - start) < 1e-3
+
+
+def test_commanded_torque_is_clamped_to_the_limits() -> None:
+    sim = WamSim("end_effector")
+    sim.step(np.full(7, 1e4))
+    np.testing.assert_allclose(sim.applied_torque, sim.torque_limits)
+
+
+def test_ball_hangs_below_the_flange_after_reset() -> None:
+    sim = WamSim("ball")
+    np.testing.assert_allclose(
+        sim.ball_position() - sim.tool_position(), [0, 0, -mjcf.STRING_LENGTH], atol=1e-9
+    )
+
+
+def test_ball_swings_with_the_pendulum_period() -> None:
+    sim = WamSim("ball")
+    q0 = sim.positions
+    adr = sim.model.joint("string").qposadr[0]
+    tilt = np.deg2rad(4.0)  # rotate the hanging string about the world y axis
+    hang = sim.data.qpos[adr : adr + 4].copy()
+    rot_y = np.array([np.cos(tilt / 2), 0.0, np.sin(tilt / 2), 0.0])
+    flange = sim.data.xquat[sim.model.body("wam_link7").id]
+    # world rotation applied before the flange: q_new = flange^-1 * rot_y * flange * hang
+    inv = flange * np.array([1, -1, -1, -1])
+    tmp = np.empty(4)
+    mujoco.mju_mulQuat(tmp, rot_y, flange)
+    mujoco.mju_mulQuat(tmp, inv, tmp)
+    mujoco.mju_mulQuat(sim.data.qpos[adr : adr + 4], tmp, hang)
+    mujoco.mj_forward(sim.model, sim.data)
+    kp, kd = 2000.0, 50.0
+    offsets, times = [], []
+    for _ in range(2500):  # 5 s, arm held by gravity compensation plus a stiff PD
+        tau = sim.gravity_torque() + kp * (q0 - sim.positions) - kd * sim.velocities
+        sim.step(tau)
+        offsets.append((sim.ball_position() - sim.tool_position())[0])
+        times.append(sim.time)
+    x, t = np.array(offsets), np.array(times)
+    assert abs(x[0]) > 0.01, "the ball was not displaced"
+    crossings = []
+    for i in np.nonzero(np.sign(x[:-1]) != np.sign(x[1:]))[0]:
+        crossings.append(t[i] - x[i] * (t[i + 1] - t[i]) / (x[i + 1] - x[i]))
+    periods = 2 * np.diff(crossings)
+    expected = 2 * np.pi * np.sqrt(mjcf.STRING_LENGTH / G)
+    assert len(periods) >= 8
+    print(f"pendulum period {np.median(periods):.4f} s, expected {expected:.4f} s")
+    assert np.median(periods) == pytest.approx(expected, rel=0.02)
