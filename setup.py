@@ -1,4 +1,4 @@
-"""ament_python package: console scripts go to lib/fwgp_ros so `ros2 run fwgp_ros <exe>` finds them."""
+"""ament_python package; console scripts go to lib/fwgp_ros, where `ros2 run` looks."""
 
 from glob import glob
 

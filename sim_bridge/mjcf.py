@@ -94,7 +94,8 @@ def build_mjcf(with_ball: bool) -> str:
         lines += [
             f'{indent}<body name="wam_link{i}" pos="{_fmt(offset)}" quat="{_fmt(quat)}">',
             f'{indent}  <joint name="{JOINT_NAMES[i - 1]}" pos="{_fmt(joint_pos)}" '
-            f'axis="{_fmt(joint_axis)}" range="{JOINT_LOWER[i - 1]:.10g} {JOINT_UPPER[i - 1]:.10g}" '
+            f'axis="{_fmt(joint_axis)}" '
+            f'range="{JOINT_LOWER[i - 1]:.10g} {JOINT_UPPER[i - 1]:.10g}" '
             f'armature="{ARMATURE[i - 1]:.10g}"/>',
             f'{indent}  <inertial pos="{_fmt(com)}" mass="{mass:.10g}" '
             f'fullinertia="{_fmt(inertia)}"/>',
@@ -116,7 +117,8 @@ def build_mjcf(with_ball: bool) -> str:
     lines += ["  </worldbody>", "  <actuator>"]
     for jname, limit in zip(JOINT_NAMES, TORQUE_LIMITS):
         lines.append(
-            f'    <motor name="{jname}" joint="{jname}" gear="1" ctrlrange="{-limit:.10g} {limit:.10g}"/>'
+            f'    <motor name="{jname}" joint="{jname}" gear="1" '
+            f'ctrlrange="{-limit:.10g} {limit:.10g}"/>'
         )
     lines += ["  </actuator>", "</mujoco>", ""]
     return "\n".join(lines)

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import pytest
 
@@ -69,15 +70,21 @@ def probe(ros_domain_id: int) -> Iterator[Probe]:
 
 
 @pytest.fixture
-def spawn(ros_env: dict[str, str]) -> Iterator[Callable[..., subprocess.Popen[str]]]:
-    """Start Python processes in the test's domain; at teardown stop those, and only those."""
+def spawn(
+    ros_env: dict[str, str], tmp_path: Path
+) -> Iterator[Callable[..., subprocess.Popen[str]]]:
+    """Start Python processes in the test's domain, output to ``proc.log`` (a file, so a chatty
+    process can never block on a full pipe); at teardown stop those, and only those."""
     started: list[subprocess.Popen[str]] = []
 
     def start(*argv: str) -> subprocess.Popen[str]:
-        proc = subprocess.Popen(
-            [sys.executable, *argv], env=ros_env, stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT, text=True,
-        )
+        log = tmp_path / f"proc{len(started)}.log"
+        with log.open("w") as out:
+            proc = subprocess.Popen(
+                [sys.executable, *argv], env=ros_env, stdout=out, stderr=subprocess.STDOUT,
+                text=True,
+            )
+        proc.log = log  # type: ignore[attr-defined]
         started.append(proc)
         return proc
 
@@ -90,5 +97,3 @@ def spawn(ros_env: dict[str, str]) -> Iterator[Callable[..., subprocess.Popen[st
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(timeout=3)
-        if proc.stdout is not None:
-            proc.stdout.close()

@@ -1,1 +1,1 @@
-"""Analytic kinematics of the Barrett WAM, the ground truth the learned models are checked against."""
+"""Analytic WAM kinematics: the ground truth the learned models are checked against."""

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 
 def to_stamp(seconds: float) -> Time:
     sec = int(np.floor(seconds))
-    return Time(sec=sec, nanosec=min(int(round((seconds - sec) * 1e9)), 999_999_999))
+    return Time(sec=sec, nanosec=min(round((seconds - sec) * 1e9), 999_999_999))
 
 
 def from_stamp(stamp: Time) -> float:
