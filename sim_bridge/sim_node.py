@@ -95,7 +95,7 @@ class WamSimNode(LoopingNode):
         self.commands_received = 0
         self.counts = {"commands_rejected": 0, "commands_clamped": 0, "hold_periods": 0,
                        "lockstep_timeouts": 0}
-        self.epoch = 0.0 if self.lockstep else time.time()
+        self.epoch = 0.0  # stamp = epoch + sim time; realtime re-anchors it on the wall clock
 
         self.pub_joints = self.create_publisher(JointState, "joint_states", qos.STREAM_PUB)
         self.pub_measured = self.create_publisher(PointStamped, "task_space/measured",
@@ -171,6 +171,9 @@ class WamSimNode(LoopingNode):
     def run(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
         clock = DeadlineClock(self.period)
         stats = LoopStats(self.period)
+        if not self.lockstep:
+            self.epoch = time.time() - self.sim.time  # stamps follow the wall clock
+        dropped = 0
         diag_due = time.monotonic() + self.p["diagnostics_period"]
         sim_time_at_diag = self.sim.time
         self.publish_state()
@@ -182,6 +185,9 @@ class WamSimNode(LoopingNode):
                 spin_until(executor, clock.remaining)
                 slot = clock.deadline
                 clock.advance()
+                if clock.dropped_periods != dropped:  # fell too far behind: skip, re-anchor
+                    dropped = clock.dropped_periods
+                    self.epoch = time.time() - self.sim.time
             started = stats.tick_started()
             self.sim.step(self.torque())
             self.publish_state()

@@ -1,0 +1,1 @@
+"""Desired task-space paths: shapes, smooth switching between them, and the command language."""

@@ -1,0 +1,171 @@
+"""The trajectory commander's core: parse a command, validate it, switch paths smoothly.
+
+A command is a YAML or JSON mapping such as
+``{shape: figure_eight, center: [0.55, 0, 0.25], size: [0.4, 0.5], plane: yz, period: 10}``.
+Keys a command leaves out take the commander's defaults. A command that cannot be followed is
+rejected with a reason and the current motion goes on unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import yaml
+
+from fwgp_ros.trajectories.blending import Blend, Path, blend_duration, distance
+from fwgp_ros.trajectories.shapes import PLANES, Circle, FigureEight, FloatArray, Hold, Star
+
+SHAPE_KEYS: dict[str, set[str]] = {
+    "figure_eight": {"center", "size", "plane", "period"},
+    "star": {"center", "radius", "plane", "period"},
+    "circle": {"center", "radius", "plane", "period"},
+    "hold": {"point"},
+    "point": {"target", "duration"},
+}
+COMMON_KEYS = {"shape", "blend"}
+
+
+class CommandError(ValueError):
+    """The command cannot be followed; the message says why."""
+
+
+@dataclass(frozen=True)
+class ShapeDefaults:
+    """What a command leaves out (config/*.yaml sets these per experiment)."""
+
+    center: tuple[float, float, float] = (0.55, 0.0, 0.25)
+    size: tuple[float, float] = (0.4, 0.5)
+    plane: str = "yz"
+    period: float = 10.0
+    star_radius: float = 0.2
+    circle_center: tuple[float, float, float] = (0.55, 0.0, 0.05)
+    circle_radius: float = 0.2
+    circle_plane: str = "xy"
+    circle_period: float = 24.0
+    blend_time: float = 1.0  # s, shortest switch
+    max_speed: float = 0.25  # m/s, peak speed of a move to a point or onto a path
+    workspace_radius: float = 0.9  # m from the shoulder; the WAM reaches 0.91 m
+
+
+def _vector(cmd: dict[str, Any], key: str, n: int) -> FloatArray:
+    value = cmd[key]
+    if not isinstance(value, list | tuple) or len(value) != n:
+        raise CommandError(f"'{key}' must be a list of {n} numbers, got {value!r}")
+    out = np.empty(n)
+    for i, v in enumerate(value):
+        out[i] = _number(v, key)
+    return out
+
+
+def _number(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise CommandError(f"'{key}' must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _positive(cmd: dict[str, Any], key: str) -> float:
+    value = _number(cmd[key], key)
+    if value <= 0:
+        raise CommandError(f"'{key}' must be > 0, got {value}")
+    return value
+
+
+def parse(text: str) -> dict[str, Any]:
+    """YAML/JSON text → a command mapping with known keys (not yet checked for values)."""
+    try:
+        cmd = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise CommandError(f"not valid YAML/JSON: {str(exc).splitlines()[0]}") from exc
+    if not isinstance(cmd, dict):
+        raise CommandError(f"a command must be a mapping with a 'shape', got {text[:80]!r}")
+    shape = cmd.get("shape")
+    if shape not in SHAPE_KEYS:
+        raise CommandError(f"unknown shape {shape!r}, expected one of {sorted(SHAPE_KEYS)}")
+    unknown = set(cmd) - SHAPE_KEYS[shape] - COMMON_KEYS
+    if unknown:
+        raise CommandError(f"unknown keys for {shape}: {sorted(unknown)}")
+    return cmd
+
+
+@dataclass
+class TrajectoryCommander:
+    """Holds the active path; every accepted command blends from the current desired point."""
+
+    start: FloatArray
+    defaults: ShapeDefaults = field(default_factory=ShapeDefaults)
+    path: Path = field(init=False)
+    active: dict[str, Any] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.path = Hold(np.asarray(self.start, dtype=float))
+        self.active = {"shape": "hold", "point": self.path.position(0.0).tolist()}
+
+    def position(self, t: float) -> FloatArray:
+        if isinstance(self.path, Blend) and self.path.done(t):
+            self.path = self.path.new
+        return self.path.position(t)
+
+    def command(self, text: str, t: float) -> dict[str, Any]:
+        """Switch to the path ``text`` describes at time ``t``; raise CommandError if it can't."""
+        cmd = parse(text)
+        new, described = self._build(cmd, t)
+        self._check_reach(new, t, described)
+        here = self.position(t)
+        gap = distance(here, new.position(t))
+        minimum = _positive(cmd, "blend") if "blend" in cmd else self.defaults.blend_time
+        if described["shape"] == "point" and "duration" in cmd:
+            duration = _positive(cmd, "duration")
+        else:
+            duration = blend_duration(gap, self.defaults.max_speed, minimum)
+        self.path = Blend(self.path, new, t, duration)
+        self.active = {**described, "blend_s": round(duration, 3)}
+        return self.active
+
+    def _build(self, cmd: dict[str, Any], t: float) -> tuple[Path, dict[str, Any]]:
+        d = self.defaults
+        shape = cmd["shape"]
+        if shape == "hold":
+            point = _vector(cmd, "point", 3) if "point" in cmd else self.position(t)
+            return Hold(point), {"shape": "hold", "point": point.tolist()}
+        if shape == "point":
+            if "target" not in cmd:
+                raise CommandError("'point' needs a 'target': [x, y, z]")
+            target = _vector(cmd, "target", 3)
+            return Hold(target), {"shape": "point", "target": target.tolist()}
+        is_circle = shape == "circle"
+        center = _vector(cmd, "center", 3) if "center" in cmd else np.array(
+            d.circle_center if is_circle else d.center, dtype=float)
+        plane = cmd.get("plane", d.circle_plane if is_circle else d.plane)
+        if plane not in PLANES:
+            raise CommandError(f"'plane' must be one of {list(PLANES)}, got {plane!r}")
+        period = _positive(cmd, "period") if "period" in cmd else (
+            d.circle_period if is_circle else d.period)
+        described = {"shape": shape, "center": center.tolist(), "plane": plane, "period": period}
+        common = {"center": center, "plane": plane, "period": period, "t0": t}
+        if shape == "figure_eight":
+            size = _vector(cmd, "size", 2) if "size" in cmd else np.array(d.size, dtype=float)
+            if np.any(size <= 0):
+                raise CommandError(f"'size' must be > 0, got {size.tolist()}")
+            return FigureEight(**common, width=size[0], height=size[1]), {
+                **described, "size": size.tolist()}
+        default_radius = d.circle_radius if is_circle else d.star_radius
+        radius = _positive(cmd, "radius") if "radius" in cmd else default_radius
+        cls = Circle if is_circle else Star
+        return cls(**common, radius=radius), {**described, "radius": radius}
+
+    def _check_reach(self, path: Path, t: float, described: dict[str, Any]) -> None:
+        period = described.get("period", 1.0)
+        samples = np.array([path.position(t + s * period) for s in np.linspace(0, 1, 200)])
+        reach = float(np.linalg.norm(samples, axis=1).max())
+        if reach > self.defaults.workspace_radius:
+            raise CommandError(
+                f"{described['shape']} reaches {reach:.3f} m from the shoulder, beyond the "
+                f"workspace radius {self.defaults.workspace_radius} m"
+            )
+
+
+def with_overrides(defaults: ShapeDefaults, **values: Any) -> ShapeDefaults:
+    return replace(defaults, **values)
