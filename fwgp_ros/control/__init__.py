@@ -1,0 +1,1 @@
+"""Joint-space control: the computed-torque law and the reference it tracks."""

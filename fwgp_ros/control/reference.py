@@ -1,0 +1,58 @@
+"""The joint reference q_d, q̇_d, q̈_d that the controller tracks, from a stream of IK targets.
+
+The IK publishes one target θ_d per period, each stamped with the time it is meant for, but
+delivery across processes jitters and sometimes skips. Velocity and acceleration are
+estimated from stamped differences and low-passed (a target stream is a position signal:
+differentiating it raw would amplify every ripple into a torque spike). The position is
+extrapolated along q̇_d to the time of the state being controlled, which cancels the latency
+of the pipeline.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+class JointReference:
+    def __init__(
+        self, velocity_tau: float, accel_tau: float, max_extrapolation: float, max_gap: float
+    ) -> None:
+        self.velocity_tau = velocity_tau
+        self.accel_tau = accel_tau
+        self.max_extrapolation = max_extrapolation
+        self.max_gap = max_gap  # s: a longer gap restarts the estimate from rest
+        self.reset()
+
+    def reset(self) -> None:
+        self.stamp: float | None = None
+        self.target = np.zeros(0)
+        self.velocity = np.zeros(0)
+        self.accel = np.zeros(0)
+
+    def add(self, stamp: float, target: FloatArray) -> bool:
+        """Take a new target; return False (ignored) if it is not newer than the last one."""
+        if self.stamp is not None and stamp <= self.stamp:
+            return False
+        if self.stamp is None or stamp - self.stamp > self.max_gap:
+            self.velocity = np.zeros_like(target)
+            self.accel = np.zeros_like(target)
+        else:
+            dt = stamp - self.stamp
+            raw = (target - self.target) / dt
+            new_velocity = self.velocity + dt / (self.velocity_tau + dt) * (raw - self.velocity)
+            raw_accel = (new_velocity - self.velocity) / dt
+            self.accel = self.accel + dt / (self.accel_tau + dt) * (raw_accel - self.accel)
+            self.velocity = new_velocity
+        self.stamp = stamp
+        self.target = np.array(target, dtype=float)
+        return True
+
+    def at(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """q_d, q̇_d, q̈_d for a state stamped ``t`` (requires one target)."""
+        if self.stamp is None:
+            raise RuntimeError("JointReference.at() before the first target")
+        ahead = float(np.clip(t - self.stamp, 0.0, self.max_extrapolation))
+        return self.target + ahead * self.velocity, self.velocity, self.accel
