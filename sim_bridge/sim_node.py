@@ -8,13 +8,10 @@ computed from the state it just published and publishes ``/clock``.
 
 from __future__ import annotations
 
-import threading
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
-from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -22,7 +19,7 @@ from std_srvs.srv import Trigger
 
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER, THETA_REST
 from fwgp_ros.ros import qos
-from fwgp_ros.ros.messages import diagnostic_status, joint_state, point_stamped, to_stamp
+from fwgp_ros.ros.messages import joint_state, point_stamped, to_stamp
 from fwgp_ros.ros.params import (
     Param,
     ParameterError,
@@ -35,8 +32,8 @@ from fwgp_ros.ros.params import (
     one_of,
     positive,
 )
-from fwgp_ros.ros.runner import LoopingNode, run_node, spin_until
-from fwgp_ros.timing import DeadlineClock, LoopStats
+from fwgp_ros.ros.periodic import PeriodicNode
+from fwgp_ros.ros.runner import run_node
 from sim_bridge.mjcf import TORQUE_LIMITS
 from sim_bridge.wam import WamSim
 
@@ -47,7 +44,6 @@ PARAMS = (
           (one_of("end_effector", "ball"),)),
     Param("tracked_point", "end_effector", "point on task_space/measured: end_effector or ball",
           (one_of("end_effector", "ball"),)),
-    Param("rate_hz", 500.0, "control rate [Hz]; the physics sub-steps at 2 kHz", (positive,)),
     Param("command_timeout", 0.1, "s of sim time without a valid command before the hold",
           (positive,)),
     Param("lockstep_timeout", 0.05, "wall s lockstep waits for a command before stepping anyway",
@@ -64,14 +60,15 @@ PARAMS = (
     Param("initial_positions", THETA_REST.tolist(), "posture [rad] at start and on ~/reset",
           (length(7), all_finite)),
     Param("frame_id", "wam_base", "frame of the task-space points", ()),
-    Param("diagnostics_period", 1.0, "s between /diagnostics messages", (positive,)),
 )
 
 
-class WamSimNode(LoopingNode):
+class WamSimNode(PeriodicNode):
     def __init__(self) -> None:
         super().__init__("wam_sim")
         p = declare(self, PARAMS)
+        self.lockstep = p["mode"] == "lockstep"  # the sim itself keeps the clock: no sim time
+        self.trigger_timeout = p["lockstep_timeout"]
         if p["tracked_point"] == "ball" and p["model"] != "ball":
             raise ParameterError("parameter 'tracked_point' = 'ball' needs model = 'ball'")
         q0 = np.array(p["initial_positions"])
@@ -79,22 +76,19 @@ class WamSimNode(LoopingNode):
             raise ParameterError("parameter 'initial_positions': outside the joint limits")
         self.p = p
         self.q0 = q0
-        self.period = 1.0 / p["rate_hz"]
         try:
             self.sim = WamSim(p["model"], self.period, np.array(p["torque_limits"]),
                               np.array(p["joint_damping"]))
         except ValueError as exc:
             raise ParameterError(f"parameter 'rate_hz': {exc}") from exc
+        self.sim_time_at_diag = 0.0
         self.sim.reset(q0)
         self.hold_damping = np.array(p["hold_damping"])
         self.rng = np.random.default_rng(p["noise_seed"])
-        self.lockstep = p["mode"] == "lockstep"
 
         self.command = np.zeros(7)
         self.command_time = -np.inf  # sim time of the last valid command
-        self.commands_received = 0
-        self.counts = {"commands_rejected": 0, "commands_clamped": 0, "hold_periods": 0,
-                       "lockstep_timeouts": 0}
+        self.counts = {"commands_rejected": 0, "commands_clamped": 0, "hold_periods": 0}
         self.epoch = 0.0  # stamp = epoch + sim time; realtime re-anchors it on the wall clock
 
         self.pub_joints = self.create_publisher(JointState, "joint_states", qos.STREAM_PUB)
@@ -106,13 +100,13 @@ class WamSimNode(LoopingNode):
                          if self.sim.has_ball else None)
         self.pub_clock = (self.create_publisher(Clock, "/clock", qos.STREAM_PUB)
                           if self.lockstep else None)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(Float64MultiArray, "effort_controller/commands",
                                  self.on_command, qos.COMMAND)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.get_logger().info(
-            f"{p['mode']} {p['model']} model at {p['rate_hz']:g} Hz, tracking {p['tracked_point']}"
-            f", torque limits {np.round(self.sim.torque_limits, 2).tolist()} N m"
+            f"{p['mode']} {p['model']} model at {1 / self.period:g} Hz, "
+            f"tracking {p['tracked_point']}, "
+            f"torque limits {np.round(self.sim.torque_limits, 2).tolist()} N m"
         )
 
     def on_command(self, msg: Float64MultiArray) -> None:
@@ -132,7 +126,7 @@ class WamSimNode(LoopingNode):
             tau = np.clip(tau, -limits, limits)
         self.command = tau
         self.command_time = self.sim.time
-        self.commands_received += 1
+        self.trigger()
 
     def on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         now = self.sim.time
@@ -168,66 +162,33 @@ class WamSimNode(LoopingNode):
         if self.pub_clock is not None:
             self.pub_clock.publish(Clock(clock=stamp))
 
-    def run(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
-        clock = DeadlineClock(self.period)
-        stats = LoopStats(self.period)
+    def on_start(self) -> None:
         if not self.lockstep:
             self.epoch = time.time() - self.sim.time  # stamps follow the wall clock
-        dropped = 0
-        diag_due = time.monotonic() + self.p["diagnostics_period"]
-        sim_time_at_diag = self.sim.time
+        self.sim_time_at_diag = self.sim.time
         self.publish_state()
-        while not stop.is_set():
-            if self.lockstep:
-                self.wait_for_command(executor, stop)
-                slot = time.monotonic()
-            else:
-                spin_until(executor, clock.remaining)
-                slot = clock.deadline
-                clock.advance()
-                if clock.dropped_periods != dropped:  # fell too far behind: skip, re-anchor
-                    dropped = clock.dropped_periods
-                    self.epoch = time.time() - self.sim.time
-            started = stats.tick_started()
-            self.sim.step(self.torque())
-            self.publish_state()
-            stats.tick_finished(started, slot)
-            if started >= diag_due:
-                figures = stats.summary()
-                rtf = (self.sim.time - sim_time_at_diag) / figures["window_s"]
-                sim_time_at_diag = self.sim.time
-                self.publish_diagnostics(figures, rtf, clock.dropped_periods)
-                diag_due = started + self.p["diagnostics_period"]
 
-    def wait_for_command(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
-        """Lockstep: serve callbacks until a command newer than the last state arrives."""
-        seen = self.commands_received
-        give_up = time.monotonic() + self.p["lockstep_timeout"]
-        executor.spin_once(timeout_sec=0.0)
-        while self.commands_received == seen and not stop.is_set():
-            left = give_up - time.monotonic()
-            if left <= 0:
-                self.counts["lockstep_timeouts"] += 1
-                return
-            executor.spin_once(timeout_sec=left)
+    def on_dropped_periods(self, total: int) -> None:
+        self.epoch = time.time() - self.sim.time  # skipped periods: re-anchor the stamps
 
-    def publish_diagnostics(self, figures: dict[str, float], rtf: float, dropped: int) -> None:
+    def tick(self) -> None:
+        self.sim.step(self.torque())
+        self.publish_state()
+
+    def node_diagnostics(
+        self, loop: dict[str, float]
+    ) -> tuple[dict[str, float | int | str], list[str]]:
         age = self.sim.time - self.command_time
-        values: dict[str, float | int | str] = {
-            "mode": self.p["mode"], **figures, "real_time_factor": rtf,
-            "command_age_s": age if np.isfinite(age) else -1.0, "dropped_periods": dropped,
+        rtf = (self.sim.time - self.sim_time_at_diag) / loop["window_s"]
+        self.sim_time_at_diag = self.sim.time
+        figures: dict[str, float | int | str] = {
+            "real_time_factor": rtf, "command_age_s": age if np.isfinite(age) else -1.0,
             "sim_time_s": self.sim.time, **self.counts,
         }
         problems = []
         if not np.isfinite(age) or age > self.p["command_timeout"]:
             problems.append("no recent effort command: holding")
-        if figures["deadline_misses"] > 0:
-            problems.append(f"{int(figures['deadline_misses'])} deadline misses")
-        msg = DiagnosticArray()
-        msg.header.stamp = to_stamp(self.epoch + self.sim.time)
-        msg.status = [diagnostic_status(f"{self.get_fully_qualified_name()}: loop",
-                                        "wam_sim", values, problems)]
-        self.pub_diag.publish(msg)
+        return figures, problems
 
 
 def main(args: list[str] | None = None) -> int:
