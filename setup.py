@@ -4,6 +4,8 @@ from glob import glob
 
 from setuptools import find_packages, setup
 
+from fwgp_ros.executables import console_scripts
+
 PACKAGE = "fwgp_ros"
 
 setup(
@@ -25,9 +27,6 @@ setup(
     description="Learned task-space tracking control with sparse online GP forward models.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [
-            "wam_sim = sim_bridge.sim_node:main",
-            "fwgp_demo = fwgp_ros.demo:main",
-        ],
+        "console_scripts": console_scripts(),
     },
 )

@@ -60,3 +60,39 @@ def diagnostic_status(
         for k, v in figures.items()
     ]
     return status
+
+
+class JointStateDecoder:
+    """Reads our joints from a JointState by name, in our order, whatever order it uses.
+
+    Names we do not control may be present (a gripper, a ball joint) and are ignored; a
+    missing joint, a length that does not match the names, or a NaN/Inf is a ValueError.
+    """
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.names = list(names)
+        self._cached_names: list[str] = []
+        self._index = np.zeros(0, dtype=int)
+
+    def _indices(self, msg_names: Sequence[str]) -> np.ndarray:
+        if msg_names != self._cached_names:
+            lookup = {n: i for i, n in enumerate(msg_names)}
+            if len(lookup) != len(msg_names):
+                raise ValueError(f"repeated joint names {list(msg_names)}")
+            missing = [n for n in self.names if n not in lookup]
+            if missing:
+                raise ValueError(f"missing joints {missing} (got {list(msg_names)})")
+            self._index = np.array([lookup[n] for n in self.names])
+            self._cached_names = list(msg_names)
+        return self._index
+
+    def decode(self, msg: JointState, field: str) -> np.ndarray:
+        """The ``field`` ('position', 'velocity', 'effort') of our joints."""
+        names = list(msg.name)
+        values = getattr(msg, field)
+        if len(values) != len(names):
+            raise ValueError(f"{len(values)} {field} values for {len(names)} joint names")
+        out = np.asarray(values, dtype=float)[self._indices(names)]
+        if not np.all(np.isfinite(out)):
+            raise ValueError(f"NaN or Inf in {field}")
+        return out

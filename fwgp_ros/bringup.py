@@ -1,0 +1,197 @@
+"""``fwgp_bringup``: start a named pipeline as separate OS processes, without ROS launch.
+
+Each node's output is prefixed with its name. Ctrl-C or SIGTERM stops all of them; when one
+dies the others are stopped too and the bring-up says which one and why. Children are tied to
+the bring-up with PR_SET_PDEATHSIG, so even a SIGKILLed bring-up leaves no orphan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import yaml
+
+from fwgp_ros.executables import EXECUTABLES
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+PR_SET_PDEATHSIG = 1
+
+
+class BringupError(ValueError):
+    """The pipeline cannot be started as asked."""
+
+
+def _die_with_parent() -> None:
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+def signal_name(returncode: int) -> str:
+    if returncode < 0:
+        return f"killed by {signal.Signals(-returncode).name}"
+    return f"exited with code {returncode}"
+
+
+@dataclass
+class NodeSpec:
+    executable: str
+    arguments: list[str]
+
+    def argv(self) -> list[str]:
+        return [sys.executable, "-m", EXECUTABLES[self.executable], *self.arguments]
+
+
+def load_pipeline(
+    name: str,
+    config: Path = CONFIG_DIR / "pipelines.yaml",
+    namespace: str = "",
+    lockstep: bool = False,
+    params_file: Path | None = None,
+    overrides: dict[str, list[str]] | None = None,
+) -> list[NodeSpec]:
+    """The nodes of pipeline ``name`` with their ROS arguments; BringupError if malformed."""
+    try:
+        pipelines = yaml.safe_load(config.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise BringupError(f"cannot read pipelines from {config}: {exc}") from exc
+    if not isinstance(pipelines, dict) or name not in pipelines:
+        known = sorted(pipelines) if isinstance(pipelines, dict) else []
+        raise BringupError(f"unknown pipeline {name!r} in {config}; known: {known}")
+    entry = pipelines[name]
+    nodes = entry.get("nodes") if isinstance(entry, dict) else None
+    if not isinstance(nodes, list) or not nodes:
+        raise BringupError(f"pipeline {name!r} must list its 'nodes'")
+    unknown = [n for n in nodes if n not in EXECUTABLES]
+    if unknown:
+        raise BringupError(f"pipeline {name!r} names unknown executables {unknown}")
+    params = params_file or (config.parent / entry["params"] if "params" in entry else None)
+    if params is not None and not params.is_file():
+        raise BringupError(f"parameter file {params} does not exist")
+    specs = []
+    for node in nodes:
+        args = ["--ros-args"]
+        if namespace:
+            args += ["-r", f"__ns:={namespace}"]
+        if params is not None:
+            args += ["--params-file", str(params)]
+        if lockstep:
+            args += ["-p", "mode:=lockstep"] if node == "wam_sim" else ["-p", "use_sim_time:=true"]
+        for override in (overrides or {}).get(node, []):
+            args += ["-p", override]
+        specs.append(NodeSpec(node, args))
+    return specs
+
+
+@dataclass
+class Pipeline:
+    """Running processes of one pipeline; use as a context manager so they always stop."""
+
+    specs: list[NodeSpec]
+    env: dict[str, str] | None = None
+    out: IO[str] = sys.stdout
+    procs: dict[str, subprocess.Popen[str]] = field(default_factory=dict)
+    _threads: list[threading.Thread] = field(default_factory=list)
+
+    def start(self) -> None:
+        width = max(len(s.executable) for s in self.specs)
+        for spec in self.specs:
+            proc = subprocess.Popen(
+                spec.argv(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                env=self.env, preexec_fn=_die_with_parent, bufsize=1,
+                process_group=0,  # Ctrl-C reaches the bring-up only; it stops the nodes
+            )
+            self.procs[spec.executable] = proc
+            prefix = f"[{spec.executable:<{width}}] "
+            thread = threading.Thread(target=self._relay, args=(proc, prefix), daemon=True)
+            thread.start()
+            self._threads.append(thread)
+
+    def _relay(self, proc: subprocess.Popen[str], prefix: str) -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            self.out.write(prefix + line)
+            self.out.flush()
+
+    def dead(self) -> tuple[str, int] | None:
+        """(name, return code) of the first node that has exited, if any."""
+        for name, proc in self.procs.items():
+            if proc.poll() is not None:
+                return name, proc.returncode
+        return None
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """SIGTERM every live node, SIGKILL what is still there after ``timeout`` seconds."""
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + timeout
+        for name, proc in self.procs.items():
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                self.out.write(f"[bringup] {name} ignored SIGTERM for {timeout} s: SIGKILL\n")
+                proc.kill()
+                proc.wait()
+        for thread in self._threads:
+            thread.join(timeout=1.0)
+
+    def __enter__(self) -> Pipeline:
+        self.start()
+        return self
+
+    def __exit__(self, *_: Any) -> None:
+        self.stop()
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="fwgp_bringup", description=__doc__.splitlines()[0])
+    parser.add_argument("pipeline", help="pipeline name in the pipelines file")
+    parser.add_argument("--pipelines", type=Path, default=CONFIG_DIR / "pipelines.yaml")
+    parser.add_argument("--params", type=Path, help="parameter file instead of the pipeline's")
+    parser.add_argument("--namespace", default="", help="ROS namespace (one per robot)")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="sim in lockstep, the other nodes on /clock")
+    parser.add_argument("--duration", type=float, default=0.0, help="stop after S s (0: never)")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        specs = load_pipeline(args.pipeline, args.pipelines, args.namespace, args.lockstep,
+                              args.params)
+    except BringupError as exc:
+        print(f"fwgp_bringup: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    pipeline = Pipeline(specs, env=os.environ.copy())
+    print(f"[bringup] starting {', '.join(s.executable for s in specs)}", flush=True)
+    started = time.monotonic()
+    code = 0
+    with pipeline:
+        while not stop.wait(0.1):
+            dead = pipeline.dead()
+            if dead is not None:
+                name, rc = dead
+                print(f"[bringup] {name} {signal_name(rc)}: stopping the pipeline", flush=True)
+                code = 1
+                break
+            if args.duration and time.monotonic() - started >= args.duration:
+                break
+    print("[bringup] all nodes stopped", flush=True)
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,16 @@
+"""The package's executables: name → module with a ``main()``. setup.py installs each as a
+console script in lib/fwgp_ros (for ``ros2 run``); the bring-up starts them by module."""
+
+EXECUTABLES: dict[str, str] = {
+    "wam_sim": "sim_bridge.sim_node",
+    "forward_model_learner": "fwgp_ros.nodes.learner_node",
+    "ik_optimizer": "fwgp_ros.nodes.ik_node",
+    "torque_controller": "fwgp_ros.nodes.controller_node",
+    "trajectory_commander": "fwgp_ros.nodes.commander_node",
+    "fwgp_bringup": "fwgp_ros.bringup",
+    "fwgp_demo": "fwgp_ros.demo",
+}
+
+
+def console_scripts() -> list[str]:
+    return [f"{name} = {module}:main" for name, module in EXECUTABLES.items()]

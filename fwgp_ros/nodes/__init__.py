@@ -1,0 +1,1 @@
+"""The rclpy nodes: thin adapters from topics and parameters to the ROS-free core objects."""

@@ -1,0 +1,152 @@
+"""``trajectory_commander``: turns commands on ``trajectory/command`` into a 500 Hz desired
+task-space stream on ``task_space/desired``, with the outcome of each command on
+``trajectory/status`` (latched JSON)."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PointStamped
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+
+from fwgp_ros.ros import qos
+from fwgp_ros.ros.messages import from_stamp, point_stamped
+from fwgp_ros.ros.params import (
+    Param,
+    all_finite,
+    declare,
+    length,
+    one_of,
+    positive,
+)
+from fwgp_ros.ros.periodic import PeriodicNode
+from fwgp_ros.ros.runner import run_node
+from fwgp_ros.trajectories.commander import CommandError, ShapeDefaults, TrajectoryCommander
+from fwgp_ros.trajectories.shapes import PLANES
+
+_D = ShapeDefaults()
+PARAMS = (
+    Param("initial_command", "", "command applied once the start point is known ('' = hold)"),
+    Param("start_at_measured", True, "start holding at the first task_space/measured point"),
+    Param("start_point", [0.58, 0.0, 0.226], "start point [m] when start_at_measured is false",
+          (length(3), all_finite)),
+    Param("center", list(_D.center), "default centre [m] of figure_eight and star",
+          (length(3), all_finite)),
+    Param("size", list(_D.size), "default figure_eight width, height [m]", (length(2), all_finite)),
+    Param("plane", _D.plane, "default plane of figure_eight and star", (one_of(*PLANES),)),
+    Param("period", _D.period, "default period [s] of figure_eight and star", (positive,)),
+    Param("star_radius", _D.star_radius, "default outer radius [m] of the star", (positive,)),
+    Param("circle_center", list(_D.circle_center), "default circle centre [m]",
+          (length(3), all_finite)),
+    Param("circle_radius", _D.circle_radius, "default circle radius [m]", (positive,)),
+    Param("circle_plane", _D.circle_plane, "default circle plane", (one_of(*PLANES),)),
+    Param("circle_period", _D.circle_period, "default circle period [s]", (positive,)),
+    Param("blend_time", _D.blend_time, "shortest switch between paths [s]", (positive,)),
+    Param("max_speed", _D.max_speed, "peak speed [m/s] of a move onto a path", (positive,)),
+    Param("workspace_radius", _D.workspace_radius, "reject paths beyond this distance [m]",
+          (positive,)),
+    Param("frame_id", "wam_base", "frame of the desired points"),
+)
+
+
+class TrajectoryCommanderNode(PeriodicNode):
+    def __init__(self) -> None:
+        super().__init__("trajectory_commander")
+        p = declare(self, PARAMS)
+        self.frame_id = p["frame_id"]
+        self.initial_command = p["initial_command"]
+        self.defaults = ShapeDefaults(
+            center=tuple(p["center"]), size=tuple(p["size"]), plane=p["plane"],
+            period=p["period"], star_radius=p["star_radius"],
+            circle_center=tuple(p["circle_center"]), circle_radius=p["circle_radius"],
+            circle_plane=p["circle_plane"], circle_period=p["circle_period"],
+            blend_time=p["blend_time"], max_speed=p["max_speed"],
+            workspace_radius=p["workspace_radius"],
+        )
+        self.core: TrajectoryCommander | None = None
+        self.counts = {"accepted": 0, "rejected": 0}
+        self.pub_desired = self.create_publisher(PointStamped, "task_space/desired",
+                                                 qos.STREAM_PUB)
+        self.pub_status = self.create_publisher(String, "trajectory/status", qos.LATCHED)
+        self.create_subscription(String, "trajectory/command", self.on_command, qos.COMMAND)
+        if p["start_at_measured"]:
+            self._measured_sub = self.create_subscription(
+                PointStamped, "task_space/measured", self.on_measured, qos.STREAM_SUB)
+        else:
+            self.start(np.array(p["start_point"]))
+        self.clock_stamp: Time | None = None
+        if self.lockstep:
+            self.create_subscription(Clock, "/clock", self.on_clock, qos.STREAM_SUB)
+
+    def on_clock(self, msg: Clock) -> None:
+        self.clock_stamp = msg.clock  # tick for exactly this instant of sim time
+        self.trigger()
+
+    def stamp(self) -> Time:
+        if self.lockstep and self.clock_stamp is not None:
+            return self.clock_stamp
+        return self.get_clock().now().to_msg()
+
+    def start(self, point: np.ndarray) -> None:
+        self.core = TrajectoryCommander(point, self.defaults)
+        self.report("active", self.core.active)
+        if self.initial_command:
+            self.apply(self.initial_command)
+
+    def on_measured(self, msg: PointStamped) -> None:
+        point = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if self.core is None and np.all(np.isfinite(point)):
+            self.destroy_subscription(self._measured_sub)
+            self.get_logger().info(f"starting at the measured point {np.round(point, 4)}")
+            self.start(point)
+
+    def on_command(self, msg: String) -> None:
+        if self.core is None:
+            self.report("rejected", reason="no start point yet (waiting for task_space/measured)")
+            return
+        self.apply(msg.data)
+
+    def apply(self, text: str) -> None:
+        assert self.core is not None
+        try:
+            active = self.core.command(text, from_stamp(self.stamp()))
+        except CommandError as exc:
+            self.counts["rejected"] += 1
+            self.get_logger().error(f"rejected trajectory command {text[:200]!r}: {exc}")
+            self.report("rejected", self.core.active, reason=str(exc))
+            return
+        self.counts["accepted"] += 1
+        self.get_logger().info(f"accepted trajectory command: {active}")
+        self.report("accepted", active)
+
+    def report(self, state: str, active: dict[str, Any] | None = None, reason: str = "") -> None:
+        status: dict[str, Any] = {"state": state, "active": active or {}}
+        if reason:
+            status["reason"] = reason
+        self.pub_status.publish(String(data=json.dumps(status)))
+
+    def tick(self) -> None:
+        if self.core is None:
+            return
+        stamp = self.stamp()
+        self.pub_desired.publish(
+            point_stamped(stamp, self.frame_id, self.core.position(from_stamp(stamp))))
+
+    def node_diagnostics(
+        self, loop: dict[str, float]
+    ) -> tuple[dict[str, float | int | str], list[str]]:
+        if self.core is None:
+            return self.counts, ["waiting for the start point"]
+        return {**self.counts, "active_shape": self.core.active["shape"]}, []
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(TrajectoryCommanderNode, "trajectory_commander", args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

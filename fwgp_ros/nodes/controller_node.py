@@ -1,0 +1,160 @@
+"""``torque_controller``: computed-torque tracking of ``joint_command`` from ``joint_states``,
+publishing ``effort_controller/commands``.
+
+Watchdog: a ``joint_command`` older than ``command_timeout`` means hold the current posture;
+a ``joint_states`` older than ``state_timeout`` means stop commanding (the simulator's or the
+robot's own command timeout then holds the arm). Both are logged and counted.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from fwgp_ros.control.computed_torque import ComputedTorque
+from fwgp_ros.control.reference import JointReference
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.ros import qos
+from fwgp_ros.ros.messages import JointStateDecoder, from_stamp
+from fwgp_ros.ros.params import (
+    Param,
+    all_non_negative,
+    all_positive,
+    declare,
+    length,
+    positive,
+)
+from fwgp_ros.ros.periodic import PeriodicNode
+from fwgp_ros.ros.runner import run_node
+from sim_bridge.mjcf import TORQUE_LIMITS
+from sim_bridge.wam import model_path
+
+PARAMS = (
+    Param("kp", [900.0] * 7, "position gains [1/s^2] of the error dynamics",
+          (length(7), all_non_negative)),
+    Param("kd", [60.0] * 7, "velocity gains [1/s]", (length(7), all_non_negative)),
+    Param("torque_limits", list(TORQUE_LIMITS), "torque bounds [N m]", (length(7), all_positive)),
+    Param("mass_scale", [1.0] * 7, "scale of each link's mass and inertia in the model",
+          (length(7), all_positive)),
+    Param("velocity_filter_tau", 0.01, "low-pass time constant [s] of q̇_d", (positive,)),
+    Param("accel_filter_tau", 0.02, "low-pass time constant [s] of q̈_d", (positive,)),
+    Param("max_extrapolation", 0.02, "longest extrapolation [s] of q_d along q̇_d", (positive,)),
+    Param("command_timeout", 0.05, "s without a joint_command before holding", (positive,)),
+    Param("state_timeout", 0.05, "s without joint_states before commanding stops",
+          (positive,)),
+    Param("lockstep_timeout", 0.02, "lockstep: wall s to wait for the command of a new state",
+          (positive,)),
+)
+
+
+class TorqueControllerNode(PeriodicNode):
+    def __init__(self) -> None:
+        super().__init__("torque_controller")
+        p = declare(self, PARAMS)
+        self.p = p
+        self.trigger_timeout = p["lockstep_timeout"]
+        self.law = ComputedTorque(model_path("end_effector"), np.array(p["kp"]),
+                                  np.array(p["kd"]), np.array(p["torque_limits"]),
+                                  np.array(p["mass_scale"]))
+        self.reference = JointReference(p["velocity_filter_tau"], p["accel_filter_tau"],
+                                        p["max_extrapolation"], max_gap=p["command_timeout"])
+        self.decoder = JointStateDecoder(JOINT_NAMES)
+        self.q = self.qd = np.zeros(7)
+        self.state_stamp: float | None = None
+        self.state_received = -np.inf
+        self.command_received = -np.inf
+        self.commanded_stamp: float | None = None
+        self.hold_posture: np.ndarray | None = None
+        self.counts = {"holds": 0, "state_stale_periods": 0, "saturated_periods": 0,
+                       "bad_states": 0, "bad_commands": 0}
+        self.pub = self.create_publisher(Float64MultiArray, "effort_controller/commands",
+                                         qos.COMMAND)
+        self.create_subscription(JointState, "joint_states", self.on_state, qos.STREAM_SUB)
+        self.create_subscription(JointState, "joint_command", self.on_command, qos.COMMAND)
+
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def on_state(self, msg: JointState) -> None:
+        try:
+            q = self.decoder.decode(msg, "position")
+            qd = self.decoder.decode(msg, "velocity")
+        except ValueError as exc:
+            self.counts["bad_states"] += 1
+            self.get_logger().error(f"ignored joint_states: {exc}", throttle_duration_sec=1.0)
+            return
+        stamp = from_stamp(msg.header.stamp)
+        if self.state_stamp is not None and stamp <= self.state_stamp:
+            return  # an old or repeated state carries nothing new
+        self.q, self.qd, self.state_stamp = q, qd, stamp
+        self.state_received = self.now()
+        if self.reference.stamp is not None and self.reference.stamp >= stamp:
+            self.trigger()
+
+    def on_command(self, msg: JointState) -> None:
+        try:
+            target = self.decoder.decode(msg, "position")
+        except ValueError as exc:
+            self.counts["bad_commands"] += 1
+            self.get_logger().error(f"ignored joint_command: {exc}", throttle_duration_sec=1.0)
+            return
+        stamp = from_stamp(msg.header.stamp)
+        if self.reference.add(stamp, target):
+            self.command_received = self.now()
+            if self.state_stamp is not None and stamp >= self.state_stamp:
+                self.trigger()
+
+    def tick(self) -> None:
+        now = self.now()
+        if self.state_stamp is None or now - self.state_received > self.p["state_timeout"]:
+            if self.state_stamp is not None:
+                self.counts["state_stale_periods"] += 1
+                self.get_logger().warn("joint_states stale: not commanding",
+                                       throttle_duration_sec=1.0)
+            return
+        if self.lockstep and self.commanded_stamp == self.state_stamp:
+            return  # one command per state, or the simulator would step on a stale one
+        if now - self.command_received > self.p["command_timeout"]:
+            if self.hold_posture is None:
+                self.hold_posture = self.q.copy()
+                self.counts["holds"] += 1
+                if np.isfinite(self.command_received):
+                    self.get_logger().warn("joint_command stale: holding the current posture")
+                self.reference.reset()
+            zero = np.zeros(7)
+            q_des, qd_des, qdd_des = self.hold_posture, zero, zero
+        else:
+            self.hold_posture = None
+            q_des, qd_des, qdd_des = self.reference.at(self.state_stamp)
+        tau, saturated = self.law.torque(self.q, self.qd, q_des, qd_des, qdd_des)
+        if saturated:
+            self.counts["saturated_periods"] += 1
+        self.pub.publish(Float64MultiArray(data=tau.tolist()))
+        self.commanded_stamp = self.state_stamp
+
+    def node_diagnostics(
+        self, loop: dict[str, float]
+    ) -> tuple[dict[str, float | int | str], list[str]]:
+        now = self.now()
+        state_age = now - self.state_received
+        command_age = now - self.command_received
+        problems = []
+        if not state_age <= self.p["state_timeout"]:
+            problems.append("joint_states stale: not commanding")
+        elif self.hold_posture is not None:
+            problems.append("joint_command stale: holding")
+        figures: dict[str, float | int | str] = {
+            "state_age_s": state_age if np.isfinite(state_age) else -1.0,
+            "command_age_s": command_age if np.isfinite(command_age) else -1.0,
+            **self.counts,
+        }
+        return figures, problems
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(TorqueControllerNode, "torque_controller", args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

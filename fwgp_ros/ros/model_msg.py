@@ -1,0 +1,36 @@
+"""The ``fwgp/model`` message: a sparse online GP's state as named array blocks."""
+
+from __future__ import annotations
+
+import numpy as np
+from std_msgs.msg import Float64MultiArray
+
+from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.ros.array_blocks import LayoutError, pack, unpack
+
+MATRIX_BLOCKS = ("basis", "alpha", "C", "Q")
+
+
+def model_to_msg(gp: SparseOnlineGP) -> Float64MultiArray:
+    return pack(gp.state())
+
+
+def msg_to_model(msg: Float64MultiArray, input_dim: int, output_dim: int) -> SparseOnlineGP:
+    """The GP a message carries; LayoutError if it is malformed or of other dimensions."""
+    blocks = unpack(msg)
+    state: dict[str, np.ndarray] = {}
+    for name, block in blocks.items():
+        if name in MATRIX_BLOCKS:
+            state[name] = block
+        else:
+            state[name] = block.ravel() if block.size > 1 else block.reshape(())
+    try:
+        gp = SparseOnlineGP.from_state(state)
+    except ValueError as exc:
+        raise LayoutError(str(exc)) from exc
+    if gp.input_dim != input_dim or gp.output_dim != output_dim:
+        raise LayoutError(
+            f"model maps R^{gp.input_dim} -> R^{gp.output_dim}, expected "
+            f"R^{input_dim} -> R^{output_dim}"
+        )
+    return gp
