@@ -1,0 +1,1 @@
+"""Inverse kinematics: joint configurations that bring a forward model to a task-space target."""

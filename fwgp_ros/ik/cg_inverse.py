@@ -1,0 +1,328 @@
+"""Inverse kinematics by conjugate-gradient minimisation of a forward model (paper eq. 2 and 5).
+
+    F(θ) = ‖x_d − μ(θ)‖² + λ·½‖θ − θ_rest‖²,   ∇F = −2 J(θ)ᵀ (x_d − μ(θ)) + λ (θ − θ_rest)
+
+minimised by nonlinear conjugate gradient (Polak–Ribière+, Nocedal & Wright §5.2) from θ_current,
+so that the solution stays on the branch the arm is on. The model is anything that maps θ to
+(μ(θ), J(θ)) — the analytic DH kinematics or a learned GP — and one such call is one evaluation.
+
+Line search: strong Wolfe conditions (c1 = 1e-4, c2 = 0.1, the value N&W recommend for CG) by
+bracketing and cubic-interpolation zoom (N&W Algorithms 3.5/3.6). The first trial step is the
+minimiser along d of the Gauss–Newton model of F, a0 = −∇Fᵀd / (2‖J d‖² + λ‖d‖²): it uses the J
+of the current point, costs no evaluation, and on a near-linear least-squares problem usually
+meets the Wolfe conditions at once, which is where the low evaluation counts come from.
+
+Joint limits: an active-set method on the box. Joints at a bound whose gradient points out of
+the box are held (their direction component is zero); each step is capped at the largest
+feasible length along d, and when the cap is hit (a bound becomes active) or a joint is released,
+CG restarts from the projected steepest descent. We chose this over projecting the path (which
+breaks the Wolfe theory) and over a smooth reparametrisation θ = c + h·sin(u) (which distorts
+the problem everywhere, also far from the limits where the WAM spends its time): inside the box
+the iteration is plain PR+ CG, and no iterate can leave the box. The cap is only computed when a
+trial step could reach a bound (tracked through the distance travelled from θ_current).
+
+Tolerance: with λ > 0 the minimiser of F itself misses x_d by about λ‖θ − θ_rest‖/(2σ_min(J)),
+≈ 2e-5 m for the WAM; below that CG would spend its evaluations trading residual for posture along
+the null space of J. Hence the default ``tol`` of 5e-5 m (0.05 mm).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from fwgp_ros.kinematics.wam_dh import (
+    JOINT_LOWER,
+    JOINT_UPPER,
+    THETA_REST,
+    forward_kinematics,
+    position_jacobian,
+)
+from fwgp_ros.models.sogp import check_vector
+
+FloatArray = NDArray[np.float64]
+
+C1 = 1e-4
+C2 = 0.1
+
+
+class ForwardModel(Protocol):
+    """x = g(θ): returns the task-space position (p,) and its Jacobian (p×n) at θ (n,)."""
+
+    def __call__(self, theta: FloatArray, /) -> tuple[FloatArray, FloatArray]: ...
+
+
+def true_kinematics(theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The analytic WAM flange position and Jacobian as a :class:`ForwardModel`."""
+    return forward_kinematics(theta), position_jacobian(theta)
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Outcome of one inversion; ``residual`` = ‖x_d − μ(θ)‖ [m] at the returned θ [rad].
+
+    ``converged`` means a stopping test held (residual ≤ tol, or a stationary point of F on the
+    box, e.g. for an unreachable target) before the evaluation budget ran out.
+    """
+
+    theta: FloatArray
+    n_evals: int
+    residual: float
+    converged: bool
+    iterations: int
+
+
+@dataclass(slots=True)
+class _Point:
+    """θ with everything one evaluation gave: F, ∇F, ‖r‖², J."""
+
+    theta: FloatArray
+    f: float
+    g: FloatArray
+    rr: float
+    J: FloatArray
+
+
+@dataclass(slots=True)
+class _Step:
+    """An accepted line-search step: the new point, its length, and whether a bound capped it."""
+
+    point: _Point
+    a: float
+    capped: bool
+
+
+class _Objective:
+    """F and ∇F of one inversion problem, counting model evaluations against the budget."""
+
+    def __init__(self, model: ForwardModel, x_d: FloatArray, rest: FloatArray, lam: float) -> None:
+        self.model, self.x_d, self.rest, self.lam = model, x_d, rest, lam
+        self.evals = 0
+
+    def __call__(self, theta: FloatArray) -> _Point:
+        self.evals += 1
+        x, J = self.model(theta)
+        return self.point(theta, x, J)
+
+    def point(self, theta: FloatArray, x: FloatArray, J: FloatArray) -> _Point:
+        r = self.x_d - x
+        dt = theta - self.rest
+        rr = float(r @ r)
+        f = rr + 0.5 * self.lam * float(dt @ dt)
+        g = self.lam * dt - 2.0 * (r @ J)
+        if not math.isfinite(f):  # a model failure is just a very bad point
+            return _Point(theta, math.inf, g, math.inf, J)
+        return _Point(theta, f, g, rr, J)
+
+
+class CGInverse:
+    """Bounded PR+ nonlinear CG for g⁻¹(x_d); configure once, call :meth:`solve` per cycle."""
+
+    def __init__(
+        self,
+        lam: float = 1e-5,
+        theta_rest: ArrayLike = THETA_REST,
+        lower: ArrayLike = JOINT_LOWER,
+        upper: ArrayLike = JOINT_UPPER,
+        max_evals: int = 50,
+        tol: float = 5e-5,
+        gtol: float = 1e-12,
+    ) -> None:
+        """``tol`` on the residual [m]; ``gtol`` on ‖∇F‖ over the free joints [m²/rad]."""
+        lower = np.asarray(lower, dtype=float)
+        if lower.ndim != 1 or lower.size == 0:
+            raise ValueError(f"lower must be a non-empty vector, got shape {lower.shape}")
+        n = lower.shape[0]
+        self._lo = check_vector("lower", lower, n)
+        self._hi = check_vector("upper", upper, n)
+        self._rest = check_vector("theta_rest", theta_rest, n)
+        if not np.all(self._lo < self._hi):
+            raise ValueError("every lower joint limit must be below its upper limit")
+        if not (math.isfinite(lam) and lam >= 0.0):
+            raise ValueError(f"lam must be finite and >= 0, got {lam}")
+        if int(max_evals) < 1:
+            raise ValueError(f"max_evals must be >= 1, got {max_evals}")
+        if not (math.isfinite(tol) and tol >= 0.0 and math.isfinite(gtol) and gtol >= 0.0):
+            raise ValueError(f"tol and gtol must be finite and >= 0, got {tol}, {gtol}")
+        self.lam = float(lam)
+        self.max_evals = int(max_evals)
+        self.tol = float(tol)
+        self.gtol = float(gtol)
+
+    def solve(
+        self, model: ForwardModel, x_desired: ArrayLike, theta_current: ArrayLike
+    ) -> IKResult:
+        """Minimise F from θ_current (clipped into the limits); never leaves them, never NaN."""
+        n = self._lo.shape[0]
+        x_d = np.asarray(x_desired, dtype=float)
+        if x_d.ndim != 1 or x_d.size == 0:
+            raise ValueError(f"x_desired must be a non-empty vector, got shape {x_d.shape}")
+        x_d = check_vector("x_desired", x_d, x_d.shape[0])
+        theta0 = np.clip(check_vector("theta_current", theta_current, n), self._lo, self._hi)
+        x, J = model(theta0)
+        if np.shape(x) != x_d.shape or np.shape(J) != (x_d.shape[0], n):
+            raise ValueError(
+                f"model returned x {np.shape(x)}, J {np.shape(J)}; expected {x_d.shape}, "
+                f"({x_d.shape[0]}, {n})"
+            )
+        obj = _Objective(model, x_d, self._rest, self.lam)
+        obj.evals = 1
+        p = obj.point(theta0, x, J)
+        if not (math.isfinite(p.f) and np.isfinite(p.g).all()):
+            raise ValueError("forward model is not finite at theta_current")
+        # Until a bound is touched every joint is free and ‖θ − θ0‖∞ < margin keeps θ in the box.
+        margin = float(min((theta0 - self._lo).min(), (self._hi - theta0).min()))
+        moved = 0.0
+        touching = margin <= 0.0
+        free = self._free(p) if touching else None
+        gf = p.g * free if touching else p.g
+        gg = float(gf @ gf)
+        d = -gf
+        tol2, gtol2 = self.tol**2, self.gtol**2
+        iterations, since_restart = 0, 0
+        converged = False
+        while True:
+            if p.rr <= tol2 or gg <= gtol2:
+                converged = True
+                break
+            if obj.evals >= self.max_evals:
+                break
+            iterations += 1
+            gd = float(p.g @ d)
+            if not gd < 0.0:  # PR+ lost descent: restart
+                d, gd, since_restart = -gf, -gg, 0
+            dd = float(d @ d)
+            norm_d = math.sqrt(dd)
+            Jd = p.J @ d
+            curv = 2.0 * float(Jd @ Jd) + self.lam * dd
+            a0 = -gd / curv if curv > 0.0 else 1.0 / norm_d
+            a_safe = 0.0 if touching else (margin - moved) / norm_d
+            step = self._line_search(obj, p, d, gd, a0, a_safe)
+            if step is None:
+                if since_restart == 0:
+                    break  # no decrease even along steepest descent: as good as it gets
+                d, since_restart = -gf, 0
+                continue
+            moved += step.a * norm_d
+            touching = touching or step.capped
+            new = step.point
+            if touching:
+                new_free = self._free(new)
+                released = free is not None and bool((new_free != free).any())
+                gf_new = new.g * new_free
+            else:
+                new_free, released, gf_new = None, False, new.g
+            gg_new = float(gf_new @ gf_new)
+            since_restart += 1
+            if step.capped or released or since_restart >= n:
+                d, since_restart = -gf_new, 0
+            else:
+                beta = max(0.0, (gg_new - float(gf_new @ gf)) / gg)
+                d = beta * d - gf_new
+            p, free, gf, gg = new, new_free, gf_new, gg_new
+        return IKResult(p.theta, obj.evals, math.sqrt(p.rr), converged, iterations)
+
+    # ------------------------------------------------------------------------------ parts
+    def _free(self, p: _Point) -> FloatArray:
+        """1.0 for joints free to move, 0.0 for joints at a bound with ∇F pointing outwards."""
+        held = ((p.theta <= self._lo) & (p.g > 0.0)) | ((p.theta >= self._hi) & (p.g < 0.0))
+        return (~held).astype(float)
+
+    def _max_step(self, theta: FloatArray, d: FloatArray) -> float:
+        """Largest a ≥ 0 with θ + a·d inside the box."""
+        room = np.where(d > 0.0, self._hi - theta, self._lo - theta)
+        steps = np.divide(room, d, out=np.full(d.shape, np.inf), where=d != 0.0)
+        return max(float(steps.min()), 0.0)
+
+    def _line_search(
+        self, obj: _Objective, p: _Point, d: FloatArray, gd0: float, a: float, a_safe: float
+    ) -> _Step | None:
+        """Strong-Wolfe step along d; None if no decrease within the budget or d is blocked.
+
+        Steps up to ``a_safe`` are known to be feasible; beyond, the cap a_max is computed once.
+        A trial that meets the residual tolerance and sufficient decrease is accepted at once.
+        """
+        tol2 = self.tol**2
+        a_max = math.inf
+        if a > a_safe:
+            a_max = self._max_step(p.theta, d)
+            if a_max <= 0.0:
+                return None
+            a = min(a, a_max)
+        prev_a, prev, prev_gd = 0.0, p, gd0
+        while obj.evals < self.max_evals:
+            trial = self._trial(obj, p, d, a, a_max)
+            gd = float(trial.g @ d)
+            if not math.isfinite(gd):
+                trial.f = math.inf
+            if trial.f > p.f + C1 * a * gd0 or (prev is not p and trial.f >= prev.f):
+                return self._zoom(obj, p, d, gd0, (prev_a, prev, prev_gd), (a, trial, gd), a_max)
+            if abs(gd) <= -C2 * gd0 or trial.rr <= tol2 or a >= a_max:
+                return _Step(trial, a, a >= a_max)
+            if gd >= 0.0:
+                return self._zoom(obj, p, d, gd0, (a, trial, gd), (prev_a, prev, prev_gd), a_max)
+            # φ' still negative: extrapolate along the secant of φ', at least doubling the step.
+            grow = (a - prev_a) * gd / (prev_gd - gd) if prev_gd < gd else math.inf
+            prev_a, prev, prev_gd = a, trial, gd
+            a += min(max(grow, a), 10.0 * a)
+            if a > a_safe and a_max == math.inf:
+                a_max = self._max_step(p.theta, d)
+            a = min(a, a_max)
+        return None if prev is p else _Step(prev, prev_a, False)
+
+    def _zoom(
+        self,
+        obj: _Objective,
+        p: _Point,
+        d: FloatArray,
+        gd0: float,
+        lo: tuple[float, _Point, float],
+        hi: tuple[float, _Point, float],
+        a_max: float,
+    ) -> _Step | None:
+        """N&W Algorithm 3.6: shrink [lo, hi] (lo: best Armijo point) by safeguarded cubics."""
+        tol2 = self.tol**2
+        while obj.evals < self.max_evals:
+            (a_lo, p_lo, g_lo), (a_hi, p_hi, g_hi) = lo, hi
+            a = _cubic_min(a_lo, p_lo.f, g_lo, a_hi, p_hi.f, g_hi)
+            trial = self._trial(obj, p, d, a, a_max)
+            gd = float(trial.g @ d)
+            if not math.isfinite(gd):
+                trial.f = math.inf
+            if trial.f > p.f + C1 * a * gd0 or trial.f >= p_lo.f:
+                hi = (a, trial, gd)
+                continue
+            if abs(gd) <= -C2 * gd0 or trial.rr <= tol2 or abs(a_hi - a_lo) <= 1e-12 * a_lo:
+                return _Step(trial, a, False)
+            if gd * (a_hi - a_lo) >= 0.0:
+                hi = lo
+            lo = (a, trial, gd)
+        a_lo, p_lo, _ = lo
+        return None if p_lo is p else _Step(p_lo, a_lo, a_lo >= a_max)
+
+    def _trial(self, obj: _Objective, p: _Point, d: FloatArray, a: float, a_max: float) -> _Point:
+        theta = p.theta + a * d
+        if a >= a_max:  # land exactly on the bound that capped the step
+            np.clip(theta, self._lo, self._hi, out=theta)
+        return obj(theta)
+
+
+def _cubic_min(a0: float, f0: float, g0: float, a1: float, f1: float, g1: float) -> float:
+    """Minimiser of the cubic through (a, φ, φ') at a0 and a1, kept 10 % inside the interval."""
+    lo, hi = min(a0, a1), max(a0, a1)
+    width = hi - lo
+    if math.isfinite(f1) and math.isfinite(g1):
+        d1 = g0 + g1 - 3.0 * (f0 - f1) / (a0 - a1)
+        disc = d1 * d1 - g0 * g1
+        if disc >= 0.0:
+            d2 = math.copysign(math.sqrt(disc), a1 - a0)
+            denom = g1 - g0 + 2.0 * d2
+            if denom != 0.0:
+                a = a1 - (a1 - a0) * (g1 + d2 - d1) / denom
+                if lo + 0.1 * width <= a <= hi - 0.1 * width:
+                    return a
+    return lo + 0.5 * width

@@ -1,0 +1,131 @@
+"""Sparse online GP model files: one ``.npz`` holding arrays and a JSON metadata entry, no pickle.
+
+Layout (format version 1): arrays ``basis`` (m×n), ``alpha`` (m×D), ``C`` (m×m), ``Q`` (m×m), and
+``metadata`` — UTF-8 JSON as a uint8 array — with the format name and version, kernel name,
+hyper-parameters, input/output dimensions, basis size and samples seen. Metadata lives inside the
+npz rather than in a sidecar so that a file is one atomic unit: it is written to a temporary file
+in the same directory and moved over the target with ``os.replace``, so a reader sees either the
+old or the new model, never half of one.
+
+Loading builds a *new* model; anything wrong with the file (missing, truncated, corrupt, another
+version, kernel or dimension) raises :class:`ModelFileError`, and the caller's current model is
+untouched because nothing is swapped until the load has succeeded.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+import zipfile
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from fwgp_ros.models.kernels import SquaredExponential
+from fwgp_ros.models.sogp import SparseOnlineGP
+
+FORMAT = "fwgp_ros.sparse_online_gp"
+FORMAT_VERSION = 1
+ARRAYS = ("basis", "alpha", "C", "Q")
+# What numpy's npz reader raises on missing, truncated or corrupt files and on pickled entries.
+READ_ERRORS = (OSError, EOFError, KeyError, ValueError, TypeError, zipfile.BadZipFile, zlib.error)
+
+
+class ModelFileError(Exception):
+    """A model file cannot be used: unreadable, corrupt, or not the model the caller expects."""
+
+
+def save_model(model: SparseOnlineGP, path: str | os.PathLike[str]) -> None:
+    """Write ``model`` to ``path`` (used as given, no suffix added) atomically."""
+    path = Path(path)
+    state = model.state()
+    width = state["width"]
+    metadata = {
+        "format": FORMAT,
+        "version": FORMAT_VERSION,
+        "kernel": model.kernel.name,
+        "hyperparameters": {
+            "amplitude": model.kernel.amplitude,
+            "width": width.tolist(),
+            "noise_var": model.noise_var,
+            "eps_tol": model.eps_tol,
+            "max_size": model.max_size,
+        },
+        "input_dim": model.input_dim,
+        "output_dim": model.output_dim,
+        "size": model.size,
+        "n_seen": model.n_seen,
+    }
+    blob = np.frombuffer(json.dumps(metadata).encode("utf-8"), dtype=np.uint8)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, metadata=blob, **{key: state[key] for key in ARRAYS})
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def load_model(
+    path: str | os.PathLike[str],
+    input_dim: int | None = None,
+    output_dim: int | None = None,
+) -> SparseOnlineGP:
+    """A new model read from ``path``; ModelFileError if it is unusable or of other dimensions."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            metadata = json.loads(bytes(npz["metadata"]).decode("utf-8"))
+            arrays = {key: np.asarray(npz[key]) for key in ARRAYS}
+    except READ_ERRORS as e:
+        raise ModelFileError(f"{path}: not a readable model file ({e})") from e
+    problem = _metadata_problem(metadata)
+    if problem:
+        raise ModelFileError(f"{path}: {problem}")
+    n, d, m = metadata["input_dim"], metadata["output_dim"], metadata["size"]
+    for key, value in (("input", (n, input_dim)), ("output", (d, output_dim))):
+        if value[1] is not None and value[0] != value[1]:
+            raise ModelFileError(f"{path}: model has {value[0]} {key}s, expected {value[1]}")
+    expected = {"basis": (m, n), "alpha": (m, d), "C": (m, m), "Q": (m, m)}
+    for key, shape in expected.items():
+        if arrays[key].shape != shape:
+            raise ModelFileError(f"{path}: {key} has shape {arrays[key].shape}, expected {shape}")
+    hyper = metadata["hyperparameters"]
+    state = {
+        **arrays,
+        "amplitude": hyper["amplitude"],
+        "width": hyper["width"],
+        "noise_var": hyper["noise_var"],
+        "eps_tol": hyper["eps_tol"],
+        "max_size": hyper["max_size"] or 0,
+        "n_seen": metadata["n_seen"],
+    }
+    try:
+        return SparseOnlineGP.from_state(state)
+    except (ValueError, TypeError) as exc:
+        raise ModelFileError(f"{path}: inconsistent model ({exc})") from exc
+
+
+def _metadata_problem(metadata: object) -> str | None:
+    """What is wrong with the metadata, or None."""
+    if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
+        return "not a fwgp_ros sparse online GP file"
+    if metadata.get("version") != FORMAT_VERSION:
+        return f"format version {metadata.get('version')!r} unsupported (reads {FORMAT_VERSION})"
+    if metadata.get("kernel") != SquaredExponential.name:
+        return f"unknown kernel {metadata.get('kernel')!r}"
+    for key in ("input_dim", "output_dim", "size", "n_seen"):
+        value = metadata.get(key)
+        if type(value) is not int or value < 0:
+            return f"metadata '{key}' must be a non-negative integer, got {value!r}"
+    hyper = metadata.get("hyperparameters")
+    keys = ("amplitude", "width", "noise_var", "eps_tol", "max_size")
+    if not isinstance(hyper, dict) or any(key not in hyper for key in keys):
+        return f"metadata 'hyperparameters' must have {keys}"
+    return None
