@@ -1,0 +1,204 @@
+"""``forward_model_learner``: learns x = g(θ) online with the sparse online GP from every
+``joint_states`` / ``task_space/measured`` pair (matched by stamp) and publishes the model on
+``fwgp/model``.
+
+Services (std_srvs/Trigger): ``~/save_model`` and ``~/load_model`` (path: ``model_file``),
+``~/reset`` (forget everything). A model that fails to load leaves the current one in force.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.models.kernels import SquaredExponential
+from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
+from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.pairing import StampPairer
+from fwgp_ros.ros import qos
+from fwgp_ros.ros.messages import JointStateDecoder
+from fwgp_ros.ros.model_msg import model_to_msg
+from fwgp_ros.ros.params import (
+    Param,
+    ParameterError,
+    all_positive,
+    declare,
+    non_negative,
+    positive,
+)
+from fwgp_ros.ros.periodic import PeriodicNode
+from fwgp_ros.ros.runner import run_node
+
+# Every sample matters to the learner: reliable, with room for a 100 ms stall at 500 Hz.
+SAMPLES = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+PARAMS = (
+    Param("kernel_amplitude", 1.0, "C of the SE kernel [m^2]", (positive,)),
+    Param("kernel_width", [0.7], "w of the SE kernel [rad^2]: one value, or one per joint (ARD)",
+          (all_positive,)),
+    Param("noise_var", 1e-4, "observation noise variance σ² [m^2]", (positive,)),
+    Param("novelty_threshold", 1e-2, "ε_tol: a point joins the basis when γ > ε_tol",
+          (non_negative,)),
+    Param("max_basis_size", 25, "largest basis; beyond it the lowest-scoring point goes",
+          (positive,)),
+    Param("model_publish_period", 0.02, "s of sample time between fwgp/model messages "
+          "(0: after every update)", (non_negative,)),
+    Param("initial_model", "", "model file to start from ('' = untrained)"),
+    Param("model_file", "fwgp_model.npz", "path of ~/save_model and ~/load_model"),
+    Param("autosave_period", 0.0, "s between saves to model_file (0: off)", (non_negative,)),
+    Param("pair_buffer", 50, "unmatched samples kept per stream while waiting for a partner",
+          (positive,)),
+)
+
+
+class ForwardModelLearnerNode(PeriodicNode):
+    def __init__(self) -> None:
+        super().__init__("forward_model_learner")
+        p = declare(self, PARAMS)
+        self.p = p
+        width = p["kernel_width"]
+        if len(width) not in (1, 7):
+            raise ParameterError(f"parameter 'kernel_width': {len(width)} values, expected 1 or 7")
+        self.kernel = SquaredExponential(p["kernel_amplitude"],
+                                         width[0] if len(width) == 1 else np.array(width))
+        self.gp = self.new_model()
+        if p["initial_model"]:
+            try:
+                self.gp = load_model(p["initial_model"], 7, 3)
+            except ModelFileError as exc:
+                raise ParameterError(f"parameter 'initial_model': {exc}") from exc
+            self.get_logger().info(f"starting from {p['initial_model']} ({self.gp.size} bases)")
+        self.model_file = Path(p["model_file"])
+        self.decoder = JointStateDecoder(JOINT_NAMES)
+        self.pairer = StampPairer(p["pair_buffer"])
+        self.pending: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self.published_stamp = -np.inf
+        self.saved_at = time.monotonic()
+        self.update_times: list[float] = []
+        self.counts = {"updates": 0, "bad_states": 0, "bad_points": 0, "rejected_updates": 0}
+        self.pub = self.create_publisher(Float64MultiArray, "fwgp/model", qos.LATCHED)
+        self.create_subscription(JointState, "joint_states", self.on_state, SAMPLES)
+        self.create_subscription(PointStamped, "task_space/measured", self.on_point, SAMPLES)
+        self.create_service(Trigger, "~/save_model", self.on_save)
+        self.create_service(Trigger, "~/load_model", self.on_load)
+        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.publish_model()
+
+    def new_model(self) -> SparseOnlineGP:
+        p = self.p
+        return SparseOnlineGP(7, 3, self.kernel, noise_var=p["noise_var"],
+                              eps_tol=p["novelty_threshold"], max_size=p["max_basis_size"])
+
+    def on_state(self, msg: JointState) -> None:
+        try:
+            theta = self.decoder.decode(msg, "position")
+        except ValueError as exc:
+            self.counts["bad_states"] += 1
+            self.get_logger().error(f"ignored joint_states: {exc}", throttle_duration_sec=1.0)
+            return
+        self.keep(self.pairer.add_joints(_key(msg), theta))
+
+    def on_point(self, msg: PointStamped) -> None:
+        x = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if not np.all(np.isfinite(x)):
+            self.counts["bad_points"] += 1
+            self.get_logger().error("ignored task_space/measured with NaN or Inf",
+                                    throttle_duration_sec=1.0)
+            return
+        self.keep(self.pairer.add_point(_key(msg), x))
+
+    def keep(self, pair: tuple[Any, ...] | None) -> None:
+        if pair is not None:
+            (sec, nanosec), theta, x = pair
+            self.pending.append((sec + 1e-9 * nanosec, theta, x))
+            self.trigger()
+
+    def tick(self) -> None:
+        for stamp, theta, x in self.pending:
+            started = time.perf_counter()
+            try:
+                self.gp.update(theta, x)
+            except ValueError as exc:
+                self.counts["rejected_updates"] += 1
+                self.get_logger().error(f"update rejected: {exc}", throttle_duration_sec=1.0)
+                continue
+            self.update_times.append(time.perf_counter() - started)
+            self.counts["updates"] += 1
+            if stamp - self.published_stamp >= self.p["model_publish_period"]:
+                self.publish_model()
+                self.published_stamp = stamp
+        self.pending.clear()
+        period = self.p["autosave_period"]
+        if period > 0 and time.monotonic() - self.saved_at >= period:
+            self.save()
+
+    def publish_model(self) -> None:
+        self.pub.publish(model_to_msg(self.gp))
+
+    def save(self) -> str:
+        save_model(self.gp, self.model_file)
+        self.saved_at = time.monotonic()
+        return f"saved {self.gp.size} bases, {self.gp.n_seen} samples to {self.model_file}"
+
+    def on_save(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        try:
+            res.message = self.save()
+            res.success = True
+        except OSError as exc:
+            res.success, res.message = False, f"cannot save {self.model_file}: {exc}"
+        self.get_logger().info(res.message)
+        return res
+
+    def on_load(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        try:
+            self.gp = load_model(self.model_file, 7, 3)
+        except ModelFileError as exc:
+            res.success, res.message = False, f"kept the current model: {exc}"
+            self.get_logger().error(res.message)
+            return res
+        self.publish_model()
+        res.success, res.message = True, f"loaded {self.gp.size} bases from {self.model_file}"
+        self.get_logger().info(res.message)
+        return res
+
+    def on_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        self.gp = self.new_model()
+        self.publish_model()
+        res.success, res.message = True, "model reset to untrained"
+        self.get_logger().info(res.message)
+        return res
+
+    def node_diagnostics(
+        self, loop: dict[str, float]
+    ) -> tuple[dict[str, float | int | str], list[str]]:
+        times = np.array(self.update_times or [0.0]) * 1e6
+        self.update_times = []
+        figures: dict[str, float | int | str] = {
+            "basis_size": self.gp.size, "samples_seen": self.gp.n_seen,
+            "update_p50_us": float(np.percentile(times, 50)),
+            "update_p99_us": float(np.percentile(times, 99)),
+            **self.counts, **{f"pairs_dropped_{k}": v for k, v in self.pairer.dropped.items()},
+        }
+        problems = [] if self.gp.n_seen else ["no samples yet"]
+        return figures, problems
+
+
+def _key(msg: JointState | PointStamped) -> tuple[int, int]:
+    return msg.header.stamp.sec, msg.header.stamp.nanosec
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ForwardModelLearnerNode, "forward_model_learner", args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
