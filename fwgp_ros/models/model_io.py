@@ -80,7 +80,8 @@ def load_model(
 ) -> SparseOnlineGP:
     """A new model read from ``path``; ModelFileError if it is unusable or of other dimensions."""
     try:
-        with np.load(path, allow_pickle=False) as npz:
+        # Our own handle: np.load(path) leaks its file when the zip directory is unreadable.
+        with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:
             metadata = json.loads(bytes(npz["metadata"]).decode("utf-8"))
             arrays = {key: np.asarray(npz[key]) for key in ARRAYS}
     except READ_ERRORS as e:

@@ -26,10 +26,12 @@ column i of m_B and Σ_B; Q gets the rank-one downdate Q_rr − Q_ri Q_ir / Q_ii
 
 **One basis for all D outputs.** The seed uses one GP per task-space axis. With a Gaussian
 likelihood whose noise σ_n² and kernel are shared by the axes, r — and hence every update of C and
-Q — does not depend on the targets, and neither does γ: D separate GPs fed the same inputs would
-hold identical bases, C and Q, and differ only in their column of α. Sharing is therefore exact,
-not an approximation, and it turns every update and prediction into one matrix operation over an
-m×D α instead of D. The predictive variance is consequently the same for all outputs.
+Q — does not depend on the targets, and neither does γ: D separate GPs fed the same inputs hold
+identical bases, C and Q, and differ only in their column of α. Sharing is therefore exact, not an
+approximation, and it turns every update and prediction into one matrix operation over an m×D α
+instead of D; the predictive variance is the same for all outputs. The one target-dependent step
+is the removal score, which for D separate GPs could pick D different points; the shared model
+scores a point by the norm of its α row over all outputs, so the basis stays common.
 
 Numerical guards: an add raises ‖Q‖ by ‖w‖²/γ with w = [ê; −1]; when that exceeds
 ``Q_GROWTH_MAX`` / k(θ, θ), γ is at the level of the round-off of k_Bᵀ Q k_B (≈ eps·cond K_B) — a

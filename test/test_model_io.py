@@ -1,0 +1,147 @@
+"""Model files: round trip, atomic write, and every kind of bad file giving ModelFileError while
+the model in use stays as it was."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fk_stream import learn, near_path, stream
+
+from fwgp_ros.models import model_io
+from fwgp_ros.models.kernels import SquaredExponential
+from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
+from fwgp_ros.models.sogp import SparseOnlineGP
+
+
+@pytest.fixture(scope="module")
+def model() -> SparseOnlineGP:
+    kernel = SquaredExponential(1.0, np.array([0.7, 0.6, 0.7, 0.8, 0.7, 0.9, 0.7]))
+    return learn(SparseOnlineGP(7, 3, kernel, max_size=15), *stream(2000))
+
+
+@pytest.fixture
+def saved(model: SparseOnlineGP, tmp_path: Path) -> Path:
+    path = tmp_path / "model.npz"
+    save_model(model, path)
+    return path
+
+
+def write_npz(path: Path, **entries: object) -> None:
+    with path.open("wb") as f:
+        np.savez(f, **entries)
+
+
+def rewrite(path: Path, **changes: object) -> None:
+    """Rewrite the npz at ``path`` with entries replaced (arrays) or metadata keys changed."""
+    with np.load(path, allow_pickle=False) as npz:
+        entries = {key: npz[key] for key in npz.files}
+    metadata = json.loads(bytes(entries["metadata"]).decode())
+    for key, value in changes.items():
+        if key in model_io.ARRAYS:
+            entries[key] = value
+        else:
+            metadata[key] = value
+    entries["metadata"] = np.frombuffer(json.dumps(metadata).encode(), dtype=np.uint8)
+    write_npz(path, **entries)
+
+
+def test_round_trip_restores_the_model(model: SparseOnlineGP, saved: Path) -> None:
+    loaded = load_model(saved, input_dim=7, output_dim=3)
+    assert (loaded.size, loaded.n_seen, loaded.max_size) == (model.size, model.n_seen, 15)
+    assert loaded.noise_var == model.noise_var and loaded.eps_tol == model.eps_tol
+    np.testing.assert_array_equal(loaded.kernel.width, model.kernel.width)
+    np.testing.assert_array_equal(loaded.basis, model.basis)
+    np.testing.assert_array_equal(loaded.Q, model.Q)
+    thetas = near_path(np.random.default_rng(0), 30, 0.05)[0]
+    for a, b in zip(loaded.predict_batch(thetas), model.predict_batch(thetas), strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+
+
+def test_file_is_plain_arrays_and_json(saved: Path) -> None:
+    with np.load(saved, allow_pickle=False) as npz:
+        assert set(npz.files) == {"metadata", "basis", "alpha", "C", "Q"}
+        assert all(npz[key].dtype == np.float64 for key in model_io.ARRAYS)
+        metadata = json.loads(bytes(npz["metadata"]).decode())
+    assert metadata["version"] == model_io.FORMAT_VERSION
+    assert metadata["kernel"] == "squared_exponential"
+    assert (metadata["input_dim"], metadata["output_dim"], metadata["size"]) == (7, 3, 15)
+    assert metadata["hyperparameters"]["amplitude"] == 1.0
+    assert len(metadata["hyperparameters"]["width"]) == 7
+
+
+def test_unlimited_model_round_trips(tmp_path: Path) -> None:
+    gp = learn(SparseOnlineGP(7, 3, max_size=None), *stream(300))
+    save_model(gp, tmp_path / "m.npz")
+    assert load_model(tmp_path / "m.npz").max_size is None
+
+
+def test_save_is_atomic_and_leaves_no_temporary_files(
+    model: SparseOnlineGP, saved: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    original = saved.read_bytes()
+    empty = SparseOnlineGP(7, 3)
+    save_model(empty, saved)  # overwrite works
+    assert load_model(saved).size == 0
+    saved.write_bytes(original)
+
+    def fail(*args: object, **kwargs: object) -> None:
+        raise OSError("disk full")
+
+    monkeypatch.setattr(model_io.np, "savez", fail)
+    with pytest.raises(OSError, match="disk full"):
+        save_model(empty, saved)
+    assert saved.read_bytes() == original, "a failed save must not touch the existing file"
+    assert [p.name for p in saved.parent.iterdir()] == [saved.name]
+
+
+def corrupt_middle(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    for i in range(len(data) // 3, len(data) // 3 + 64):
+        data[i] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+BAD_FILES = {
+    "truncated": (lambda p: p.write_bytes(p.read_bytes()[: p.stat().st_size // 2]), "readable"),
+    "corrupt": (corrupt_middle, "readable"),
+    "empty": (lambda p: p.write_bytes(b""), "readable"),
+    "text": (lambda p: p.write_text("not a model"), "readable"),
+    "missing": (lambda p: p.unlink(), "readable"),
+    "pickled_array": (lambda p: rewrite(p, basis=np.array([{"x": 1}], dtype=object)), "readable"),
+    "no_metadata": (lambda p: write_npz(p, basis=np.zeros((1, 7))), "readable"),
+    "bad_json": (lambda p: write_npz(p, metadata=np.frombuffer(b"{oops", np.uint8)), "readable"),
+    "other_format": (lambda p: rewrite(p, format="something_else"), "not a fwgp_ros"),
+    "wrong_version": (lambda p: rewrite(p, version=2), "version 2"),
+    "wrong_kernel": (lambda p: rewrite(p, kernel="matern"), "unknown kernel"),
+    "size_mismatch": (lambda p: rewrite(p, size=14), "shape"),
+    "alpha_mismatch": (lambda p: rewrite(p, alpha=np.zeros((15, 2))), "alpha has shape"),
+    "negative_dim": (lambda p: rewrite(p, input_dim=-7), "non-negative integer"),
+    "q_not_inverse": (lambda p: rewrite(p, Q=np.eye(15)), "inconsistent"),
+    "nan_alpha": (lambda p: rewrite(p, alpha=np.full((15, 3), np.nan)), "inconsistent"),
+    "no_hyperparameters": (lambda p: rewrite(p, hyperparameters={}), "hyperparameters"),
+}
+
+
+@pytest.mark.parametrize("name", BAD_FILES)
+def test_bad_file_raises_and_the_current_model_is_untouched(
+    name: str, model: SparseOnlineGP, saved: Path
+) -> None:
+    damage, match = BAD_FILES[name]
+    damage(saved)
+    current = model
+    before = current.state()
+    with pytest.raises(ModelFileError, match=match):
+        current = load_model(saved, input_dim=7, output_dim=3)
+    assert current is model
+    for key, value in current.state().items():
+        np.testing.assert_array_equal(value, before[key], err_msg=key)
+
+
+@pytest.mark.parametrize(("dims", "match"), [({"input_dim": 6}, "7 inputs, expected 6"),
+                                             ({"output_dim": 2}, "3 outputs, expected 2")])
+def test_file_of_other_dimensions_is_rejected(saved: Path, dims: dict, match: str) -> None:
+    with pytest.raises(ModelFileError, match=match):
+        load_model(saved, **dims)
