@@ -12,3 +12,23 @@
     torque_limits: [150.0, 125.0, 40.0, 60.0, 5.0, 5.0, 2.0]
     hold_damping: [10.0, 10.0, 5.0, 5.0, 0.5, 0.5, 0.05]
     initial_positions: [0.0, 0.5, 0.0, 1.9, 0.0, 0.0, 0.0]
+/**/trajectory_commander:
+  ros__parameters:
+    initial_command: "{shape: figure_eight}"
+    center: [0.55, 0.0, 0.25]
+    size: [0.4, 0.5]
+    plane: yz
+    period: 10.0
+/**/forward_model_learner:
+  ros__parameters:
+    noise_var: 1.0e-4
+    novelty_threshold: 1.0e-2
+    max_basis_size: 25
+/**/ik_optimizer:
+  ros__parameters:
+    regularization: 1.0e-5
+    max_evals: 50
+/**/torque_controller:
+  ros__parameters:
+    kp: [900.0, 900.0, 900.0, 900.0, 900.0, 900.0, 900.0]
+    kd: [60.0, 60.0, 60.0, 60.0, 60.0, 60.0, 60.0]

@@ -1,7 +1,8 @@
-"""The README's main demo: start ``wam_sim`` as its own process and report what it achieves.
+"""The README's main demo: the whole pipeline, each node its own process, learning the
+figure eight from an untrained model while it tracks it.
 
-For now the arm holds its rest posture in real time; the learner, IK and controller join this
-demo as they land.
+Every ``--window`` seconds it prints the elapsed time, the RMSE of the last window and the
+basis size; at the end a summary with each node's rate and deadline misses.
 """
 
 from __future__ import annotations
@@ -9,84 +10,145 @@ from __future__ import annotations
 import argparse
 import os
 import signal
-import subprocess
 import sys
+import threading
 import time
+from collections import defaultdict
 from pathlib import Path
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+from fwgp_ros.bringup import CONFIG_DIR, BringupError, Pipeline, load_pipeline, signal_name
+from fwgp_ros.metrics import tracking_errors, window_rmse
+from fwgp_ros.ros.messages import from_stamp
+
+ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class Monitor:
+    """Collects the desired and actual streams and every node's diagnostics."""
+
+    def __init__(self, node: rclpy.node.Node, tracked: str) -> None:
+        self.desired: list[tuple[float, float, float, float]] = []
+        self.actual: list[tuple[float, float, float, float]] = []
+        self.diagnostics: dict[str, list[dict[str, str]]] = defaultdict(list)
+        node.create_subscription(PointStamped, "task_space/desired",
+                                 lambda m: self.desired.append(_row(m)), ALL)
+        node.create_subscription(PointStamped, f"task_space/{tracked}",
+                                 lambda m: self.actual.append(_row(m)), ALL)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 100)
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            name = status.name.split(":")[0].lstrip("/")
+            self.diagnostics[name].append({kv.key: kv.value for kv in status.values})
+
+    def errors(self) -> tuple[np.ndarray, np.ndarray]:
+        if len(self.desired) < 2 or not self.actual:
+            return np.zeros(0), np.zeros(0)
+        d, a = np.array(self.desired), np.array(self.actual)
+        return tracking_errors(d[:, 0], d[:, 1:], a[:, 0], a[:, 1:])
+
+    def elapsed(self) -> float:
+        return self.actual[-1][0] - self.actual[0][0] if self.actual else 0.0
+
+    def latest(self, node: str, key: str) -> str:
+        for name, values in self.diagnostics.items():
+            if name.endswith(node) and values and key in values[-1]:
+                return values[-1][key]
+        return "-"
+
+
+def _row(msg: PointStamped) -> tuple[float, float, float, float]:
+    return from_stamp(msg.header.stamp), msg.point.x, msg.point.y, msg.point.z
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="fwgp_demo", description=__doc__)
-    parser.add_argument("--duration", type=float, default=10.0, help="seconds to run (10)")
-    parser.add_argument("--config", type=Path, default=CONFIG_DIR / "figure_eight.yaml",
-                        help="ROS parameter file for the nodes")
+    parser = argparse.ArgumentParser(prog="fwgp_demo", description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds to run (60)")
+    parser.add_argument("--pipeline", default="figure_eight", help="pipeline to run")
+    parser.add_argument("--pipelines", type=Path, default=CONFIG_DIR / "pipelines.yaml")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="sim in lockstep: simulated seconds, independent of the CPU")
+    parser.add_argument("--window", type=float, default=5.0, help="progress window [s]")
+    parser.add_argument("--tracked", choices=("end_effector", "ball"), default="end_effector")
     return parser.parse_args(argv)
+
+
+def summarize(monitor: Monitor, duration: float) -> None:
+    t, err = monitor.errors()
+    if t.size == 0:
+        print("summary: no tracking data received")
+        return
+    t0 = t[0]
+    for at in (20.0, 60.0, duration):
+        if at <= monitor.elapsed() + 1e-6:
+            print(f"RMSE over [{at - 5:.0f}, {at:.0f}) s: "
+                  f"{1e3 * window_rmse(t - t0, err, at - 5, at):.2f} mm")
+    print(f"{'node':<24} {'rate Hz':>8} {'misses':>8} {'miss %':>7}")
+    for name, windows in sorted(monitor.diagnostics.items()):
+        rates = [float(w["rate_hz"]) for w in windows if "rate_hz" in w]
+        misses = sum(float(w.get("deadline_misses", 0)) for w in windows)
+        ticks = sum(float(w.get("ticks", 0)) for w in windows)
+        if rates:
+            print(f"{name:<24} {np.median(rates):8.1f} {misses:8.0f} "
+                  f"{100 * misses / max(ticks, 1):7.2f}")
+    ik = next((w for n, w in monitor.diagnostics.items() if n.endswith("ik_optimizer")), [])
+    if ik:
+        p50 = np.median([float(w["solve_p50_ms"]) for w in ik])
+        p99 = max(float(w["solve_p99_ms"]) for w in ik)
+        print(f"IK solve time: median {p50:.3f} ms, p99 {p99:.3f} ms; "
+              f"basis size {monitor.latest('forward_model_learner', 'basis_size')}")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    if args.duration <= 0:
-        print("fwgp_demo: --duration must be > 0", file=sys.stderr)
+    if args.duration <= 0 or args.window <= 0:
+        print("fwgp_demo: --duration and --window must be > 0", file=sys.stderr)
         return 2
-    sim = subprocess.Popen(
-        [sys.executable, "-m", "sim_bridge.sim_node", "--ros-args", "--params-file",
-         str(args.config)],
-        env=os.environ.copy(),
-    )
+    try:
+        specs = load_pipeline(args.pipeline, args.pipelines, lockstep=args.lockstep)
+    except BringupError as exc:
+        print(f"fwgp_demo: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("fwgp_demo")
-    figures: list[dict[str, str]] = []
-
-    def on_diag(msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            if "wam_sim" in status.name:
-                figures.append({kv.key: kv.value for kv in status.values})
-
-    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
-    stopped = False
-
-    def stop(*_: object) -> None:
-        nonlocal stopped
-        stopped = True
-
-    signal.signal(signal.SIGINT, stop)
-    signal.signal(signal.SIGTERM, stop)
-    start = time.monotonic()
-    shown = 0
+    monitor = Monitor(node, args.tracked)
+    code = 0
+    started = time.monotonic()
     try:
-        while not stopped and time.monotonic() - start < args.duration:
-            if sim.poll() is not None:
-                print(f"fwgp_demo: wam_sim exited with code {sim.returncode}", file=sys.stderr)
-                return 1
-            rclpy.spin_once(node, timeout_sec=0.1)
-            if len(figures) > shown:
-                shown = len(figures)
-                f = figures[-1]
-                print(f"t={time.monotonic() - start:5.1f} s  wam_sim {float(f['rate_hz']):6.1f} Hz"
-                      f"  p99 period {float(f['period_p99_ms']):5.2f} ms"
-                      f"  misses {f['deadline_misses']:>4}  RTF {float(f['real_time_factor']):.3f}",
-                      flush=True)
+        with Pipeline(specs, env=os.environ.copy()) as pipeline:
+            shown = 0.0
+            while not stop.is_set():
+                rclpy.spin_once(node, timeout_sec=0.05)
+                dead = pipeline.dead()
+                if dead is not None:
+                    print(f"fwgp_demo: {dead[0]} {signal_name(dead[1])}", file=sys.stderr)
+                    code = 1
+                    break
+                elapsed = monitor.elapsed()
+                if elapsed >= shown + args.window:
+                    shown += args.window
+                    t, err = monitor.errors()
+                    rmse = window_rmse(t - t[0], err, shown - args.window, shown) if t.size else 0
+                    print(f"t={shown:6.1f} s  RMSE(last {args.window:g} s) {1e3 * rmse:7.2f} mm  "
+                          f"basis {monitor.latest('forward_model_learner', 'basis_size'):>3}  "
+                          f"wall {time.monotonic() - started:6.1f} s", flush=True)
+                if elapsed >= args.duration:
+                    break
     finally:
-        sim.send_signal(signal.SIGTERM)
-        try:
-            sim.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            sim.kill()
         node.destroy_node()
         rclpy.try_shutdown()
-    if not figures:
-        print("fwgp_demo: no diagnostics from wam_sim", file=sys.stderr)
-        return 1
-    rates = [float(f["rate_hz"]) for f in figures]
-    print(f"summary: {len(figures)} windows, mean rate {sum(rates) / len(rates):.1f} Hz, "
-          f"min {min(rates):.1f} Hz")
-    return 0
+    summarize(monitor, args.duration)
+    return code
 
 
 if __name__ == "__main__":
