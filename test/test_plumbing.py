@@ -1,0 +1,84 @@
+"""Small pieces between the nodes: stamp pairing, the joint reference, message layouts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from fwgp_ros.control.reference import JointReference
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.pairing import StampPairer
+from fwgp_ros.ros.array_blocks import LayoutError, pack, unpack
+from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, to_stamp
+
+
+def test_pairs_form_by_equal_stamps_whatever_the_arrival_order() -> None:
+    pairer = StampPairer(depth=10)
+    assert pairer.add_point((1, 0), np.array([1.0])) is None
+    assert pairer.add_joints((2, 0), np.array([2.0])) is None
+    stamp, joints, point = pairer.add_joints((1, 0), np.array([10.0]))
+    assert stamp == (1, 0) and joints[0] == 10.0 and point[0] == 1.0
+    assert pairer.add_point((2, 0), np.array([20.0]))[1][0] == 2.0
+    assert pairer.add_point((1, 5), np.array([0.0])) is None  # older than a formed pair
+    assert pairer.add_point((3, 0), np.array([0.0])) is None
+    assert pairer.add_point((3, 0), np.array([0.0])) is None  # duplicate
+    assert pairer.dropped == {"unmatched": 0, "out_of_order": 1, "duplicate": 1}
+
+
+def test_unmatched_samples_are_dropped_and_counted() -> None:
+    pairer = StampPairer(depth=3)
+    for i in range(5):
+        pairer.add_joints((i, 0), np.zeros(7))
+    assert pairer.dropped["unmatched"] == 2
+    pairer.add_point((4, 0), np.zeros(3))
+    assert pairer.dropped["unmatched"] == 4  # the older joints can never pair now
+
+
+def test_reference_differentiates_and_extrapolates_a_ramp() -> None:
+    ref = JointReference(velocity_tau=0.005, accel_tau=0.01, max_extrapolation=0.02, max_gap=0.1)
+    for k in range(200):
+        assert ref.add(0.002 * k, np.full(7, 0.5 * 0.002 * k))
+    q, qd, qdd = ref.at(0.002 * 199 + 0.006)
+    np.testing.assert_allclose(qd, 0.5, rtol=1e-6)
+    np.testing.assert_allclose(qdd, 0.0, atol=1e-6)
+    np.testing.assert_allclose(q, 0.5 * (0.002 * 199 + 0.006), rtol=1e-6)
+    assert not ref.add(0.1, np.zeros(7))  # older than the last target
+    q, _, _ = ref.at(10.0)  # extrapolation is capped
+    np.testing.assert_allclose(q, 0.5 * (0.002 * 199 + 0.02), rtol=1e-6)
+
+
+def test_blocks_round_trip_and_bad_layouts_are_refused() -> None:
+    blocks = {"basis": np.arange(14.0).reshape(2, 7), "noise": np.array(0.1)}
+    back = unpack(pack(blocks))
+    np.testing.assert_array_equal(back["basis"], blocks["basis"])
+    assert back["noise"].shape == (1, 1)
+    msg = pack(blocks)
+    msg.data = msg.data[:-1]
+    with pytest.raises(LayoutError, match="past the end"):
+        unpack(msg)
+    msg = pack(blocks)
+    msg.layout.dim.append(MultiArrayDimension(label="basis", size=0, stride=1))
+    with pytest.raises(LayoutError, match="repeated"):
+        unpack(msg)
+    with pytest.raises(LayoutError, match="NaN"):
+        unpack(Float64MultiArray(data=[float("nan")], layout=pack({"a": np.zeros(1)}).layout))
+
+
+def test_joint_states_are_read_by_name() -> None:
+    decoder = JointStateDecoder(JOINT_NAMES)
+    names = [*reversed(JOINT_NAMES), "gripper"]
+    msg = JointState(name=names, position=[float(i) for i in range(8)])
+    np.testing.assert_array_equal(decoder.decode(msg, "position"), [6, 5, 4, 3, 2, 1, 0])
+    with pytest.raises(ValueError, match="missing joints"):
+        decoder.decode(JointState(name=JOINT_NAMES[:6], position=[0.0] * 6), "position")
+    with pytest.raises(ValueError, match="7 velocity values for 8"):
+        decoder.decode(JointState(name=names, velocity=[0.0] * 7), "velocity")
+    with pytest.raises(ValueError, match="NaN"):
+        decoder.decode(JointState(name=JOINT_NAMES, position=[float("inf")] * 7), "position")
+
+
+def test_stamps_round_trip() -> None:
+    for t in (0.0, 1.002, 1797104221.833898):
+        assert from_stamp(to_stamp(t)) == pytest.approx(t, abs=1e-9)
