@@ -45,6 +45,11 @@ PARAMS = (
     Param("limit_margin", 0.02, "distance [rad] kept from every joint limit", (non_negative,)),
     Param("max_joint_speed", MAX_JOINT_SPEED, "rate limit [rad/s] of the published target",
           (length(7), all_positive)),
+    Param("restart_residual", 0.01, "m: a stuck inversion this far off restarts perturbed",
+          (non_negative,)),
+    Param("restart_sigma", 0.05, "std [rad] of the perturbed restart (0: never restart)",
+          (non_negative,)),
+    Param("seed", 0, "seed of the restart perturbations"),
     Param("desired_timeout", 0.5, "s without task_space/desired before holding the target",
           (positive,)),
     Param("lockstep_timeout", 0.02, "lockstep: wall s to wait for the desired point of a state",
@@ -62,7 +67,8 @@ class IkOptimizerNode(PeriodicNode):
         solver = CGInverse(lam=p["regularization"], theta_rest=p["theta_rest"],
                            lower=JOINT_LOWER + margin, upper=JOINT_UPPER - margin,
                            max_evals=p["max_evals"], tol=p["tolerance"])
-        self.ik = RateLimitedIK(solver, np.array(p["max_joint_speed"]) * self.period)
+        self.ik = RateLimitedIK(solver, np.array(p["max_joint_speed"]) * self.period,
+                                p["restart_residual"], p["restart_sigma"], p["seed"])
         self.decoder = JointStateDecoder(JOINT_NAMES)
         self.model: SparseOnlineGP | None = None
         self.model_received = -np.inf
@@ -168,6 +174,7 @@ class IkOptimizerNode(PeriodicNode):
             "residual_m": self.residual,
             "basis_size": 0 if self.model is None else self.model.size,
             "model_age_s": model_age if np.isfinite(model_age) else -1.0,
+            "restarts": self.ik.restarts,
             **self.counts,
         }
         return figures, problems
