@@ -1,16 +1,24 @@
-"""Data for the forward-model tests and the GP bench: a 500 Hz stream of WAM joint configurations
-along a smooth periodic path, labelled with the analytic (DH) flange position.
+"""Cases shared by the forward-model tests and the GP bench.
 
-The path is a 1:2 Lissajous figure — a figure eight — in each pair of joints around THETA_REST,
-period 4 s like the paper's figure-eight task, amplitudes 0.3–0.5 rad well inside the limits.
+- A 500 Hz stream of WAM joint configurations along a smooth periodic path, labelled with the
+  analytic (DH) flange position. The path is a 1:2 Lissajous figure — a figure eight — in each
+  pair of joints around THETA_REST, period 4 s like the paper's figure-eight task, amplitudes
+  0.3–0.5 rad, well inside the limits.
+- Inversion problems "from θ_current near a solution": x_d = g(θ*), θ* = θ_current + U(±0.05 rad).
+- The reference inversion, scipy.optimize.minimize(method="CG") on the same F and ∇F.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
+import scipy.optimize
 from numpy.typing import NDArray
 
-from fwgp_ros.kinematics.wam_dh import THETA_REST, forward_kinematics
+from fwgp_ros.ik.cg_inverse import ForwardModel
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, THETA_REST, forward_kinematics
 from fwgp_ros.models.sogp import SparseOnlineGP
 
 FloatArray = NDArray[np.float64]
@@ -50,3 +58,62 @@ def learn(model: SparseOnlineGP, thetas: FloatArray, xs: FloatArray) -> SparseOn
     for theta, x in zip(thetas, xs, strict=True):
         model.update(theta, x)
     return model
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Invert at ``x_desired`` = g(``theta_star``) starting from ``theta_current``."""
+
+    theta_current: FloatArray
+    theta_star: FloatArray
+    x_desired: FloatArray
+
+
+def problems(
+    rng: np.random.Generator,
+    n: int,
+    starts: Callable[[np.random.Generator, int], FloatArray],
+    forward: Callable[[FloatArray], FloatArray],
+    perturbation: float = 0.05,
+) -> list[Problem]:
+    """n problems, θ_current from ``starts``, θ* = θ_current + U(±perturbation), both in limits."""
+    lower, upper = JOINT_LOWER + 0.05, JOINT_UPPER - 0.05
+    current = np.clip(starts(rng, n), lower, upper)
+    star = np.clip(current + rng.uniform(-perturbation, perturbation, current.shape), lower, upper)
+    return [Problem(c, s, forward(s)) for c, s in zip(current, star, strict=True)]
+
+
+def around_rest(rng: np.random.Generator, n: int) -> FloatArray:
+    """Starting postures THETA_REST + U(±0.8 rad): varied, all on the elbow-up branch."""
+    return THETA_REST + rng.uniform(-0.8, 0.8, (n, 7))
+
+
+def on_path(rng: np.random.Generator, n: int) -> FloatArray:
+    """Starting postures on the learning path, where a learnt model is meaningful."""
+    return joint_path(rng.uniform(0.0, PERIOD, n))
+
+
+class _ReachedError(Exception):
+    """Raised inside scipy's objective to stop it once the tolerance is reached."""
+
+
+def scipy_cg(model: ForwardModel, problem: Problem, tol: float, lam: float = 1e-5) -> int:
+    """Evaluations scipy's CG needs until it first *evaluates* a point with residual ≤ tol —
+    generous to scipy, whose own stopping test would come later; its nfev if it never does."""
+    count = 0
+
+    def fun(theta: FloatArray) -> tuple[float, FloatArray]:
+        nonlocal count
+        count += 1
+        x, J = model(theta)
+        r = problem.x_desired - x
+        dt = theta - THETA_REST
+        if r @ r <= tol * tol:
+            raise _ReachedError
+        return r @ r + 0.5 * lam * (dt @ dt), lam * dt - 2.0 * (r @ J)
+
+    try:
+        scipy.optimize.minimize(fun, problem.theta_current, jac=True, method="CG")
+    except _ReachedError:
+        pass
+    return count

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fk_stream import learn, near_path, stream
+from gp_cases import learn, near_path, stream
 
 from fwgp_ros.models import model_io
 from fwgp_ros.models.kernels import SquaredExponential

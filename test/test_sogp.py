@@ -7,7 +7,7 @@ import itertools
 
 import numpy as np
 import pytest
-from fk_stream import learn, near_path, stream
+from gp_cases import learn, near_path, stream
 
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.sogp import SparseOnlineGP
@@ -50,6 +50,27 @@ def test_without_sparsification_equals_exact_gp_regression_in_any_order() -> Non
         np.testing.assert_allclose(gp.alpha, np.linalg.solve(A[np.ix_(order, order)], Y[order]),
                                    rtol=0, atol=1e-8)
         np.testing.assert_allclose(gp.Q, np.linalg.inv(kernel(X[order])), rtol=0, atol=1e-8)
+
+
+def test_projected_update_of_repeated_inputs_is_exact_gp_regression() -> None:
+    """A repeated input has γ = 0, so it takes the projected update; its projection is exact, so
+    the model must still equal exact regression on all samples (repeats included)."""
+    rng = np.random.default_rng(11)
+    kernel, noise = SquaredExponential(1.0, 0.7), 0.05
+    X = rng.uniform(-1.0, 1.0, (60, 7))
+    X = np.vstack([X, X[rng.integers(60, size=90)]])
+    Y = np.cos(X[:, 3:6]) + 0.1 * rng.normal(size=(150, 3))
+    order = rng.permutation(150)  # a repeat may come before its first occurrence's twin
+    Xt = rng.uniform(-1.0, 1.0, (40, 7))
+    Ks = kernel(Xt, X)
+    A = kernel(X) + noise * np.eye(150)
+    gp = learn(SparseOnlineGP(7, 3, kernel, noise_var=noise, eps_tol=0.0, max_size=None),
+               X[order], Y[order])
+    assert gp.size == 60
+    m, v = gp.predict_batch(Xt)
+    np.testing.assert_allclose(m, Ks @ np.linalg.solve(A, Y), rtol=0, atol=1e-8)
+    var = kernel.amplitude - np.einsum("ij,ji->i", Ks, np.linalg.solve(A, Ks.T))
+    np.testing.assert_allclose(v, var, rtol=0, atol=1e-8)
 
 
 def test_shared_basis_equals_one_gp_per_output() -> None:

@@ -1,0 +1,158 @@
+"""CG inversion: accuracy, branch and evaluation count on the true DH kinematics and on a learnt
+GP (against scipy's CG on the same problems), joint limits, unreachable targets, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gp_cases import Problem, around_rest, learn, on_path, problems, scipy_cg, stream
+
+from fwgp_ros.ik.cg_inverse import CGInverse, IKResult, true_kinematics
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, THETA_REST, forward_kinematics
+from fwgp_ros.models.sogp import SparseOnlineGP
+
+SOLVER = CGInverse()
+
+
+@pytest.fixture(scope="module")
+def gp() -> SparseOnlineGP:
+    return learn(SparseOnlineGP(7, 3, max_size=25), *stream(4000))
+
+
+def check_inversions(model, cases: list[Problem]) -> None:
+    """≥ 99 % within 0.1 mm inside the budget, on the branch of θ_current, and in no more
+    evaluations than scipy's CG needs to first reach the same tolerance."""
+    ours, theirs = [], []
+    results: list[IKResult] = []
+    for case in cases:
+        result = SOLVER.solve(model, case.x_desired, case.theta_current)
+        results.append(result)
+        ours.append(result.n_evals)
+        theirs.append(scipy_cg(model, case, SOLVER.tol))
+    residual = np.array([r.residual for r in results])
+    assert np.mean(residual < 1e-4) >= 0.99
+    assert max(ours) <= SOLVER.max_evals
+    for case, result in zip(cases, results, strict=True):
+        assert np.all(result.theta >= JOINT_LOWER) and np.all(result.theta <= JOINT_UPPER)
+        # Same branch: the elbow keeps its sign and the solution is no farther than θ*.
+        assert np.sign(result.theta[3]) == np.sign(case.theta_current[3])
+        step = np.linalg.norm(result.theta - case.theta_current)
+        assert step <= 1.5 * np.linalg.norm(case.theta_star - case.theta_current)
+    ours_, theirs_ = np.array(ours), np.array(theirs)
+    print(f"evals: ours median {np.median(ours_)}, scipy median {np.median(theirs_)}")
+    assert ours_.sum() <= theirs_.sum()
+    assert np.median(ours_) <= np.median(theirs_)
+    assert np.mean(ours_ <= theirs_) >= 0.95
+
+
+def test_inverts_the_true_kinematics() -> None:
+    check_inversions(true_kinematics, problems(np.random.default_rng(0), 1000, around_rest,
+                                               forward_kinematics))
+
+
+def test_inverts_a_learnt_gp(gp: SparseOnlineGP) -> None:
+    cases = problems(np.random.default_rng(1), 1000, on_path, lambda t: gp.predict(t)[0])
+    check_inversions(gp.mean_and_jacobian, cases)
+
+
+def test_converges_to_a_stationary_point_when_tolerance_is_zero() -> None:
+    """tol = 0: F is minimised to ‖∇F‖ ≤ gtol, and ∇F there is what the minimiser must satisfy."""
+    solver = CGInverse(tol=0.0, gtol=1e-9, max_evals=2000)
+    theta0 = THETA_REST + 0.1
+    x_d = forward_kinematics(theta0 + 0.05)
+    result = solver.solve(true_kinematics, x_d, theta0)
+    assert result.converged and result.residual < 1e-4
+    x, J = true_kinematics(result.theta)
+    grad = solver.lam * (result.theta - THETA_REST) - 2.0 * (x_d - x) @ J
+    assert np.linalg.norm(grad) <= 1e-9
+
+
+# ------------------------------------------------------------------------------ limits
+def test_unreachable_target_gives_the_best_bounded_solution() -> None:
+    theta0 = THETA_REST.copy()
+    x_d = np.array([3.0, 0.0, 0.0])  # 3 m from the shoulder; the arm reaches 0.55 + 0.30 + 0.06
+    result = SOLVER.solve(true_kinematics, x_d, theta0)
+    assert np.isfinite(result.theta).all() and np.isfinite(result.residual)
+    assert np.all(result.theta >= JOINT_LOWER) and np.all(result.theta <= JOINT_UPPER)
+    assert result.residual == pytest.approx(np.linalg.norm(x_d - forward_kinematics(result.theta)))
+    assert result.residual < np.linalg.norm(x_d - forward_kinematics(theta0))
+    assert result.residual < 3.0 - 0.90  # stretched out towards x_d
+    assert result.n_evals <= SOLVER.max_evals
+
+
+def test_bounds_hold_and_a_target_beyond_a_limit_stops_at_it() -> None:
+    """Straighten the elbow past its lower limit: joint 4 ends on the bound, others converge."""
+    lower = JOINT_LOWER.copy()
+    lower[3] = 1.5
+    solver = CGInverse(lower=lower, max_evals=200, tol=0.0, gtol=1e-10)
+    theta0 = THETA_REST.copy()
+    target = THETA_REST.copy()
+    target[3] = 1.2
+    result = solver.solve(true_kinematics, forward_kinematics(target), theta0)
+    assert np.all(result.theta >= lower) and np.all(result.theta <= JOINT_UPPER)
+    assert result.theta[3] == lower[3]
+    x, J = true_kinematics(result.theta)
+    grad = solver.lam * (result.theta - THETA_REST) - 2.0 * (forward_kinematics(target) - x) @ J
+    assert grad[3] > 0.0  # F would fall further below the bound: a KKT point of the box
+    assert result.residual < np.linalg.norm(forward_kinematics(target) - forward_kinematics(theta0))
+
+
+def test_start_outside_the_limits_is_clipped_into_them() -> None:
+    theta0 = THETA_REST.copy()
+    theta0[3] = JOINT_UPPER[3] + 0.2
+    result = SOLVER.solve(true_kinematics, forward_kinematics(THETA_REST), theta0)
+    assert np.all(result.theta >= JOINT_LOWER) and np.all(result.theta <= JOINT_UPPER)
+    assert result.residual < 1e-4
+
+
+def test_budget_is_respected() -> None:
+    solver = CGInverse(max_evals=3)
+    result = solver.solve(true_kinematics, forward_kinematics(THETA_REST + 0.3), THETA_REST)
+    assert result.n_evals <= 3 and not result.converged
+
+
+def test_model_failing_away_from_the_start_gives_no_nan() -> None:
+    """A model that returns NaN beyond 0.02 rad is treated as bad there, not propagated."""
+    theta0 = THETA_REST.copy()
+
+    def fragile(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, J = true_kinematics(theta)
+        if np.abs(theta - theta0).max() > 0.02:
+            return np.full(3, np.nan), np.full((3, 7), np.nan)
+        return x, J
+
+    result = SOLVER.solve(fragile, forward_kinematics(theta0 + 0.2), theta0)
+    assert np.isfinite(result.theta).all() and np.isfinite(result.residual)
+    assert np.abs(result.theta - theta0).max() <= 0.02
+
+
+# --------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    ("x_d", "theta", "match"),
+    [
+        (np.array([0.5, np.nan, 0.3]), THETA_REST, "x_desired contains NaN"),
+        (np.array([0.5, np.inf, 0.3]), THETA_REST, "x_desired contains"),
+        (np.zeros((3, 1)), THETA_REST, "x_desired must be a non-empty vector"),
+        (np.zeros(2), THETA_REST, "model returned"),
+        (np.zeros(3), np.r_[THETA_REST[:6], np.nan], "theta_current contains NaN"),
+        (np.zeros(3), THETA_REST[:6], r"theta_current must have shape \(7,\)"),
+    ],
+)
+def test_bad_input_raises(x_d: np.ndarray, theta: np.ndarray, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        SOLVER.solve(true_kinematics, x_d, theta)
+
+
+def test_model_not_finite_at_the_start_raises() -> None:
+    with pytest.raises(ValueError, match="not finite"):
+        SOLVER.solve(lambda t: (np.full(3, np.nan), np.zeros((3, 7))), np.zeros(3), THETA_REST)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"lam": -1.0}, {"lam": np.nan}, {"max_evals": 0}, {"tol": -1.0}, {"gtol": np.inf},
+     {"lower": JOINT_UPPER}, {"theta_rest": np.zeros(6)}, {"lower": np.zeros((7, 1))}],
+)
+def test_bad_configuration_raises(kwargs: dict) -> None:
+    with pytest.raises(ValueError):
+        CGInverse(**kwargs)
