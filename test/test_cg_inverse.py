@@ -46,8 +46,9 @@ def check_inversions(model, cases: list[Problem]) -> None:
 
 
 def test_inverts_the_true_kinematics() -> None:
-    check_inversions(true_kinematics, problems(np.random.default_rng(0), 1000, around_rest,
-                                               forward_kinematics))
+    check_inversions(
+        true_kinematics, problems(np.random.default_rng(0), 1000, around_rest, forward_kinematics)
+    )
 
 
 def test_inverts_a_learnt_gp(gp: SparseOnlineGP) -> None:
@@ -150,8 +151,16 @@ def test_model_not_finite_at_the_start_raises() -> None:
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"lam": -1.0}, {"lam": np.nan}, {"max_evals": 0}, {"tol": -1.0}, {"gtol": np.inf},
-     {"lower": JOINT_UPPER}, {"theta_rest": np.zeros(6)}, {"lower": np.zeros((7, 1))}],
+    [
+        {"lam": -1.0},
+        {"lam": np.nan},
+        {"max_evals": 0},
+        {"tol": -1.0},
+        {"gtol": np.inf},
+        {"lower": JOINT_UPPER},
+        {"theta_rest": np.zeros(6)},
+        {"lower": np.zeros((7, 1))},
+    ],
 )
 def test_bad_configuration_raises(kwargs: dict) -> None:
     with pytest.raises(ValueError):

@@ -77,8 +77,17 @@ def test_gradient_is_the_papers_formula() -> None:
 
 @pytest.mark.parametrize(
     ("amplitude", "width"),
-    [(0.0, 0.7), (-1.0, 0.7), (np.nan, 0.7), (1.0, 0.0), (1.0, -0.5), (1.0, np.inf),
-     (1.0, [0.5, np.nan]), (1.0, [[0.5]]), (1.0, [])],
+    [
+        (0.0, 0.7),
+        (-1.0, 0.7),
+        (np.nan, 0.7),
+        (1.0, 0.0),
+        (1.0, -0.5),
+        (1.0, np.inf),
+        (1.0, [0.5, np.nan]),
+        (1.0, [[0.5]]),
+        (1.0, []),
+    ],
 )
 def test_bad_hyperparameters_raise(amplitude: float, width: object) -> None:
     with pytest.raises(ValueError):

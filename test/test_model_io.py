@@ -140,8 +140,10 @@ def test_bad_file_raises_and_the_current_model_is_untouched(
         np.testing.assert_array_equal(value, before[key], err_msg=key)
 
 
-@pytest.mark.parametrize(("dims", "match"), [({"input_dim": 6}, "7 inputs, expected 6"),
-                                             ({"output_dim": 2}, "3 outputs, expected 2")])
+@pytest.mark.parametrize(
+    ("dims", "match"),
+    [({"input_dim": 6}, "7 inputs, expected 6"), ({"output_dim": 2}, "3 outputs, expected 2")],
+)
 def test_file_of_other_dimensions_is_rejected(saved: Path, dims: dict, match: str) -> None:
     with pytest.raises(ModelFileError, match=match):
         load_model(saved, **dims)

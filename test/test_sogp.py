@@ -47,8 +47,9 @@ def test_without_sparsification_equals_exact_gp_regression_in_any_order() -> Non
         m, v = gp.predict_batch(Xt)
         np.testing.assert_allclose(m, mean, rtol=0, atol=1e-8)
         np.testing.assert_allclose(v, var, rtol=0, atol=1e-8)
-        np.testing.assert_allclose(gp.alpha, np.linalg.solve(A[np.ix_(order, order)], Y[order]),
-                                   rtol=0, atol=1e-8)
+        np.testing.assert_allclose(
+            gp.alpha, np.linalg.solve(A[np.ix_(order, order)], Y[order]), rtol=0, atol=1e-8
+        )
         np.testing.assert_allclose(gp.Q, np.linalg.inv(kernel(X[order])), rtol=0, atol=1e-8)
 
 
@@ -64,8 +65,11 @@ def test_projected_update_of_repeated_inputs_is_exact_gp_regression() -> None:
     Xt = rng.uniform(-1.0, 1.0, (40, 7))
     Ks = kernel(Xt, X)
     A = kernel(X) + noise * np.eye(150)
-    gp = learn(SparseOnlineGP(7, 3, kernel, noise_var=noise, eps_tol=0.0, max_size=None),
-               X[order], Y[order])
+    gp = learn(
+        SparseOnlineGP(7, 3, kernel, noise_var=noise, eps_tol=0.0, max_size=None),
+        X[order],
+        Y[order],
+    )
     assert gp.size == 60
     m, v = gp.predict_batch(Xt)
     np.testing.assert_allclose(m, Ks @ np.linalg.solve(A, Y), rtol=0, atol=1e-8)
@@ -85,8 +89,12 @@ def test_shared_basis_equals_one_gp_per_output() -> None:
         scale = np.abs(shared.C).max()
         np.testing.assert_allclose(single.C, shared.C, rtol=1e-9, atol=1e-9 * scale)
         np.testing.assert_allclose(single.Q, shared.Q, rtol=1e-12)
-        np.testing.assert_allclose(single.alpha[:, 0], shared.alpha[:, axis], rtol=1e-9,
-                                   atol=1e-9 * np.abs(shared.alpha).max())
+        np.testing.assert_allclose(
+            single.alpha[:, 0],
+            shared.alpha[:, axis],
+            rtol=1e-9,
+            atol=1e-9 * np.abs(shared.alpha).max(),
+        )
 
 
 def test_removal_applies_the_papers_correction_of_alpha_c_and_q() -> None:
@@ -103,8 +111,11 @@ def test_removal_applies_the_papers_correction_of_alpha_c_and_q() -> None:
     r = np.delete(np.arange(9), i)
     q_ri, c_ri, q_ii = Q[r, i], C[r, i], Q[i, i]
     alpha_hat = alpha[r] - np.outer(q_ri, alpha[i]) / q_ii
-    C_hat = (C[np.ix_(r, r)] + C[i, i] * np.outer(q_ri, q_ri) / q_ii**2
-             - (np.outer(q_ri, c_ri) + np.outer(c_ri, q_ri)) / q_ii)
+    C_hat = (
+        C[np.ix_(r, r)]
+        + C[i, i] * np.outer(q_ri, q_ri) / q_ii**2
+        - (np.outer(q_ri, c_ri) + np.outer(c_ri, q_ri)) / q_ii
+    )
     Q_hat = Q[np.ix_(r, r)] - np.outer(q_ri, q_ri) / q_ii
     # The limited model keeps the same points, possibly in another order.
     perm = [int(np.flatnonzero((limited.basis == b).all(axis=1))[0]) for b in X[r]]
@@ -285,8 +296,14 @@ def test_bad_prediction_inputs_raise(trained: SparseOnlineGP) -> None:
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"noise_var": 0.0}, {"noise_var": np.nan}, {"eps_tol": -1.0}, {"max_size": 0},
-     {"input_dim": 0}, {"kernel": SquaredExponential(1.0, np.ones(6))}],
+    [
+        {"noise_var": 0.0},
+        {"noise_var": np.nan},
+        {"eps_tol": -1.0},
+        {"max_size": 0},
+        {"input_dim": 0},
+        {"kernel": SquaredExponential(1.0, np.ones(6))},
+    ],
 )
 def test_bad_construction_raises(kwargs: dict) -> None:
     args = {"input_dim": 7, "output_dim": 3, **kwargs}
@@ -298,10 +315,19 @@ def test_bad_construction_raises(kwargs: dict) -> None:
 def test_state_round_trip_predicts_the_same(trained: SparseOnlineGP) -> None:
     state = trained.state()
     assert {k: v.shape for k, v in state.items() if k in ("basis", "alpha", "C", "Q")} == {
-        "basis": (15, 7), "alpha": (15, 3), "C": (15, 15), "Q": (15, 15)}
+        "basis": (15, 7),
+        "alpha": (15, 3),
+        "C": (15, 15),
+        "Q": (15, 15),
+    }
     copy = SparseOnlineGP.from_state(state)
     assert (copy.size, copy.n_seen, copy.max_size, copy.noise_var, copy.eps_tol) == (
-        trained.size, trained.n_seen, trained.max_size, trained.noise_var, trained.eps_tol)
+        trained.size,
+        trained.n_seen,
+        trained.max_size,
+        trained.noise_var,
+        trained.eps_tol,
+    )
     thetas = near_path(np.random.default_rng(10), 30, 0.05)[0]
     for a, b in zip(copy.predict_batch(thetas), trained.predict_batch(thetas), strict=True):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
