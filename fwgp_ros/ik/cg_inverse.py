@@ -212,13 +212,13 @@ class CGInverse:
             new = step.point
             if touching:
                 new_free = self._free(new)
-                released = free is not None and bool((new_free != free).any())
+                changed = free is not None and bool((new_free != free).any())
                 gf_new = new.g * new_free
             else:
-                new_free, released, gf_new = None, False, new.g
+                new_free, changed, gf_new = None, False, new.g
             gg_new = float(gf_new @ gf_new)
             since_restart += 1
-            if step.capped or released or since_restart >= n:
+            if step.capped or changed or since_restart >= n:
                 d, since_restart = -gf_new, 0
             else:
                 beta = max(0.0, (gg_new - float(gf_new @ gf)) / gg)

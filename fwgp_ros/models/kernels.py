@@ -39,7 +39,7 @@ class SquaredExponential:
         self._inv_w: float | FloatArray = float(1.0 / w) if w.ndim == 0 else 1.0 / w
         self._neg_half_inv_w: float | FloatArray = -0.5 * self._inv_w
         # −1/(2 w_i) per input for the single-point path (matmul beats einsum); sized on first use.
-        self._weights: FloatArray = np.broadcast_to(self._neg_half_inv_w, w.shape).copy()
+        self._weights: FloatArray = np.full(w.shape, self._neg_half_inv_w)
 
     @property
     def is_ard(self) -> bool:

@@ -19,10 +19,11 @@ removed and its contribution projected onto the others.
 This is the same algorithm — Csató's s = C k + ê is Q Σ_B ê, so the updates read
 m_B += Σ_B ê qᵀ, Σ_B −= Σ_B ê êᵀ Σ_B / (σ_n² + σ²) — but in O(1) numbers: along a smooth path K_B
 reaches cond ~1e9, so |C| ~ |Q| ~ 1e8, and the (α, C) recursion accumulates round-off until
-k_Bᵀ C k_B exceeds the true (tiny) posterior variance and the updates diverge (measured: NaN
-after ~4000 samples at 500 Hz). In these coordinates the paper's removal correction of α and C
-(φ(b_i) replaced by its projection onto the rest) is exactly marginalisation: drop row and
-column i of m_B and Σ_B; Q gets the rank-one downdate Q_rr − Q_ri Q_ir / Q_ii.
+k_Bᵀ C k_B exceeds the true (tiny) posterior variance and the updates diverge (measured on the
+figure eight with ε_tol = 1e-3, σ_n² = 1e-4: NaN after ~4000 samples). In these coordinates the
+paper's removal correction of α and C (φ(b_i) replaced by its projection onto the rest) is
+exactly marginalisation: drop row and column i of m_B and Σ_B; Q gets the rank-one downdate
+Q_rr − Q_ri Q_ir / Q_ii.
 
 **One basis for all D outputs.** The seed uses one GP per task-space axis. With a Gaussian
 likelihood whose noise σ_n² and kernel are shared by the axes, r — and hence every update of C and
@@ -35,11 +36,12 @@ scores a point by the norm of its α row over all outputs, so the basis stays co
 
 Numerical guards: an add raises ‖Q‖ by ‖w‖²/γ with w = [ê; −1]; when that exceeds
 ``Q_GROWTH_MAX`` / k(θ, θ), γ is at the level of the round-off of k_Bᵀ Q k_B (≈ eps·cond K_B) — a
-γ ≤ 0 from round-off included — and θ takes the projected update instead. This keeps
-cond(K_B) ≲ 1e8, so Q stays accurate to ~1e-8 without ever re-inverting K_B, and it makes
-near-duplicate inputs harmless; in effect ε_tol has a floor of 1e-6·k(θ, θ). σ² is clamped to its
-analytic range [γ, k(θ, θ)]. Rank-one updates u uᵀ are exactly symmetric in floating point, so no
-re-symmetrisation is needed.
+γ ≤ 0 from round-off included — and θ takes the projected update instead. This bounds
+cond(K_B) by about m²·Q_GROWTH_MAX (measured ≤ 1e8 on the figure eight), so Q stays accurate
+without ever re-inverting K_B, and it makes near-duplicate inputs harmless; in effect ε_tol has a
+floor of 1e-6·k(θ, θ). σ² is clamped to its analytic range [γ, k(θ, θ)]. Symmetric updates are
+written as u uᵀ with u scaled by 1/√(·), exactly symmetric in floating point, so Σ_B and Q never
+need re-symmetrising.
 
 Arrays live in preallocated buffers of capacity ``max_size + 1``, so the 500 Hz update allocates
 only a few small temporaries; a removed point is overwritten by the last one.
@@ -256,7 +258,8 @@ class SparseOnlineGP:
         q = (x - mean) / denom
         if m and (gamma <= self.eps_tol or (1.0 + e_hat @ e_hat) > Q_GROWTH_MAX / kxx * gamma):
             M += v[:, None] * q
-            S -= (v / denom)[:, None] * v
+            u = v * (1.0 / math.sqrt(denom))
+            S -= u[:, None] * u
             return
         self._add(theta, e_hat, gamma, np.append(v, s2), mean, q, denom)
         if self.max_size is not None and self._m > self.max_size:
@@ -288,9 +291,10 @@ class SparseOnlineGP:
         Q[m, :m1] = 0.0
         Q[:m, m] = 0.0
         M[:m1] += u[:, None] * q
-        S[:m1, :m1] -= (u / denom)[:, None] * u
-        w = np.append(e_hat, -1.0)
-        Q[:m1, :m1] += (w / gamma)[:, None] * w
+        u = u * (1.0 / math.sqrt(denom))
+        S[:m1, :m1] -= u[:, None] * u
+        w = np.append(e_hat, -1.0) * (1.0 / math.sqrt(gamma))
+        Q[:m1, :m1] += w[:, None] * w
         self._m = m1
 
     def _remove_lowest_score(self) -> None:
@@ -300,8 +304,8 @@ class SparseOnlineGP:
         alpha = Q @ self._M[:m]
         q_diag = np.diag(Q)
         i = int(np.argmin(np.einsum("ij,ij->i", alpha, alpha) / (q_diag * q_diag)))
-        q_col = Q[:, i].copy()
-        Q -= np.outer(q_col / q_col[i], q_col)
+        q_col = Q[:, i] * (1.0 / math.sqrt(Q[i, i]))
+        Q -= q_col[:, None] * q_col
         last = m - 1
         if i != last:
             self._B[i] = self._B[last]
