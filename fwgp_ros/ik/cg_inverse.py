@@ -288,6 +288,8 @@ class CGInverse:
         tol2 = self.tol**2
         while obj.evals < self.max_evals:
             (a_lo, p_lo, g_lo), (a_hi, p_hi, g_hi) = lo, hi
+            if abs(a_hi - a_lo) <= 1e-12 * max(a_lo, a_hi):
+                break  # the bracket has collapsed: no smaller step is left to try
             a = _cubic_min(a_lo, p_lo.f, g_lo, a_hi, p_hi.f, g_hi)
             trial = self._trial(obj, p, d, a, a_max)
             gd = float(trial.g @ d)
@@ -296,7 +298,7 @@ class CGInverse:
             if trial.f > p.f + C1 * a * gd0 or trial.f >= p_lo.f:
                 hi = (a, trial, gd)
                 continue
-            if abs(gd) <= -C2 * gd0 or trial.rr <= tol2 or abs(a_hi - a_lo) <= 1e-12 * a_lo:
+            if abs(gd) <= -C2 * gd0 or trial.rr <= tol2:
                 return _Step(trial, a, False)
             if gd * (a_hi - a_lo) >= 0.0:
                 hi = lo
