@@ -27,7 +27,8 @@
 /**/ik_optimizer:
   ros__parameters:
     regularization: 1.0e-5
-    max_evals: 50
+    max_evals: 20
+    variance_penalty: 1.0e-3
 /**/torque_controller:
   ros__parameters:
     kp: [900.0, 900.0, 900.0, 900.0, 900.0, 900.0, 900.0]

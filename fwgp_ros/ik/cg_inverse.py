@@ -51,7 +51,11 @@ C2 = 0.1
 
 
 class ForwardModel(Protocol):
-    """x = g(θ): returns the task-space position (p,) and its Jacobian (p×n) at θ (n,)."""
+    """x = g(θ): returns the task-space position (p,) and its Jacobian (p×n) at θ (n,).
+
+    A model may append ``penalties`` residuals after the p task components (see
+    :meth:`CGInverse.solve`): their target is 0; their squares add to F, not to the residual.
+    """
 
     def __call__(self, theta: FloatArray, /) -> tuple[FloatArray, FloatArray]: ...
 
@@ -78,12 +82,17 @@ class IKResult:
 
 @dataclass(slots=True)
 class _Point:
-    """θ with everything one evaluation gave: F, ∇F, ‖r‖², J."""
+    """θ with everything one evaluation gave: F, ∇F, ‖r‖² (task part; with penalties), J.
+
+    The stopping tests use ``rr_all``: with a penalty CG minimises all of F, since stopping
+    as soon as the mean alone hits the target would ignore the penalty's pull.
+    """
 
     theta: FloatArray
     f: float
     g: FloatArray
     rr: float
+    rr_all: float
     J: FloatArray
 
 
@@ -109,14 +118,17 @@ class _Objective:
         return self.point(theta, x, J)
 
     def point(self, theta: FloatArray, x: FloatArray, J: FloatArray) -> _Point:
-        r = self.x_d - x
+        r = -x
+        p = self.x_d.shape[0]
+        r[:p] += self.x_d
         dt = theta - self.rest
-        rr = float(r @ r)
-        f = rr + 0.5 * self.lam * float(dt @ dt)
+        rr = float(r[:p] @ r[:p])
+        rr_all = float(r @ r)
+        f = rr_all + 0.5 * self.lam * float(dt @ dt)
         g = self.lam * dt - 2.0 * (r @ J)
         if not math.isfinite(f):  # a model failure is just a very bad point
-            return _Point(theta, math.inf, g, math.inf, J)
-        return _Point(theta, f, g, rr, J)
+            return _Point(theta, math.inf, g, math.inf, math.inf, J)
+        return _Point(theta, f, g, rr, rr_all, J)
 
 
 class CGInverse:
@@ -154,9 +166,16 @@ class CGInverse:
         self.gtol = float(gtol)
 
     def solve(
-        self, model: ForwardModel, x_desired: ArrayLike, theta_current: ArrayLike
+        self,
+        model: ForwardModel,
+        x_desired: ArrayLike,
+        theta_current: ArrayLike,
+        penalties: int = 0,
     ) -> IKResult:
-        """Minimise F from θ_current (clipped into the limits); never leaves them, never NaN."""
+        """Minimise F from θ_current (clipped into the limits); never leaves them, never NaN.
+
+        ``penalties``: how many penalty residuals the model appends to x (e.g. √β·σ(θ)).
+        """
         n = self._lo.shape[0]
         x_d = np.asarray(x_desired, dtype=float)
         if x_d.ndim != 1 or x_d.size == 0:
@@ -164,10 +183,10 @@ class CGInverse:
         x_d = check_vector("x_desired", x_d, x_d.shape[0])
         theta0 = np.clip(check_vector("theta_current", theta_current, n), self._lo, self._hi)
         x, J = model(theta0)
-        if np.shape(x) != x_d.shape or np.shape(J) != (x_d.shape[0], n):
+        q = x_d.shape[0] + int(penalties)
+        if np.shape(x) != (q,) or np.shape(J) != (q, n):
             raise ValueError(
-                f"model returned x {np.shape(x)}, J {np.shape(J)}; expected {x_d.shape}, "
-                f"({x_d.shape[0]}, {n})"
+                f"model returned x {np.shape(x)}, J {np.shape(J)}; expected ({q},), ({q}, {n})"
             )
         obj = _Objective(model, x_d, self._rest, self.lam)
         obj.evals = 1
@@ -186,7 +205,7 @@ class CGInverse:
         iterations, since_restart = 0, 0
         converged = False
         while True:
-            if p.rr <= tol2 or gg <= gtol2:
+            if p.rr_all <= tol2 or gg <= gtol2:
                 converged = True
                 break
             if obj.evals >= self.max_evals:
@@ -261,7 +280,7 @@ class CGInverse:
                 trial.f = math.inf
             if trial.f > p.f + C1 * a * gd0 or (prev is not p and trial.f >= prev.f):
                 return self._zoom(obj, p, d, gd0, (prev_a, prev, prev_gd), (a, trial, gd), a_max)
-            if abs(gd) <= -C2 * gd0 or trial.rr <= tol2 or a >= a_max:
+            if abs(gd) <= -C2 * gd0 or trial.rr_all <= tol2 or a >= a_max:
                 return _Step(trial, a, a >= a_max)
             if gd >= 0.0:
                 return self._zoom(obj, p, d, gd0, (a, trial, gd), (prev_a, prev, prev_gd), a_max)
@@ -298,7 +317,7 @@ class CGInverse:
             if trial.f > p.f + C1 * a * gd0 or trial.f >= p_lo.f:
                 hi = (a, trial, gd)
                 continue
-            if abs(gd) <= -C2 * gd0 or trial.rr <= tol2:
+            if abs(gd) <= -C2 * gd0 or trial.rr_all <= tol2:
                 return _Step(trial, a, False)
             if gd * (a_hi - a_lo) >= 0.0:
                 hi = lo

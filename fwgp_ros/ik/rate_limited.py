@@ -43,14 +43,16 @@ class RateLimitedIK:
             self.target = np.array(q, dtype=float)
         return self.target
 
-    def step(self, model: ForwardModel, x_desired: FloatArray, q: FloatArray) -> IKResult:
+    def step(
+        self, model: ForwardModel, x_desired: FloatArray, q: FloatArray, penalties: int = 0
+    ) -> IKResult:
         """Invert ``model`` at ``x_desired`` from the current joints ``q``; move the target."""
-        result = self.solver.solve(model, x_desired, q)
+        result = self.solver.solve(model, x_desired, q, penalties)
         stuck = np.max(np.abs(result.theta - q), initial=0.0) < 1e-9
         if stuck and result.residual > self.restart_residual and self.restart_sigma > 0:
             self.restarts += 1
             start = q + self.rng.normal(0.0, self.restart_sigma, q.shape)
-            retry = self.solver.solve(model, x_desired, start)
+            retry = self.solver.solve(model, x_desired, start, penalties)
             result = IKResult(retry.theta, result.n_evals + retry.n_evals, retry.residual,
                               retry.converged, result.iterations + retry.iterations)
         start = self.hold(q)

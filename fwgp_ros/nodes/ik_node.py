@@ -15,8 +15,9 @@ from geometry_msgs.msg import PointStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from fwgp_ros.ik.cg_inverse import CGInverse
+from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel
 from fwgp_ros.ik.rate_limited import RateLimitedIK
+from fwgp_ros.ik.variance_penalty import VariancePenalized
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER, THETA_REST
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.ros import qos
@@ -39,8 +40,10 @@ MAX_JOINT_SPEED = [1.571, 1.047, 2.094, 2.094, 4.189, 4.189, 1.047]  # rad/s (Op
 
 PARAMS = (
     Param("regularization", 1e-5, "λ of the rest-posture term", (non_negative,)),
+    Param("variance_penalty", 1e-3, "β of the GP-variance term (0: the paper's F exactly)",
+          (non_negative,)),
     Param("theta_rest", THETA_REST.tolist(), "rest posture [rad]", (length(7), all_finite)),
-    Param("max_evals", 50, "evaluation budget of one inversion", (positive,)),
+    Param("max_evals", 20, "evaluation budget of one inversion", (positive,)),
     Param("tolerance", 5e-5, "residual [m] at which an inversion stops", (positive,)),
     Param("limit_margin", 0.02, "distance [rad] kept from every joint limit", (non_negative,)),
     Param("max_joint_speed", MAX_JOINT_SPEED, "rate limit [rad/s] of the published target",
@@ -71,6 +74,9 @@ class IkOptimizerNode(PeriodicNode):
                                 p["restart_residual"], p["restart_sigma"], p["seed"])
         self.decoder = JointStateDecoder(JOINT_NAMES)
         self.model: SparseOnlineGP | None = None
+        self.beta = p["variance_penalty"]
+        self.penalties = int(self.beta > 0)
+        self.forward: ForwardModel | None = None
         self.model_received = -np.inf
         self.q: np.ndarray | None = None
         self.state_stamp = -np.inf
@@ -124,6 +130,8 @@ class IkOptimizerNode(PeriodicNode):
     def on_model(self, msg: Float64MultiArray) -> None:
         try:
             self.model = msg_to_model(msg, 7, 3)
+            self.forward = (VariancePenalized(self.model, self.beta) if self.penalties
+                            else self.model.mean_and_jacobian)
         except LayoutError as exc:
             self.counts["bad_models"] += 1
             self.get_logger().error(f"ignored fwgp/model: {exc}; keeping the last good model",
@@ -137,13 +145,14 @@ class IkOptimizerNode(PeriodicNode):
         if self.lockstep and self.solved_stamp == self.state_stamp:
             return
         stale = self.now() - self.desired_received > self.p["desired_timeout"]
-        if self.model is None or self.model.size == 0 or self.desired is None or stale:
+        if self.forward is None or self.model is None or self.model.size == 0 \
+                or self.desired is None or stale:
             self.counts["hold_ticks"] += 1
             target = self.ik.hold(self.q)
             stamp = max(self.state_stamp, self.desired_stamp)
         else:
             started = time.perf_counter()
-            result = self.ik.step(self.model.mean_and_jacobian, self.desired, self.q)
+            result = self.ik.step(self.forward, self.desired, self.q, self.penalties)
             self.solve_times.append(time.perf_counter() - started)
             self.evals.append(result.n_evals)
             self.counts["solves"] += 1

@@ -1,0 +1,1 @@
+"""Headless experiments: the nodes' core objects composed in one process, no middleware."""
