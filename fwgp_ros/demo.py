@@ -86,7 +86,7 @@ def summarize(monitor: Monitor, duration: float) -> None:
         print("summary: no tracking data received")
         return
     t0 = t[0]
-    for at in (20.0, 60.0, duration):
+    for at in sorted({20.0, 60.0, duration}):
         if at <= monitor.elapsed() + 1e-6:
             print(f"RMSE over [{at - 5:.0f}, {at:.0f}) s: "
                   f"{1e3 * window_rmse(t - t0, err, at - 5, at):.2f} mm")

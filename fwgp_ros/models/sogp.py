@@ -120,6 +120,7 @@ class SparseOnlineGP:
         self._allocate(32 if self.max_size is None else self.max_size + 1)
         self._m = 0
         self.n_seen = 0
+        self.n_added = 0  # points that ever entered the basis (not saved: a run statistic)
         self._invalidate()
 
     def _allocate(self, capacity: int) -> None:
@@ -296,6 +297,7 @@ class SparseOnlineGP:
         w = np.append(e_hat, -1.0) * (1.0 / math.sqrt(gamma))
         Q[:m1, :m1] += w[:, None] * w
         self._m = m1
+        self.n_added += 1
 
     def _remove_lowest_score(self) -> None:
         """Drop the basis point with the lowest ‖α_i‖/Q_ii (marginalise it out of m_B, Σ_B)."""

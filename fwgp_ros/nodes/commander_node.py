@@ -14,12 +14,13 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from fwgp_ros.ros import qos
-from fwgp_ros.ros.messages import from_stamp, point_stamped
+from fwgp_ros.ros.messages import from_stamp, point_stamped, to_stamp
 from fwgp_ros.ros.params import (
     Param,
     all_finite,
     declare,
     length,
+    non_negative,
     one_of,
     positive,
 )
@@ -49,6 +50,9 @@ PARAMS = (
     Param("max_speed", _D.max_speed, "peak speed [m/s] of a move onto a path", (positive,)),
     Param("workspace_radius", _D.workspace_radius, "reject paths beyond this distance [m]",
           (positive,)),
+    Param("lookahead", 0.002, "s ahead of now each desired point is published for (one period:"
+          " the IK's target is then ready when the state it is meant for arrives)",
+          (non_negative,)),
     Param("frame_id", "wam_base", "frame of the desired points"),
 )
 
@@ -58,6 +62,7 @@ class TrajectoryCommanderNode(PeriodicNode):
         super().__init__("trajectory_commander")
         p = declare(self, PARAMS)
         self.frame_id = p["frame_id"]
+        self.lookahead = p["lookahead"]
         self.initial_command = p["initial_command"]
         self.defaults = ShapeDefaults(
             center=tuple(p["center"]), size=tuple(p["size"]), plane=p["plane"],
@@ -132,9 +137,8 @@ class TrajectoryCommanderNode(PeriodicNode):
     def tick(self) -> None:
         if self.core is None:
             return
-        stamp = self.stamp()
-        self.pub_desired.publish(
-            point_stamped(stamp, self.frame_id, self.core.position(from_stamp(stamp))))
+        t = from_stamp(self.stamp()) + self.lookahead
+        self.pub_desired.publish(point_stamped(to_stamp(t), self.frame_id, self.core.position(t)))
 
     def node_diagnostics(
         self, loop: dict[str, float]

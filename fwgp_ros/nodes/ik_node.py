@@ -84,6 +84,7 @@ class IkOptimizerNode(PeriodicNode):
         self.desired_stamp = -np.inf
         self.desired_received = -np.inf
         self.solved_stamp = -np.inf
+        self.used_desired = -np.inf
         self.solve_times: list[float] = []
         self.evals: list[int] = []
         self.residual = float("nan")
@@ -109,7 +110,7 @@ class IkOptimizerNode(PeriodicNode):
         if stamp <= self.state_stamp:
             return
         self.q, self.state_stamp = q, stamp
-        if self.desired_stamp >= stamp:
+        if self.ready():
             self.trigger()
 
     def on_desired(self, msg: PointStamped) -> None:
@@ -124,8 +125,14 @@ class IkOptimizerNode(PeriodicNode):
             return
         self.desired, self.desired_stamp = x, stamp
         self.desired_received = self.now()
-        if stamp >= self.state_stamp > -np.inf:
+        if self.ready():
             self.trigger()
+
+    def ready(self) -> bool:
+        """Lockstep: a state not solved from yet, and a desired point not used yet, for then
+        or later (with the commander's lookahead: the next period)."""
+        return (self.state_stamp > self.solved_stamp and self.desired_stamp > self.used_desired
+                and self.desired_stamp >= self.state_stamp)
 
     def on_model(self, msg: Float64MultiArray) -> None:
         try:
@@ -161,7 +168,7 @@ class IkOptimizerNode(PeriodicNode):
             target = self.ik.hold(self.q)
             stamp = self.desired_stamp
         self.pub.publish(joint_state(to_stamp(stamp), JOINT_NAMES, target))
-        self.solved_stamp = self.state_stamp
+        self.solved_stamp, self.used_desired = self.state_stamp, self.desired_stamp
 
     def node_diagnostics(
         self, loop: dict[str, float]

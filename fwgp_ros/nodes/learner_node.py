@@ -183,7 +183,8 @@ class ForwardModelLearnerNode(PeriodicNode):
         times = np.array(self.update_times or [0.0]) * 1e6
         self.update_times = []
         figures: dict[str, float | int | str] = {
-            "basis_size": self.gp.size, "samples_seen": self.gp.n_seen,
+            "basis_size": self.gp.size, "basis_added": self.gp.n_added,
+            "samples_seen": self.gp.n_seen,
             "update_p50_us": float(np.percentile(times, 50)),
             "update_p99_us": float(np.percentile(times, 99)),
             **self.counts, **{f"pairs_dropped_{k}": v for k, v in self.pairer.dropped.items()},
