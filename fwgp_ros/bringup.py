@@ -121,12 +121,13 @@ class Pipeline:
             self.out.write(prefix + line)
             self.out.flush()
 
+    def exited(self) -> dict[str, int]:
+        """Return codes of the nodes that have exited."""
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+
     def dead(self) -> tuple[str, int] | None:
         """(name, return code) of the first node that has exited, if any."""
-        for name, proc in self.procs.items():
-            if proc.poll() is not None:
-                return name, proc.returncode
-        return None
+        return next(iter(self.exited().items()), None)
 
     def stop(self, timeout: float = 5.0) -> None:
         """SIGTERM every live node, SIGKILL what is still there after ``timeout`` seconds."""

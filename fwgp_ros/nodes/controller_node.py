@@ -89,8 +89,9 @@ class TorqueControllerNode(PeriodicNode):
             return  # an old or repeated state carries nothing new
         self.q, self.qd, self.state_stamp = q, qd, stamp
         self.state_received = self.now()
-        if self.reference.stamp is not None and self.reference.stamp >= stamp:
-            self.trigger()
+        commanded = self.reference.stamp is not None and self.reference.stamp >= stamp
+        if commanded or self.command_stale(self.state_received):
+            self.trigger()  # lockstep: nothing to wait for while holding
 
     def on_command(self, msg: JointState) -> None:
         try:
@@ -105,6 +106,9 @@ class TorqueControllerNode(PeriodicNode):
             if self.state_stamp is not None and stamp >= self.state_stamp:
                 self.trigger()
 
+    def command_stale(self, now: float) -> bool:
+        return now - self.command_received > self.p["command_timeout"]
+
     def tick(self) -> None:
         now = self.now()
         if self.state_stamp is None or now - self.state_received > self.p["state_timeout"]:
@@ -115,7 +119,7 @@ class TorqueControllerNode(PeriodicNode):
             return
         if self.lockstep and self.commanded_stamp == self.state_stamp:
             return  # one command per state, or the simulator would step on a stale one
-        if now - self.command_received > self.p["command_timeout"]:
+        if self.command_stale(now):
             if self.hold_posture is None:
                 self.hold_posture = self.q.copy()
                 self.counts["holds"] += 1

@@ -1,0 +1,142 @@
+"""The closed loop as separate processes, sim in lockstep (results independent of CPU speed)."""
+
+from __future__ import annotations
+
+import json
+import signal
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from fwgp_ros.bringup import Pipeline, load_pipeline
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
+from fwgp_ros.metrics import tracking_errors, window_rmse
+from fwgp_ros.ros.messages import from_stamp
+from sim_bridge.mjcf import TORQUE_LIMITS
+
+ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+EIGHT_PERIOD = 10.0  # s, config/figure_eight.yaml
+RMSE_BOUND = 0.015  # m over the last eight of 30 s; measured 2–6 mm (README, "Tests")
+
+
+class Recorder:
+    """What the test sees of the running pipeline."""
+
+    def __init__(self, probe) -> None:  # type: ignore[no-untyped-def]
+        self.desired: list[tuple[float, ...]] = []
+        self.actual: list[tuple[float, ...]] = []
+        self.q: list[list[float]] = []
+        self.effort: list[list[float]] = []
+        self.commands: list[list[float]] = []
+        self.status: list[dict] = []  # type: ignore[type-arg]
+        self.learner: list[dict[str, str]] = []
+        node = probe.node
+        node.create_subscription(PointStamped, "task_space/desired",
+                                 lambda m: self.desired.append(_row(m)), ALL)
+        node.create_subscription(PointStamped, "task_space/end_effector",
+                                 lambda m: self.actual.append(_row(m)), ALL)
+        node.create_subscription(JointState, "joint_states", self.on_state, ALL)
+        node.create_subscription(Float64MultiArray, "effort_controller/commands",
+                                 lambda m: self.commands.append(list(m.data)), ALL)
+        node.create_subscription(String, "trajectory/status",
+                                 lambda m: self.status.append(json.loads(m.data)), LATCHED)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diag, 100)
+        self.command_pub = node.create_publisher(String, "trajectory/command", 10)
+
+    def on_state(self, msg: JointState) -> None:
+        self.q.append(list(msg.position))
+        self.effort.append(list(msg.effort))
+
+    def on_diag(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if "forward_model_learner" in status.name:
+                self.learner.append({kv.key: kv.value for kv in status.values})
+
+    def sim_time(self) -> float:
+        return self.actual[-1][0] if self.actual else 0.0
+
+    def errors(self) -> tuple[np.ndarray, np.ndarray]:
+        d, a = np.array(self.desired), np.array(self.actual)
+        return tracking_errors(d[:, 0], d[:, 1:], a[:, 0], a[:, 1:])
+
+
+def _row(msg: PointStamped) -> tuple[float, ...]:
+    return from_stamp(msg.header.stamp), msg.point.x, msg.point.y, msg.point.z
+
+
+@pytest.fixture
+def pipeline(ros_env: dict[str, str]) -> Iterator[Pipeline]:
+    specs = load_pipeline("figure_eight", lockstep=True)
+    with open("/dev/null", "w") as sink, Pipeline(specs, env=ros_env, out=sink) as running:
+        yield running
+
+
+def run_until(  # type: ignore[no-untyped-def]
+    probe, rec: Recorder, pipeline: Pipeline, sim_time: float, killed: tuple[str, ...] = ()
+) -> None:
+    def died() -> dict[str, int]:
+        return {n: c for n, c in pipeline.exited().items() if n not in killed}
+
+    reached = probe.spin_until(lambda: rec.sim_time() >= sim_time or bool(died()), 400)
+    assert not died(), f"nodes died: {died()}"
+    assert reached, f"lockstep reached only {rec.sim_time():.2f} s of {sim_time} s"
+
+
+def test_learns_the_figure_eight_then_switches_to_the_star(probe, pipeline) -> None:
+    rec = Recorder(probe)
+    run_until(probe, rec, pipeline, 30.0)
+    t, err = rec.errors()
+    last_eight = window_rmse(t, err, 30.0 - EIGHT_PERIOD, 30.0)
+    print(f"RMSE over the last eight of 30 s: {1e3 * last_eight:.2f} mm")
+    assert last_eight < RMSE_BOUND
+    basis = int(rec.learner[-1]["basis_size"])
+    assert 5 <= basis <= 40
+    added_before = int(rec.learner[-1]["basis_added"])
+
+    rec.command_pub.publish(String(data="{shape: star}"))
+    switch = rec.sim_time()
+    run_until(probe, rec, pipeline, switch + 12.0)
+    assert rec.status[-1]["state"] == "accepted" and rec.status[-1]["active"]["shape"] == "star"
+    d = np.array(rec.desired)
+    steps = np.linalg.norm(np.diff(d[:, 1:], axis=0), axis=1)
+    # Neither path moves more than 0.42 m/s (0.84 mm per period); a blend adds its crossfade.
+    assert steps.max() < 1.2e-3
+    assert int(rec.learner[-1]["basis_added"]) > added_before, "the star added no basis point"
+
+    q = np.array(rec.q)
+    assert np.all(q >= JOINT_LOWER) and np.all(q <= JOINT_UPPER)
+    limits = np.array(TORQUE_LIMITS) + 1e-9
+    assert np.all(np.abs(np.array(rec.effort)) <= limits)
+    assert np.all(np.abs(np.array(rec.commands)) <= limits)
+
+
+def test_bad_command_is_rejected_and_killing_the_ik_makes_the_arm_hold(probe, pipeline) -> None:
+    rec = Recorder(probe)
+    run_until(probe, rec, pipeline, 3.0)
+    rec.command_pub.publish(String(data="{shape: spiral, turns: 3}"))
+    assert probe.spin_until(lambda: rec.status and rec.status[-1]["state"] == "rejected", 10)
+    assert "unknown shape" in rec.status[-1]["reason"]
+    assert rec.status[-1]["active"]["shape"] == "figure_eight"  # the motion goes on
+    moving_from = rec.sim_time()
+    run_until(probe, rec, pipeline, moving_from + 1.0)
+    d = np.array(rec.desired)
+    assert np.ptp(d[d[:, 0] > moving_from, 1:], axis=0).max() > 0.05
+
+    pipeline.procs["ik_optimizer"].send_signal(signal.SIGKILL)
+    killed = rec.sim_time()
+    run_until(probe, rec, pipeline, killed + 1.0, killed=("ik_optimizer",))
+    a = np.array(rec.actual)
+    after = a[a[:, 0] >= killed + 0.5]
+    speed = np.linalg.norm(np.diff(after[:, 1:], axis=0), axis=1) / np.diff(after[:, 0])
+    print(f"end-effector speed 0.5–1 s after killing the IK: max {1e3 * speed.max():.3f} mm/s")
+    assert speed.max() < 1e-3
+    limits = np.array(TORQUE_LIMITS) + 1e-9
+    assert np.all(np.abs(np.array(rec.effort)) <= limits)
