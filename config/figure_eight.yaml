@@ -33,3 +33,11 @@
   ros__parameters:
     kp: [900.0, 900.0, 900.0, 900.0, 900.0, 900.0, 900.0]
     kd: [60.0, 60.0, 60.0, 60.0, 60.0, 60.0, 60.0]
+/**/mcap_recorder:
+  ros__parameters:
+    # `topics` unset: every topic of the namespace, plus /clock and /diagnostics.
+    output: ""  # bag folder; "" = fwgp_bag_<date>-<time> in the working directory
+    compression: zstd
+    chunk_size: 65536  # bytes; a SIGKILL loses at most the chunk being filled (~60 ms here)
+    queue_depth: 1000  # per topic: 500 Hz x 2 s of stall
+    rate_hz: 100.0

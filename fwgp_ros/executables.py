@@ -9,6 +9,11 @@ EXECUTABLES: dict[str, str] = {
     "trajectory_commander": "fwgp_ros.nodes.commander_node",
     "fwgp_bringup": "fwgp_ros.bringup",
     "fwgp_demo": "fwgp_ros.demo",
+    "mcap_recorder": "fwgp_ros.nodes.recorder_node",
+    "bag_replay": "fwgp_ros.nodes.replay_node",
+    "bag_recover": "fwgp_ros.bag.recovery",
+    "fwgp_learn_offline": "fwgp_ros.experiments.learn_offline",
+    "fwgp_report": "fwgp_ros.experiments.report",
 }
 
 

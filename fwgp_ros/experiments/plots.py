@@ -1,0 +1,142 @@
+"""The report's PNG plots, after the paper's figures.
+
+- ``path_<label>.png``: desired vs actual path in the trajectory's plane during the first and
+  the last trajectory cycle (Fig. 2(a)/(b), Fig. 3);
+- ``rmse_over_time.png``: RMSE per window, one line per method;
+- ``basis_size.png``: the GP's basis size over time;
+- ``ik_solve_time.png``: histogram of the IK's per-window median and p99 solve times;
+- ``rmse_bars.png``: RMSE per method at fixed times and at the end (Fig. 2(c)).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from fwgp_ros.experiments.run_data import RunData  # noqa: E402
+
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def plane_axes(run: RunData) -> tuple[int, int]:
+    """The two axes of the trajectory's plane: its ``plane`` if known, else the two along which
+    the desired path varies most."""
+    plane = str(run.trajectory.get("plane", ""))
+    if len(plane) == 2 and all(c in AXES for c in plane) and plane[0] != plane[1]:
+        return AXES[plane[0]], AXES[plane[1]]
+    spread = np.ptp(run.desired[:, 1:], axis=0)
+    first, second = sorted(np.argsort(spread)[-2:])
+    return int(first), int(second)
+
+
+def _path(run: RunData, metrics: dict[str, Any], out: Path) -> str:
+    a, b = plane_axes(run)
+    period = float(metrics.get("cycle_period_s") or run.duration / 2 or 1.0)
+    end = run.duration
+    spans = [("first cycle", 0.0, min(period, end)), ("last cycle", max(0.0, end - period), end)]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 5))
+    for ax, (title, start, stop) in zip(axes, spans):
+        d = run.desired[(run.desired[:, 0] >= start) & (run.desired[:, 0] <= stop)]
+        x = run.actual[(run.actual[:, 0] >= start) & (run.actual[:, 0] <= stop)]
+        ax.plot(d[:, 1 + a], d[:, 1 + b], "k--", lw=1.2, label="desired")
+        ax.plot(x[:, 1 + a], x[:, 1 + b], "C3", lw=1.0, label="actual")
+        ax.set_title(f"{run.label}: {title} ({start:.0f}–{stop:.0f} s)")
+        ax.set_xlabel(f"{'xyz'[a]} [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel(f"{'xyz'[b]} [m]")
+    axes[0].legend(loc="best")
+    name = f"path_{_safe(run.label)}.png"
+    _save(fig, out / name)
+    return name
+
+
+def _rmse_over_time(metrics: dict[str, dict[str, Any]], out: Path) -> str:
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for label, m in metrics.items():
+        w = m["windows"]
+        if w:
+            ax.plot([x["end"] for x in w], [x["rmse_mm"] for x in w], "o-", ms=3, label=label)
+    ax.set_yscale("log")
+    ax.set_xlabel("time [s] (end of window)")
+    ax.set_ylabel("RMSE of the window [mm]")
+    ax.set_title("Tracking error over time")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    _save(fig, out / "rmse_over_time.png")
+    return "rmse_over_time.png"
+
+
+def _basis(runs: list[RunData], out: Path) -> str:
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for run in runs:
+        if len(run.basis):
+            ax.step(run.basis[:, 0], run.basis[:, 1], where="post", label=run.label)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("basis size m")
+    ax.set_title("Sparse GP basis size (fwgp/model)")
+    ax.grid(alpha=0.3)
+    if any(len(r.basis) for r in runs):
+        ax.legend()
+    _save(fig, out / "basis_size.png")
+    return "basis_size.png"
+
+
+def _ik_hist(metrics: dict[str, dict[str, Any]], out: Path) -> str:
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    values = [v for m in metrics.values() for v in m["ik_solve_time"].get("p99_ms", [])]
+    values += [v for m in metrics.values() for v in m["ik_solve_time"].get("p50_ms", [])]
+    bins = np.linspace(0.0, max(values), 30) if values else 10
+    for i, (label, m) in enumerate(metrics.items()):
+        ik = m["ik_solve_time"]
+        if ik:
+            ax.hist(ik["p50_ms"], bins=bins, alpha=0.6, color=f"C{i}", label=f"{label}: median")
+            ax.hist(ik["p99_ms"], bins=bins, histtype="step", color=f"C{i}", lw=1.5,
+                    label=f"{label}: p99")
+    ax.set_xlabel("IK solve time per diagnostics window [ms]")
+    ax.set_ylabel("windows")
+    ax.set_title("IK solve time (per-window median and 99th percentile)")
+    if values:
+        ax.legend()
+    _save(fig, out / "ik_solve_time.png")
+    return "ik_solve_time.png"
+
+
+def _bars(metrics: dict[str, dict[str, Any]], out: Path) -> str:
+    times = sorted({k for m in metrics.values() for k in m["rmse_at_mm"] if k != "final"},
+                   key=float) + ["final"]
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    width = 0.8 / max(len(metrics), 1)
+    for i, (label, m) in enumerate(metrics.items()):
+        heights = [m["rmse_at_mm"].get(t, np.nan) for t in times]
+        ax.bar(np.arange(len(times)) + i * width, heights, width, label=label)
+    ax.set_xticks(np.arange(len(times)) + 0.4 - width / 2)
+    ax.set_xticklabels([t if t == "final" else f"{t} s" for t in times])
+    ax.set_ylabel("RMSE of the window ending then [mm]")
+    ax.set_title("RMSE per method")
+    ax.legend()
+    _save(fig, out / "rmse_bars.png")
+    return "rmse_bars.png"
+
+
+def write_plots(runs: list[RunData], metrics: dict[str, dict[str, Any]], out: Path) -> list[str]:
+    """Write every plot into ``out``; return the file names."""
+    names = [_path(run, metrics[run.label], out) for run in runs]
+    return [*names, _rmse_over_time(metrics, out), _basis(runs, out), _ik_hist(metrics, out),
+            _bars(metrics, out)]
+
+
+def _save(fig: Any, path: Path) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _safe(label: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in label)
