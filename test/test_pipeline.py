@@ -106,9 +106,9 @@ def test_learns_the_figure_eight_then_switches_to_the_star(probe, pipeline) -> N
     run_until(probe, rec, pipeline, switch + 12.0)
     assert rec.status[-1]["state"] == "accepted" and rec.status[-1]["active"]["shape"] == "star"
     d = np.array(rec.desired)
-    steps = np.linalg.norm(np.diff(d[:, 1:], axis=0), axis=1)
-    # Neither path moves more than 0.42 m/s (0.84 mm per period); a blend adds its crossfade.
-    assert steps.max() < 1.2e-3
+    speed = np.linalg.norm(np.diff(d[:, 1:], axis=0), axis=1) / np.diff(d[:, 0])
+    # Neither path moves faster than 0.42 m/s; a blend adds at most its crossfade.
+    assert speed.max() < 0.6
     assert int(rec.learner[-1]["basis_added"]) > added_before, "the star added no basis point"
 
     q = np.array(rec.q)

@@ -16,10 +16,10 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")  # files only, no display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from fwgp_ros.experiments.run_data import RunData  # noqa: E402
+from fwgp_ros.experiments.run_data import RunData
 
 AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -109,8 +109,8 @@ def _ik_hist(metrics: dict[str, dict[str, Any]], out: Path) -> str:
 
 
 def _bars(metrics: dict[str, dict[str, Any]], out: Path) -> str:
-    times = sorted({k for m in metrics.values() for k in m["rmse_at_mm"] if k != "final"},
-                   key=float) + ["final"]
+    times = [*sorted({k for m in metrics.values() for k in m["rmse_at_mm"] if k != "final"},
+                     key=float), "final"]
     fig, ax = plt.subplots(figsize=(8, 4.5))
     width = 0.8 / max(len(metrics), 1)
     for i, (label, m) in enumerate(metrics.items()):

@@ -35,7 +35,7 @@ def errors(run: RunData) -> tuple[np.ndarray, np.ndarray]:
 
 def windows(t: np.ndarray, err: np.ndarray, length: float) -> list[dict[str, float]]:
     """RMSE [mm] of each full window [k·length, (k+1)·length) of the run."""
-    n = int(math.floor((t[-1] if t.size else 0.0) / length + 1e-9))
+    n = math.floor((t[-1] if t.size else 0.0) / length + 1e-9)
     return [{"start": k * length, "end": (k + 1) * length,
              "rmse_mm": 1e3 * window_rmse(t, err, k * length, (k + 1) * length)}
             for k in range(n)]

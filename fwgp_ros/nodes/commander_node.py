@@ -85,7 +85,7 @@ class TrajectoryCommanderNode(PeriodicNode):
             self.start(np.array(p["start_point"]))
         self.clock_stamp: Time | None = None
         if self.lockstep:
-            self.create_subscription(Clock, "/clock", self.on_clock, qos.STREAM_SUB)
+            self.create_subscription(Clock, "/clock", self.on_clock, qos.TRIGGER_SUB)
 
     def on_clock(self, msg: Clock) -> None:
         self.clock_stamp = msg.clock  # tick for exactly this instant of sim time

@@ -70,7 +70,8 @@ class TorqueControllerNode(PeriodicNode):
                        "bad_states": 0, "bad_commands": 0}
         self.pub = self.create_publisher(Float64MultiArray, "effort_controller/commands",
                                          qos.COMMAND)
-        self.create_subscription(JointState, "joint_states", self.on_state, qos.STREAM_SUB)
+        self.create_subscription(JointState, "joint_states", self.on_state,
+                                 qos.input_sub(self.lockstep))
         self.create_subscription(JointState, "joint_command", self.on_command, qos.COMMAND)
 
     def now(self) -> float:

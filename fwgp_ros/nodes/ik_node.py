@@ -91,9 +91,10 @@ class IkOptimizerNode(PeriodicNode):
         self.counts = {"solves": 0, "not_converged": 0, "bad_models": 0, "bad_desired": 0,
                        "bad_states": 0, "hold_ticks": 0}
         self.pub = self.create_publisher(JointState, "joint_command", qos.COMMAND)
-        self.create_subscription(JointState, "joint_states", self.on_state, qos.STREAM_SUB)
+        self.create_subscription(JointState, "joint_states", self.on_state,
+                                 qos.input_sub(self.lockstep))
         self.create_subscription(PointStamped, "task_space/desired", self.on_desired,
-                                 qos.STREAM_SUB)
+                                 qos.input_sub(self.lockstep))
         self.create_subscription(Float64MultiArray, "fwgp/model", self.on_model, qos.LATCHED)
 
     def now(self) -> float:

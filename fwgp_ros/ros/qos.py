@@ -16,6 +16,18 @@ STREAM_SUB = QoSProfile(
 COMMAND = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
 )
+# Lockstep: every sample is one step of the loop and must arrive, so inputs that trigger a tick
+# are reliable there (one message per step is in flight, so depth 10 never fills).
+TRIGGER_SUB = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
+
+
+def input_sub(lockstep: bool) -> QoSProfile:
+    """QoS of a stream a node samples (realtime) or is stepped by (lockstep)."""
+    return TRIGGER_SUB if lockstep else STREAM_SUB
+
+
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,
