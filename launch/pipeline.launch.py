@@ -1,0 +1,40 @@
+"""The whole pipeline on a full ROS 2 install: ``ros2 launch fwgp_ros pipeline.launch.py``.
+
+Same nodes and parameters as ``fwgp_bringup <pipeline>``, read from config/pipelines.yaml.
+Arguments: ``pipeline`` (default figure_eight), ``namespace``, ``lockstep`` (true/false).
+"""
+
+from pathlib import Path
+
+import yaml
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchContext, LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+
+def nodes(context: LaunchContext) -> list[Node]:
+    config = Path(get_package_share_directory("fwgp_ros")) / "config"
+    name = LaunchConfiguration("pipeline").perform(context)
+    entry = yaml.safe_load((config / "pipelines.yaml").read_text())[name]
+    lockstep = LaunchConfiguration("lockstep").perform(context).lower() == "true"
+    namespace = LaunchConfiguration("namespace").perform(context)
+    params: list = [str(config / entry["params"])] if "params" in entry else []
+    launched = []
+    for executable in entry["nodes"]:
+        extra = {}
+        if lockstep:
+            extra = {"mode": "lockstep"} if executable == "wam_sim" else {"use_sim_time": True}
+        launched.append(Node(package="fwgp_ros", executable=executable, namespace=namespace,
+                             parameters=[*params, extra], output="screen"))
+    return launched
+
+
+def generate_launch_description() -> LaunchDescription:
+    return LaunchDescription([
+        DeclareLaunchArgument("pipeline", default_value="figure_eight"),
+        DeclareLaunchArgument("namespace", default_value=""),
+        DeclareLaunchArgument("lockstep", default_value="false"),
+        OpaqueFunction(function=nodes),
+    ])

@@ -1,0 +1,100 @@
+"""``fwgp_bringup``: named pipelines as processes, stopped together, never orphaned."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from fwgp_ros.bringup import CONFIG_DIR, BringupError, load_pipeline
+
+
+def children(pid: int) -> list[int]:
+    kids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                kids.append(int(entry.name))
+    return kids
+
+
+def alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def wait_for(condition, timeout: float) -> bool:  # type: ignore[no-untyped-def]
+    end = time.monotonic() + timeout
+    while not condition() and time.monotonic() < end:
+        time.sleep(0.05)
+    return bool(condition())
+
+
+@pytest.fixture
+def pipelines(tmp_path: Path) -> Path:
+    path = tmp_path / "pipelines.yaml"
+    path.write_text(
+        f"pair:\n  params: {CONFIG_DIR / 'figure_eight.yaml'}\n"
+        "  nodes: [wam_sim, trajectory_commander]\n"
+        "typo:\n  nodes: [wam_sim, ik_optimiser]\n"
+    )
+    return path
+
+
+def test_bad_pipelines_are_refused_before_anything_starts(pipelines: Path) -> None:
+    with pytest.raises(BringupError, match="unknown pipeline 'nope'"):
+        load_pipeline("nope", pipelines)
+    with pytest.raises(BringupError, match="unknown executables \\['ik_optimiser'\\]"):
+        load_pipeline("typo", pipelines)
+    with pytest.raises(BringupError, match="does not exist"):
+        load_pipeline("pair", pipelines, params_file=Path("/nonexistent.yaml"))
+
+
+def test_lockstep_sets_the_sim_mode_and_sim_time() -> None:
+    specs = {s.executable: s for s in load_pipeline("figure_eight", lockstep=True)}
+    assert "mode:=lockstep" in specs["wam_sim"].arguments
+    assert "use_sim_time:=true" in specs["ik_optimizer"].arguments
+
+
+def test_a_dying_node_stops_the_pipeline_and_says_which(spawn, pipelines: Path) -> None:
+    proc = spawn("-m", "fwgp_ros.bringup", "pair", "--pipelines", str(pipelines))
+    assert wait_for(lambda: len(children(proc.pid)) == 2, 20)
+    assert wait_for(lambda: "[wam_sim             ]" in proc.log.read_text(), 20)
+    kids = children(proc.pid)
+    sim = next(k for k in kids if "sim_bridge" in Path(f"/proc/{k}/cmdline").read_text())
+    os.kill(sim, signal.SIGKILL)
+    assert proc.wait(timeout=10) == 1
+    log = proc.log.read_text()
+    assert "wam_sim killed by SIGKILL: stopping the pipeline" in log
+    assert "Traceback" not in log
+    assert wait_for(lambda: not any(alive(k) for k in kids), 5)
+
+
+def test_ctrl_c_stops_every_node_cleanly(spawn, pipelines: Path) -> None:
+    proc = spawn("-m", "fwgp_ros.bringup", "pair", "--pipelines", str(pipelines))
+    assert wait_for(lambda: len(children(proc.pid)) == 2, 20)
+    kids = children(proc.pid)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=10) == 0
+    assert "all nodes stopped" in proc.log.read_text()
+    assert not any(alive(k) for k in kids)
+
+
+def test_a_killed_bringup_leaves_no_orphan(spawn, pipelines: Path) -> None:
+    proc = spawn("-m", "fwgp_ros.bringup", "pair", "--pipelines", str(pipelines))
+    assert wait_for(lambda: len(children(proc.pid)) == 2, 20)
+    kids = children(proc.pid)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=5)
+    assert wait_for(lambda: not any(alive(k) for k in kids), 5), "orphaned nodes"
