@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import signal
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -73,8 +74,9 @@ def _row(msg: PointStamped) -> tuple[float, ...]:
 
 
 @pytest.fixture
-def pipeline(ros_env: dict[str, str]) -> Iterator[Pipeline]:
-    specs = load_pipeline("figure_eight", lockstep=True)
+def pipeline(ros_env: dict[str, str], tmp_path: Path) -> Iterator[Pipeline]:
+    bag = f"output:={tmp_path / 'bag'}"
+    specs = load_pipeline("figure_eight", lockstep=True, overrides={"mcap_recorder": [bag]})
     with open("/dev/null", "w") as sink, Pipeline(specs, env=ros_env, out=sink) as running:
         yield running
 
