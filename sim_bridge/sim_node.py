@@ -100,7 +100,7 @@ class WamSimNode(PeriodicNode):
                          if self.sim.has_ball else None)
         self.pub_clock = (self.create_publisher(Clock, "/clock", qos.STREAM_PUB)
                           if self.lockstep else None)
-        self.create_subscription(Float64MultiArray, "effort_controller/commands",
+        self.subscribe(Float64MultiArray, "effort_controller/commands",
                                  self.on_command, qos.COMMAND)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.get_logger().info(
@@ -166,14 +166,20 @@ class WamSimNode(PeriodicNode):
         if not self.lockstep:
             self.epoch = time.time() - self.sim.time  # stamps follow the wall clock
         self.sim_time_at_diag = self.sim.time
-        self.publish_state()
+        if self.lockstep:
+            self.publish_state()
 
     def on_dropped_periods(self, total: int) -> None:
         self.epoch = time.time() - self.sim.time  # skipped periods: re-anchor the stamps
 
     def tick(self) -> None:
+        """Realtime: publish the state of now, then step to the next deadline (as a robot
+        samples, then actuates). Lockstep: the command for the last state is in: step, publish."""
+        if not self.lockstep:
+            self.publish_state()
         self.sim.step(self.torque())
-        self.publish_state()
+        if self.lockstep:
+            self.publish_state()
 
     def node_diagnostics(
         self, loop: dict[str, float]

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from fwgp_ros.ik.joint_target import JointTarget
 from fwgp_ros.ik.stamped_difference import StampedDifference
-from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, THETA_REST
 from fwgp_ros.models.lwpr import LWPR
 
 FloatArray = NDArray[np.float64]
@@ -64,6 +64,8 @@ class LwprIK:
         model: LWPR,
         max_speed: FloatArray,
         gain: float = 10.0,
+        posture_gain: float = 1.0,
+        theta_rest: FloatArray = THETA_REST,
         lower: FloatArray = JOINT_LOWER,
         upper: FloatArray = JOINT_UPPER,
         exploration_std: float = 0.05,
@@ -75,12 +77,13 @@ class LwprIK:
     ) -> None:
         if model.n_in != 10 or model.n_out != 7:
             raise ValueError(f"model maps {model.n_in} → {model.n_out}, expected 10 → 7")
-        if not (gain >= 0 and exploration_std >= 0 and exploration_tau > 0
+        if not (gain >= 0 and posture_gain >= 0 and exploration_std >= 0 and exploration_tau > 0
                 and exploration_decay >= 0 and velocity_filter_tau >= 0):
-            raise ValueError("gain, exploration_std, exploration_decay and "
+            raise ValueError("gains, exploration_std, exploration_decay and "
                              "velocity_filter_tau must be >= 0, exploration_tau > 0")
         self.model = model
-        self.gain = gain
+        self.gain, self.posture_gain = gain, posture_gain
+        self.theta_rest = np.asarray(theta_rest, dtype=float)
         self.exploration_std, self.exploration_tau = exploration_std, exploration_tau
         self.exploration_decay = exploration_decay
         self.filter_tau = velocity_filter_tau
@@ -107,7 +110,7 @@ class LwprIK:
                 xd = self.filtered[0] + a * (xd - self.filtered[0])
                 qd_mid = self.filtered[1] + a * (qd_mid - self.filtered[1])
             self.filtered = (xd, qd_mid)
-            self.model.update(np.concatenate((xd, q_mid)), qd_mid)
+            self.model.update(np.concatenate((xd, q_mid)), qd_mid - self._posture(q_mid))
         else:
             self.filtered = None  # a (re)start: nothing to difference against
         self.x = np.array(x, dtype=float)
@@ -124,8 +127,12 @@ class LwprIK:
         if self.started is None:
             self.started = t
         command = self.desired.velocity + self.gain * (x_desired - self.x)
-        qdot = self.model.predict(np.concatenate((command, q)))
+        qdot = self.model.predict(np.concatenate((command, q))) + self._posture(q)
         return self.target.integrate(qdot + self._explore(dt, t), dt)
+
+    def _posture(self, q: FloatArray) -> FloatArray:
+        """The known pull k₀(θ_rest − θ) [rad/s], executed always and never learned."""
+        return self.posture_gain * (self.theta_rest - q)
 
     def _explore(self, dt: float, t: float) -> FloatArray:
         """One step of the OU exploration velocity [rad/s]."""

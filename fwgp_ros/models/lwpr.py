@@ -16,7 +16,8 @@ sample (x, y) of weight w:
       β_r = SR_r/SS_r,  p_r = SZ_r/SS_r,  z_{r+1} = z_r − s_r p_r,  res_{r+1} = res_r − s_r β_r
 
 The local prediction replays the projections: ŷ_k = β₀ + Σ_r β_r s_r. An RF starts with
-``init_n_reg`` projections (at most ``max_reg``) and gains one (up to ``max_reg``) while the last one still cuts the
+``init_n_reg`` projections (at most ``max_reg``) and gains one, up to ``max_reg``, while the
+last one still cuts the
 weighted mean squared residual, MSE_R/MSE_{R−1} < ``add_threshold``.
 
 **Distance metric.** Stochastic gradient descent M ← M − α ∂J/∂M on the paper's leave-one-out
@@ -72,6 +73,11 @@ FloatArray = NDArray[np.float64]
 
 STEP_FRACTION = 0.1  # largest relative change of M in one metric step
 MIN_ONE_MINUS_H = 1e-3
+TINY = 1e-12  # SS below this: the projection has seen no spread yet
+# Statistics per RF, output and projection: the fit's first, then the leave-one-out ones.
+STATS = ("SS", "SR", "MSE", "WR", "E", "H", "R")
+SS, SR, MSE, WR, E, H, R = range(len(STATS))
+N_FIT = 4
 
 
 class LWPR:
@@ -135,9 +141,8 @@ class LWPR:
     def _grow(self, capacity: int) -> None:
         d, o, r = self.n_in, self.n_out, self.max_reg
         shapes = {"c": (d,), "M": (d, d), "D": (d, d), "alpha": (), "lam": (), "W": (),
-                  "x0": (d,), "b0": (o,), "n_reg": (o,), "U": (o, r, d), "P": (o, r, d),
-                  "SZ": (o, r, d), "SS": (o, r), "SR": (o, r), "beta": (o, r),
-                  "MSE": (o, r), "Wr": (o, r), "E": (o, r), "H": (o, r), "R": (o, r)}
+                  "x0": (d,), "b0": (o,), "n_reg": (o,), "U": (o, r, d), "SZ": (o, r, d),
+                  "S": (o, r, len(STATS))}
         grown = {k: np.zeros((capacity, *s), dtype=int if k == "n_reg" else float)
                  for k, s in shapes.items()}
         for k, v in self.rf.items():
@@ -204,33 +209,35 @@ class LWPR:
         z = np.repeat((xn - g["x0"])[:, None, :], self.n_out, axis=1)  # (A, O, d)
         res = yn - g["b0"]  # (A, O)
         lw, wo = lam[:, None], w[:, None]
+        lw3, wo3 = lw[..., None], wo[..., None]
+        w1 = W[:, None]
         dJ_dw = np.zeros(idx.size)
         for r in range(int(g["n_reg"].max())):
             m = g["n_reg"] > r
-            u = lw[..., None] * g["U"][:, :, r] + wo[..., None] * z * res[..., None]
+            old = g["S"][:, :, r]  # (A, O, len(STATS))
+            u = lw3 * g["U"][:, :, r] + (wo * res)[..., None] * z
             s = _projection(z, u)
-            ss = lw * g["SS"][:, :, r] + wo * s**2
-            inv_ss = np.divide(1.0, ss, out=np.zeros_like(ss), where=ss > 0)
-            sr = lw * g["SR"][:, :, r] + wo * s * res
-            sz = lw[..., None] * g["SZ"][:, :, r] + wo[..., None] * z * s[..., None]
-            beta = sr * inv_ss
-            p = sz * inv_ss[..., None]
+            ss = lw * old[..., SS] + wo * s * s
+            inv_ss = np.divide(1.0, ss, out=np.zeros_like(ss), where=ss > TINY)
+            beta = (lw * old[..., SR] + wo * s * res) * inv_ss
+            sz = lw3 * g["SZ"][:, :, r] + (wo * s)[..., None] * z
             e = res - beta * s
-            one_minus_h = np.maximum(1.0 - wo * s**2 * inv_ss, MIN_ONE_MINUS_H)
+            one_minus_h = np.maximum(1.0 - wo * s * s * inv_ss, MIN_ONE_MINUS_H)
             e_cv = e / one_minus_h
-            H, R = g["H"][:, :, r], g["R"][:, :, r]
-            E = lw * g["E"][:, :, r] + wo * e_cv**2
-            grad_w = (-E / W[:, None] + e_cv**2 - 2 * inv_ss * s * e * H
-                      - 2 * inv_ss**2 * s**2 * R) / W[:, None]
-            loo = {"E": E, "H": lw * H + wo * s * e_cv / one_minus_h,
-                   "R": lw * R + wo**2 * s**2 * e_cv**2 / one_minus_h}
-            fit = {"U": u, "SS": ss, "SR": sr, "SZ": sz, "beta": beta, "P": p,
-                   "MSE": lw * g["MSE"][:, :, r] + wo * e**2, "Wr": lw * g["Wr"][:, :, r] + wo}
-            counted = m & (fit["Wr"] > self.min_data)  # the metric's statistics start here
+            inc = np.stack((s * s, s * res, e * e, np.ones_like(s), e_cv * e_cv,
+                            s * e_cv / one_minus_h, wo * (s * e_cv) ** 2 / one_minus_h), axis=-1)
+            new = lw3 * old + wo3 * inc
+            counted = m & (new[..., WR] > self.min_data)  # the metric's statistics start here
+            grad_w = (-new[..., E] / w1 + e_cv * e_cv - 2 * inv_ss * s * e * old[..., H]
+                      - 2 * (inv_ss * s) ** 2 * old[..., R]) / w1
             dJ_dw += np.where(counted, grad_w, 0.0).sum(axis=1)
-            _store(g, fit, r, m)
-            _store(g, loo, r, counted)
-            z = z - s[..., None] * p
+            keep = np.concatenate((np.repeat(m[..., None], N_FIT, axis=2),
+                                   np.repeat(counted[..., None], len(STATS) - N_FIT, axis=2)),
+                                  axis=2)
+            g["S"][:, :, r] = np.where(keep, new, old)
+            g["U"][:, :, r] = np.where(m[..., None], u, g["U"][:, :, r])
+            g["SZ"][:, :, r] = np.where(m[..., None], sz, g["SZ"][:, :, r])
+            z = z - s[..., None] * (sz * inv_ss[..., None])
             res = e
         g["W"] = W
         self._add_projections(g)
@@ -242,16 +249,16 @@ class LWPR:
 
     def _add_projections(self, g: dict[str, np.ndarray]) -> None:
         n = g["n_reg"]
-        a, o = np.indices(n.shape)
+        a, o = np.ogrid[: n.shape[0], : n.shape[1]]
         last, prev = n - 1, np.maximum(n - 2, 0)
-        mse_prev = g["MSE"][a, o, prev]
-        grow = ((n < self.max_reg) & (n >= 2) & (g["Wr"][a, o, last] > self.min_data)
-                & (mse_prev > 0) & (g["MSE"][a, o, last] < self.add_threshold * mse_prev))
+        mse_prev = g["S"][a, o, prev, MSE]
+        grow = ((n < self.max_reg) & (n >= 2) & (g["S"][a, o, last, WR] > self.min_data)
+                & (mse_prev > 0) & (g["S"][a, o, last, MSE] < self.add_threshold * mse_prev))
         if grow.any():
             # Restart the old last projection's error with the new one, so that the next
             # comparison is over the same samples (older errors are larger while learning).
             ga, go = np.nonzero(grow)
-            g["MSE"][ga, go, last[grow]] = 0.0
+            g["S"][ga, go, last[grow], MSE] = 0.0
             g["n_reg"] = n + grow
 
     def _update_metrics(
@@ -285,9 +292,12 @@ class LWPR:
         z = np.repeat((xn - rf["x0"][idx])[:, None, :], self.n_out, axis=1)
         y = rf["b0"][idx].copy()
         for r in range(int(n_reg.max())):
+            stats = rf["S"][idx, :, r]
+            inv_ss = np.divide(1.0, stats[..., SS], out=np.zeros(y.shape),
+                               where=stats[..., SS] > TINY)
             s = np.where(n_reg > r, _projection(z, rf["U"][idx, :, r]), 0.0)
-            y += rf["beta"][idx, :, r] * s
-            z -= s[..., None] * rf["P"][idx, :, r]
+            y += stats[..., SR] * inv_ss * s
+            z -= s[..., None] * (rf["SZ"][idx, :, r] * inv_ss[..., None])
         wa = w[idx]
         return (wa @ y) / wa.sum() * self.norm_out
 
@@ -296,18 +306,6 @@ def _projection(z: FloatArray, u: FloatArray) -> FloatArray:
     """s = zᵀu/‖u‖ over the last axis (0 where u = 0)."""
     norm = np.sqrt(np.einsum("...d,...d->...", u, u))
     return np.einsum("...d,...d->...", z, u) / np.where(norm > 0, norm, 1.0)
-
-
-def _store(g: dict[str, np.ndarray], values: dict[str, np.ndarray], r: int,
-           mask: np.ndarray) -> None:
-    """Write projection r's new statistics where ``mask`` (RF × output) holds."""
-    every = bool(mask.all())
-    for k, value in values.items():
-        if every:
-            g[k][:, :, r] = value
-        elif mask.any():
-            g[k][:, :, r] = np.where(mask if value.ndim == 2 else mask[..., None], value,
-                                     g[k][:, :, r])
 
 
 def _per_dim(name: str, value: float | Sequence[float], n: int) -> FloatArray:

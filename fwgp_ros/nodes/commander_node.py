@@ -77,7 +77,7 @@ class TrajectoryCommanderNode(PeriodicNode):
         self.pub_desired = self.create_publisher(PointStamped, "task_space/desired",
                                                  qos.STREAM_PUB)
         self.pub_status = self.create_publisher(String, "trajectory/status", qos.LATCHED)
-        self.create_subscription(String, "trajectory/command", self.on_command, qos.COMMAND)
+        self.subscribe(String, "trajectory/command", self.on_command, qos.COMMAND)
         if p["start_at_measured"]:
             self._measured_sub = self.create_subscription(
                 PointStamped, "task_space/measured", self.on_measured, qos.STREAM_SUB)

@@ -66,13 +66,14 @@ class TorqueControllerNode(PeriodicNode):
         self.command_received = -np.inf
         self.commanded_stamp: float | None = None
         self.hold_posture: np.ndarray | None = None
+        self.latencies: list[float] = []  # state stamp → its torque published [s]
         self.counts = {"holds": 0, "state_stale_periods": 0, "saturated_periods": 0,
                        "bad_states": 0, "bad_commands": 0}
         self.pub = self.create_publisher(Float64MultiArray, "effort_controller/commands",
                                          qos.COMMAND)
-        self.create_subscription(JointState, "joint_states", self.on_state,
+        self.subscribe(JointState, "joint_states", self.on_state,
                                  qos.input_sub(self.lockstep))
-        self.create_subscription(JointState, "joint_command", self.on_command, qos.COMMAND)
+        self.subscribe(JointState, "joint_command", self.on_command, qos.COMMAND)
 
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -137,6 +138,7 @@ class TorqueControllerNode(PeriodicNode):
             self.counts["saturated_periods"] += 1
         self.pub.publish(Float64MultiArray(data=tau.tolist()))
         self.commanded_stamp = self.state_stamp
+        self.latencies.append(self.now() - self.state_stamp)
 
     def node_diagnostics(
         self, loop: dict[str, float]
@@ -149,7 +151,12 @@ class TorqueControllerNode(PeriodicNode):
             problems.append("joint_states stale: not commanding")
         elif self.hold_posture is not None:
             problems.append("joint_command stale: holding")
+        latency = 1e3 * np.array(self.latencies or [np.nan])
+        self.latencies = []
         figures: dict[str, float | int | str] = {
+            "state_to_torque_p50_ms": float(np.percentile(latency, 50)),
+            "state_to_torque_p99_ms": float(np.percentile(latency, 99)),
+            "state_to_torque_max_ms": float(latency.max()),
             "state_age_s": state_age if np.isfinite(state_age) else -1.0,
             "command_age_s": command_age if np.isfinite(command_age) else -1.0,
             **self.counts,

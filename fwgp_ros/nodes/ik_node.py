@@ -91,11 +91,11 @@ class IkOptimizerNode(PeriodicNode):
         self.counts = {"solves": 0, "not_converged": 0, "bad_models": 0, "bad_desired": 0,
                        "bad_states": 0, "hold_ticks": 0}
         self.pub = self.create_publisher(JointState, "joint_command", qos.COMMAND)
-        self.create_subscription(JointState, "joint_states", self.on_state,
+        self.subscribe(JointState, "joint_states", self.on_state,
                                  qos.input_sub(self.lockstep))
-        self.create_subscription(PointStamped, "task_space/desired", self.on_desired,
+        self.subscribe(PointStamped, "task_space/desired", self.on_desired,
                                  qos.input_sub(self.lockstep))
-        self.create_subscription(Float64MultiArray, "fwgp/model", self.on_model, qos.LATCHED)
+        self.subscribe(Float64MultiArray, "fwgp/model", self.on_model, qos.LATCHED)
 
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

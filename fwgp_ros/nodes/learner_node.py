@@ -86,8 +86,8 @@ class ForwardModelLearnerNode(PeriodicNode):
         self.update_times: list[float] = []
         self.counts = {"updates": 0, "bad_states": 0, "bad_points": 0, "rejected_updates": 0}
         self.pub = self.create_publisher(Float64MultiArray, "fwgp/model", qos.LATCHED)
-        self.create_subscription(JointState, "joint_states", self.on_state, SAMPLES)
-        self.create_subscription(PointStamped, "task_space/measured", self.on_point, SAMPLES)
+        self.subscribe(JointState, "joint_states", self.on_state, SAMPLES)
+        self.subscribe(PointStamped, "task_space/measured", self.on_point, SAMPLES)
         self.create_service(Trigger, "~/save_model", self.on_save)
         self.create_service(Trigger, "~/load_model", self.on_load)
         self.create_service(Trigger, "~/reset", self.on_reset)

@@ -1,29 +1,69 @@
 """The loop every fwgp node runs, instrumented once for all of them.
 
-``realtime``: tick on absolute wall-clock deadlines (zero-order hold on the latest inputs),
-serving callbacks while waiting. ``lockstep``: tick once per trigger (a new input sample the
-node calls :meth:`trigger` for), optionally giving up after ``trigger_timeout`` wall seconds,
-so results do not depend on the machine's speed. Either way the loop's rate, period jitter
-and deadline misses go to ``/diagnostics`` with the node's own figures.
+``realtime``: tick on absolute wall-clock deadlines (zero-order hold on the latest inputs).
+With ``loop: drain`` (the default) the loop sleeps until the deadline, then takes every queued
+message of its subscriptions itself and hands it to their callbacks — no executor in the hot
+path, whose per-callback overhead is the limit at 500 Hz (FACTS.md); the executor still serves
+services and parameter requests every ``SERVICE_PERIOD``. ``loop: executor`` serves everything
+through ``spin_once`` while waiting (the comparison in bench/bench_pipeline.py).
+``lockstep``: tick once per trigger (a new input sample the node calls :meth:`trigger` for),
+optionally giving up after ``trigger_timeout`` wall seconds, so results do not depend on the
+machine's speed. Either way the loop's rate, period jitter and deadline misses go to
+``/diagnostics`` with the node's own figures.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile
+from rclpy.subscription import Subscription
 
 from fwgp_ros.ros.messages import diagnostic_status
-from fwgp_ros.ros.params import Param, declare, positive
+from fwgp_ros.ros.params import Param, declare, one_of, positive
 from fwgp_ros.ros.runner import LoopingNode, spin_until
 from fwgp_ros.timing import DeadlineClock, LoopStats
 
 LOOP_PARAMS = (
     Param("rate_hz", 500.0, "loop rate [Hz] in realtime mode", (positive,)),
     Param("diagnostics_period", 1.0, "s between /diagnostics messages", (positive,)),
+    Param("loop", "drain", "realtime loop: drain (take messages in the loop) or executor",
+          (one_of("drain", "executor"),)),
 )
+SERVICE_PERIOD = 0.05  # s between executor passes for services and parameters (drain loop)
+
+
+class DrainedByOwner(CallbackGroup):
+    """Subscriptions the node takes from itself: the executor never waits on nor runs them."""
+
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        """Never called: nothing in this group is executed."""
+
+
+def drain(sub: Subscription, callback: Callable[[Any], None]) -> int:
+    """Hand every queued message of ``sub`` to ``callback``; return how many there were."""
+    taken = 0
+    with sub.handle:
+        while (item := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+            callback(item[0])
+            taken += 1
+    return taken
+
+
+def _never(_msg: Any) -> None:
+    """The executor never runs drained subscriptions."""
 
 
 class PeriodicNode(LoopingNode):
@@ -36,7 +76,10 @@ class PeriodicNode(LoopingNode):
         loop = declare(self, LOOP_PARAMS)
         self.period = 1.0 / loop["rate_hz"]
         self.diagnostics_period = loop["diagnostics_period"]
+        self.drain_loop = loop["loop"] == "drain"
         self.lockstep = bool(self.get_parameter("use_sim_time").value)
+        self._drained: list[tuple[Subscription, Callable[[Any], None]]] = []
+        self._drained_group = DrainedByOwner()
         self.stats = LoopStats(self.period)
         self.trigger_timeouts = 0
         self._triggered = False
@@ -60,13 +103,39 @@ class PeriodicNode(LoopingNode):
         return {}, []
 
     # loop -------------------------------------------------------------------------------
+    def subscribe(
+        self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile
+    ) -> Subscription:
+        """A subscription that the realtime drain loop empties itself, or a normal one."""
+        if self.lockstep or not self.drain_loop:
+            return self.create_subscription(msg_type, topic, callback, qos)
+        sub = self.create_subscription(msg_type, topic, _never, qos,
+                                       callback_group=self._drained_group)
+        self._drained.append((sub, callback))
+        return sub
+
     def trigger(self) -> None:
         self._triggered = True
+
+    def _wait_for_deadline(
+        self, executor: SingleThreadedExecutor, clock: DeadlineClock, stop: threading.Event
+    ) -> None:
+        if not self._drained:
+            spin_until(executor, clock.remaining)
+            return
+        now = time.monotonic()
+        if now >= self._serve_due:
+            self._serve_due = now + SERVICE_PERIOD
+            executor.spin_once(timeout_sec=0.0)
+        stop.wait(max(0.0, clock.remaining()))
+        for sub, callback in self._drained:
+            drain(sub, callback)
 
     def run(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
         clock = DeadlineClock(self.period)
         dropped = 0
         self._diag_due = time.monotonic() + self.diagnostics_period
+        self._serve_due = time.monotonic()
         self.on_start()
         while not stop.is_set():
             if self.lockstep:
@@ -74,7 +143,7 @@ class PeriodicNode(LoopingNode):
                     continue
                 slot = time.monotonic()
             else:
-                spin_until(executor, clock.remaining)
+                self._wait_for_deadline(executor, clock, stop)
                 slot = clock.deadline
                 clock.advance()
                 if clock.dropped_periods != dropped:
