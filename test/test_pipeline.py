@@ -142,3 +142,25 @@ def test_bad_command_is_rejected_and_killing_the_ik_makes_the_arm_hold(probe, pi
     assert speed.max() < 1e-3
     limits = np.array(TORQUE_LIMITS) + 1e-9
     assert np.all(np.abs(np.array(rec.effort)) <= limits)
+
+
+def test_realtime_pipeline_runs_every_node_for_10_s(probe, ros_env, tmp_path: Path) -> None:
+    """Behaviour only (CI machines are slow and noisy): every node loops and reports."""
+    specs = load_pipeline("figure_eight",
+                          overrides={"mcap_recorder": [f"output:={tmp_path / 'bag'}"]})
+    seen: dict[str, list[dict[str, str]]] = {}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            name = status.name.split(":")[0].split("/")[-1]
+            seen.setdefault(name, []).append({kv.key: kv.value for kv in status.values})
+
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
+    with open("/dev/null", "w") as sink, Pipeline(specs, env=ros_env, out=sink) as running:
+        probe.spin_until(lambda: running.dead() is not None, 10.0)
+        assert running.dead() is None, f"a node died: {running.dead()}"
+    names = {s.executable for s in specs}
+    assert set(seen) >= names
+    for name in names:
+        assert len(seen[name]) >= 3, f"{name} published {len(seen[name])} diagnostics"
+        assert float(seen[name][-1].get("ticks", seen[name][-1].get("messages", 0))) > 0
