@@ -1,0 +1,108 @@
+"""From bags to models and reports: offline learning equals online learning from the same
+pairs, the model file starts the learner, and the report is made from a real pipeline bag."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PointStamped
+from sensor_msgs.msg import JointState
+from test_bag_record import RELIABLE, start_recorder, stop
+
+from fwgp_ros.bringup import Pipeline, load_pipeline
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, THETA_REST, forward_kinematics
+from fwgp_ros.models.kernels import SquaredExponential
+from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.ros.messages import joint_state, point_stamped
+
+CONFIG = Path(__file__).resolve().parent.parent / "config" / "figure_eight.yaml"
+
+
+def run_cli(*argv: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", *argv], capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_offline_learning_from_a_bag_equals_online_learning(probe, spawn, tmp_path) -> None:
+    folder = tmp_path / "bag"
+    proc = start_recorder(spawn, folder, "-p", "topics:=[joint_states, task_space/measured]")
+    js = probe.node.create_publisher(JointState, "joint_states", RELIABLE)
+    pt = probe.node.create_publisher(PointStamped, "task_space/measured", RELIABLE)
+    assert probe.spin_until(
+        lambda: js.get_subscription_count() > 0 and pt.get_subscription_count() > 0, 20)
+    # The online learner's view: every pair, in stamp order, into the figure eight's GP
+    # (config/figure_eight.yaml: noise 1e-4, novelty 1e-2, 25 bases; SE C = 1, w = 0.7).
+    online = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7), noise_var=1e-4, eps_tol=1e-2,
+                            max_size=25)
+    rng = np.random.default_rng(3)
+    theta = THETA_REST.copy()
+    for k in range(800):
+        theta = theta + rng.normal(0.0, 0.03, 7)
+        x = forward_kinematics(theta)
+        sec, nanosec = divmod(1_000_000 + 2_000_000 * k, 1_000_000_000)
+        stamp = Time(sec=1000 + sec, nanosec=nanosec)
+        state = joint_state(stamp, JOINT_NAMES, theta, np.zeros(7), np.zeros(7))
+        point = point_stamped(stamp, "wam_base", x)
+        first, second = (js, pt) if k % 2 else (pt, js)  # either may arrive first
+        first.publish(state if first is js else point)
+        if k % 97 == 5:
+            continue  # half a pair only: never learnt from, online or offline
+        second.publish(point if second is pt else state)
+        online.update(theta, x)
+        time.sleep(0.002)
+    time.sleep(1.0)
+    assert stop(proc) == 0, proc.log.read_text()
+
+    model = tmp_path / "offline.npz"
+    done = run_cli("fwgp_ros.experiments.learn_offline", str(folder), "-o", str(model),
+                   "--params-file", str(CONFIG))
+    assert done.returncode == 0, done.stderr
+    assert "unmatched" in done.stdout
+    with np.load(model) as saved:
+        reference = online.state()
+        for key in ("basis", "alpha", "C", "Q"):
+            assert saved[key].shape == reference[key].shape
+            np.testing.assert_allclose(saved[key], reference[key], rtol=0, atol=1e-9)
+        meta = json.loads(bytes(saved["metadata"]).decode())
+    assert meta["n_seen"] == online.n_seen and meta["size"] == online.size == 25
+
+    learner = spawn("-m", "fwgp_ros.nodes.learner_node", "--ros-args",
+                    "-p", f"initial_model:={model}")
+    assert probe.spin_until(lambda: "starting from" in learner.log.read_text(), 20), \
+        learner.log.read_text()
+    assert "(25 bases)" in learner.log.read_text()
+
+
+def test_report_of_a_real_pipeline_bag(ros_env, tmp_path) -> None:
+    bag = tmp_path / "eight"
+    specs = load_pipeline("figure_eight", overrides={"mcap_recorder": [f"output:={bag}"]})
+    with open(tmp_path / "pipeline.log", "w") as log, Pipeline(specs, env=ros_env, out=log) as p:
+        end = time.monotonic() + 14.0
+        while time.monotonic() < end and p.dead() is None:
+            time.sleep(0.2)
+        assert p.dead() is None, (tmp_path / "pipeline.log").read_text()[-3000:]
+    out = tmp_path / "report"
+    done = run_cli("fwgp_ros.experiments.report", str(bag), str(bag), "-o", str(out),
+                   "--labels", "GP,GP again", "--window", "2")
+    assert done.returncode == 0, done.stderr
+    report = json.loads((out / "report.json").read_text())
+    gp = report["runs"]["GP"]
+    assert gp["duration_s"] > 8.0 and len(gp["windows"]) >= 4
+    assert np.isfinite(gp["rmse_mm"]) and np.isfinite(gp["final_rmse_mm"])
+    assert gp["basis_size"]["final"] >= 1
+    assert gp["ik_solve_time"]["windows"] >= 3
+    assert {"wam_sim", "ik_optimizer", "torque_controller", "forward_model_learner",
+            "trajectory_commander", "mcap_recorder"} <= set(gp["nodes"])
+    assert gp["trajectory"]["shape"] == "figure_eight"
+    assert report["runs"]["GP again"]["rmse_mm"] == gp["rmse_mm"]
+    assert "| GP |" in (out / "report.md").read_text()
+    for name in report["plots"]:
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    assert set(report["plots"]) == {"path_GP.png", "path_GP_again.png", "rmse_over_time.png",
+                                    "basis_size.png", "ik_solve_time.png", "rmse_bars.png"}
