@@ -22,6 +22,7 @@ from typing import IO, Any
 import yaml
 
 from fwgp_ros.executables import EXECUTABLES
+from fwgp_ros.signals import stop_on_signals
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 PR_SET_PDEATHSIG = 1
@@ -173,9 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     except BringupError as exc:
         print(f"fwgp_bringup: {exc}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = stop_on_signals()
     pipeline = Pipeline(specs, env=os.environ.copy())
     print(f"[bringup] starting {', '.join(s.executable for s in specs)}", flush=True)
     started = time.monotonic()

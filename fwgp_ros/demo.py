@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
-import threading
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -26,6 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 from fwgp_ros.bringup import CONFIG_DIR, BringupError, Pipeline, load_pipeline, signal_name
 from fwgp_ros.metrics import tracking_errors, window_rmse
 from fwgp_ros.ros.messages import from_stamp
+from fwgp_ros.signals import stop_on_signals
 
 ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -116,9 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     except BringupError as exc:
         print(f"fwgp_demo: {exc}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = stop_on_signals()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("fwgp_demo")
     monitor = Monitor(node, args.tracked)

@@ -6,7 +6,6 @@ ends its current period, the node releases what it holds and the process exits w
 
 from __future__ import annotations
 
-import signal
 import threading
 from collections.abc import Callable, Sequence
 
@@ -16,6 +15,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from fwgp_ros.ros.params import ParameterError
+from fwgp_ros.signals import stop_on_signals
 
 
 class LoopingNode(Node):
@@ -30,9 +30,7 @@ def run_node(
 ) -> int:
     """Build the node with ``factory`` and run its loop until a signal; return the exit code."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = stop_on_signals()
     executor = SingleThreadedExecutor()
     node: LoopingNode | None = None
     try:
