@@ -22,7 +22,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -34,6 +33,7 @@ from fwgp_ros.ros.bag_qos import matches, offer_of, recording_profile
 from fwgp_ros.ros.message_types import message_class
 from fwgp_ros.ros.messages import diagnostic_status
 from fwgp_ros.ros.params import Param, ParameterError, declare, one_of, positive
+from fwgp_ros.ros.periodic import DrainedByOwner
 from fwgp_ros.ros.runner import LoopingNode, run_node
 from fwgp_ros.timing import DeadlineClock, LoopStats
 
@@ -52,19 +52,6 @@ PARAMS = (
     Param("diagnostics_period", 1.0, "s between /diagnostics messages", (positive,)),
 )
 SERVICE_PERIOD = 0.1  # s between passes of the executor (parameter services)
-
-
-class _DrainedByOwner(CallbackGroup):
-    """Entities the node takes from itself: the executor never waits on nor runs them."""
-
-    def can_execute(self, entity: Any) -> bool:
-        return False
-
-    def beginning_execution(self, entity: Any) -> bool:
-        return False
-
-    def ending_execution(self, entity: Any) -> None:
-        """Never called: nothing in this group is executed."""
 
 
 @dataclass
@@ -95,7 +82,7 @@ class McapRecorderNode(LoopingNode):
             self.writer = BagWriter(Path(output), p["compression"], p["chunk_size"])
         except BagError as exc:
             raise ParameterError(f"parameter 'output': {exc}") from exc
-        self.group = _DrainedByOwner()
+        self.group = DrainedByOwner()
         self.recorded: dict[str, _Recorded] = {}
         self.skipped: set[str] = set()
         self.stats = LoopStats(1.0 / p["rate_hz"])
