@@ -67,8 +67,9 @@ def matches(profile: QoSProfile, publisher: QoSProfile) -> bool:
 
 
 def replay_profile(offers: Sequence[Offer], depth: int) -> QoSProfile:
-    """The QoS to replay a topic with: what its recorded publishers offered (reliable volatile
-    when they disagree or the bag does not say), keep-last ``depth``."""
+    """The QoS to replay a topic with: reliable unless every recorded publisher was best effort
+    (a reliable writer matches both kinds of reader), transient local only if every one was,
+    keep-last ``depth``."""
     reliable = not offers or any(o.get("reliability") == "reliable" for o in offers)
     latched = bool(offers) and all(o.get("durability") == "transient_local" for o in offers)
     return QoSProfile(
