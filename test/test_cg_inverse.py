@@ -165,3 +165,30 @@ def test_model_not_finite_at_the_start_raises() -> None:
 def test_bad_configuration_raises(kwargs: dict) -> None:
     with pytest.raises(ValueError):
         CGInverse(**kwargs)
+
+
+def test_trust_radius_keeps_the_solution_near_the_current_joints() -> None:
+    far = THETA_REST + np.array([0.5, -0.3, 0.4, -0.5, 0.6, 0.3, 0.0])
+    target = forward_kinematics(far)
+    free = CGInverse().solve(true_kinematics, target, THETA_REST)
+    assert np.abs(free.theta - THETA_REST).max() > 0.1
+    bounded = CGInverse().solve(true_kinematics, target, THETA_REST, trust_radius=0.1)
+    assert np.abs(bounded.theta - THETA_REST).max() <= 0.1 + 1e-12
+    assert bounded.residual < np.linalg.norm(target - forward_kinematics(THETA_REST))
+    again = CGInverse().solve(true_kinematics, target, bounded.theta, trust_radius=0.1)
+    assert again.residual < bounded.residual  # each solve may move a radius further
+
+
+def test_penalty_residuals_add_to_f_but_not_to_the_residual() -> None:
+    def penalized(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, J = true_kinematics(theta)
+        return np.append(x, 0.1 * theta[0]), np.vstack([J, 0.1 * np.eye(7)[0]])
+
+    target = forward_kinematics(THETA_REST + 0.05)
+    result = CGInverse(tol=0.0, max_evals=200).solve(penalized, target, THETA_REST, penalties=1)
+    plain = CGInverse(tol=0.0, max_evals=200).solve(true_kinematics, target, THETA_REST)
+    assert abs(result.theta[0]) < abs(plain.theta[0])  # the penalty pulls θ₀ to 0
+    x, _ = true_kinematics(result.theta)
+    assert result.residual == pytest.approx(np.linalg.norm(target - x), rel=1e-9)
+    with pytest.raises(ValueError, match="model returned"):
+        CGInverse().solve(penalized, target, THETA_REST)  # penalties not declared

@@ -49,6 +49,7 @@ class LoopConfig:
     limit_margin: float = 0.02
     restart_residual: float = 0.01
     restart_sigma: float = 0.05
+    trust_radius: float = 0.2
     kp: float = 900.0
     kd: float = 60.0
     velocity_filter_tau: float = 0.01
@@ -86,7 +87,7 @@ class ClosedLoop:
                            max_evals=cfg.max_evals, tol=cfg.tolerance)
         period = self.sim.control_period
         self.ik = RateLimitedIK(solver, MAX_JOINT_SPEED * period, cfg.restart_residual,
-                                cfg.restart_sigma, cfg.seed)
+                                cfg.restart_sigma, cfg.seed, cfg.trust_radius)
         self.reference = JointReference(cfg.velocity_filter_tau, cfg.accel_filter_tau,
                                         max_extrapolation=0.02, max_gap=0.05)
         self.law = ComputedTorque(model_path("end_effector"), np.full(7, cfg.kp),

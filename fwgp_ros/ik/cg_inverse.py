@@ -149,8 +149,9 @@ class CGInverse:
         if lower.ndim != 1 or lower.size == 0:
             raise ValueError(f"lower must be a non-empty vector, got shape {lower.shape}")
         n = lower.shape[0]
-        self._lo = check_vector("lower", lower, n)
-        self._hi = check_vector("upper", upper, n)
+        self._limit_lo = check_vector("lower", lower, n)
+        self._limit_hi = check_vector("upper", upper, n)
+        self._lo, self._hi = self._limit_lo, self._limit_hi  # the box of the current solve
         self._rest = check_vector("theta_rest", theta_rest, n)
         if not np.all(self._lo < self._hi):
             raise ValueError("every lower joint limit must be below its upper limit")
@@ -171,17 +172,25 @@ class CGInverse:
         x_desired: ArrayLike,
         theta_current: ArrayLike,
         penalties: int = 0,
+        trust_radius: float = math.inf,
     ) -> IKResult:
         """Minimise F from θ_current (clipped into the limits); never leaves them, never NaN.
 
         ``penalties``: how many penalty residuals the model appends to x (e.g. √β·σ(θ)).
+        ``trust_radius`` [rad]: the solution stays within it of θ_current on every joint — a
+        learned model is only trusted near the data the arm is gathering (README).
         """
-        n = self._lo.shape[0]
+        n = self._limit_lo.shape[0]
         x_d = np.asarray(x_desired, dtype=float)
         if x_d.ndim != 1 or x_d.size == 0:
             raise ValueError(f"x_desired must be a non-empty vector, got shape {x_d.shape}")
         x_d = check_vector("x_desired", x_d, x_d.shape[0])
-        theta0 = np.clip(check_vector("theta_current", theta_current, n), self._lo, self._hi)
+        theta0 = np.clip(check_vector("theta_current", theta_current, n), self._limit_lo,
+                         self._limit_hi)
+        if not trust_radius > 0:
+            raise ValueError(f"trust_radius must be > 0, got {trust_radius}")
+        self._lo = np.maximum(self._limit_lo, theta0 - trust_radius)
+        self._hi = np.minimum(self._limit_hi, theta0 + trust_radius)
         x, J = model(theta0)
         q = x_d.shape[0] + int(penalties)
         if np.shape(x) != (q,) or np.shape(J) != (q, n):

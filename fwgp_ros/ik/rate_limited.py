@@ -12,6 +12,8 @@ runs repeat). A real arm's sensor noise does the same job; the simulator has non
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -28,11 +30,13 @@ class RateLimitedIK:
         restart_residual: float = 0.01,
         restart_sigma: float = 0.05,
         seed: int = 0,
+        trust_radius: float = math.inf,
     ) -> None:
         self.solver = solver
         self.max_step = np.asarray(max_step, dtype=float)
         self.restart_residual = restart_residual
         self.restart_sigma = restart_sigma
+        self.trust_radius = trust_radius
         self.rng = np.random.default_rng(seed)
         self.target: FloatArray | None = None
         self.restarts = 0
@@ -47,12 +51,12 @@ class RateLimitedIK:
         self, model: ForwardModel, x_desired: FloatArray, q: FloatArray, penalties: int = 0
     ) -> IKResult:
         """Invert ``model`` at ``x_desired`` from the current joints ``q``; move the target."""
-        result = self.solver.solve(model, x_desired, q, penalties)
+        result = self.solver.solve(model, x_desired, q, penalties, self.trust_radius)
         stuck = np.max(np.abs(result.theta - q), initial=0.0) < 1e-9
         if stuck and result.residual > self.restart_residual and self.restart_sigma > 0:
             self.restarts += 1
             start = q + self.rng.normal(0.0, self.restart_sigma, q.shape)
-            retry = self.solver.solve(model, x_desired, start, penalties)
+            retry = self.solver.solve(model, x_desired, start, penalties, self.trust_radius)
             result = IKResult(retry.theta, result.n_evals + retry.n_evals, retry.residual,
                               retry.converged, result.iterations + retry.iterations)
         start = self.hold(q)

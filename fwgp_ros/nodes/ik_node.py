@@ -53,6 +53,8 @@ PARAMS = (
     Param("restart_sigma", 0.05, "std [rad] of the perturbed restart (0: never restart)",
           (non_negative,)),
     Param("seed", 0, "seed of the restart perturbations"),
+    Param("trust_radius", 0.2, "rad: each solution stays this close to the current joints",
+          (positive,)),
     Param("desired_timeout", 0.5, "s without task_space/desired before holding the target",
           (positive,)),
     Param("lockstep_timeout", 0.02, "lockstep: wall s to wait for the desired point of a state",
@@ -71,7 +73,8 @@ class IkOptimizerNode(PeriodicNode):
                            lower=JOINT_LOWER + margin, upper=JOINT_UPPER - margin,
                            max_evals=p["max_evals"], tol=p["tolerance"])
         self.ik = RateLimitedIK(solver, np.array(p["max_joint_speed"]) * self.period,
-                                p["restart_residual"], p["restart_sigma"], p["seed"])
+                                p["restart_residual"], p["restart_sigma"], p["seed"],
+                                p["trust_radius"])
         self.decoder = JointStateDecoder(JOINT_NAMES)
         self.model: SparseOnlineGP | None = None
         self.beta = p["variance_penalty"]
