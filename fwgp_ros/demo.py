@@ -22,6 +22,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from fwgp_ros.bringup import CONFIG_DIR, BringupError, Pipeline, load_pipeline, signal_name
+from fwgp_ros.experiments import report
 from fwgp_ros.metrics import tracking_errors, window_rmse
 from fwgp_ros.ros.messages import from_stamp
 from fwgp_ros.signals import stop_on_signals
@@ -76,6 +77,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="sim in lockstep: simulated seconds, independent of the CPU")
     parser.add_argument("--window", type=float, default=5.0, help="progress window [s]")
     parser.add_argument("--tracked", choices=("end_effector", "ball"), default="end_effector")
+    parser.add_argument("--bag", type=Path, default=None,
+                        help="bag folder the recorder writes (default fwgp_demo_<date>-<time>)")
     return parser.parse_args(argv)
 
 
@@ -110,8 +113,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.duration <= 0 or args.window <= 0:
         print("fwgp_demo: --duration and --window must be > 0", file=sys.stderr)
         return 2
+    bag = args.bag or Path(time.strftime("fwgp_demo_%Y%m%d-%H%M%S"))
     try:
-        specs = load_pipeline(args.pipeline, args.pipelines, lockstep=args.lockstep)
+        specs = load_pipeline(args.pipeline, args.pipelines, lockstep=args.lockstep,
+                              overrides={"mcap_recorder": [f"output:={bag}"]})
     except BringupError as exc:
         print(f"fwgp_demo: {exc}", file=sys.stderr)
         return 2
@@ -145,6 +150,10 @@ def main(argv: list[str] | None = None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     summarize(monitor, args.duration)
+    if (bag / "metadata.yaml").is_file():
+        print(f"bag: {bag}")
+        if report.main([str(bag), "-o", str(bag / "report"), "--tracked", args.tracked]) == 0:
+            print(f"report: {bag / 'report' / 'report.md'} (plots beside it)")
     return code
 
 

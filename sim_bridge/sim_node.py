@@ -50,7 +50,7 @@ PARAMS = (
           (positive,)),
     Param("measurement_noise_std", 0.0, "std [m] of Gaussian noise on task_space/measured",
           (non_negative,)),
-    Param("noise_seed", 0, "seed of the measurement noise", ()),
+    Param("noise_seed", 0, "seed of the measurement noise", (non_negative,)),
     Param("torque_limits", list(TORQUE_LIMITS), "per-joint torque bound [N m]; larger is clamped",
           (length(7), all_positive)),
     Param("hold_damping", [10.0, 10.0, 5.0, 5.0, 0.5, 0.5, 0.05],

@@ -9,9 +9,11 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from fwgp_ros.control.reference import JointReference
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros.array_blocks import LayoutError, pack, unpack
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, to_stamp
+from fwgp_ros.ros.model_msg import msg_to_model
 
 
 def test_pairs_form_by_equal_stamps_whatever_the_arrival_order() -> None:
@@ -82,3 +84,27 @@ def test_joint_states_are_read_by_name() -> None:
 def test_stamps_round_trip() -> None:
     for t in (0.0, 1.002, 1797104221.833898):
         assert from_stamp(to_stamp(t)) == pytest.approx(t, abs=1e-9)
+
+
+@pytest.mark.parametrize("block, value", [
+    ("amplitude", np.array([1.0, 2.0])),
+    ("noise_var", np.zeros((0, 1))),
+    ("width", np.full(3, 0.7)),
+    ("C", np.zeros((2, 2))),
+])
+def test_a_model_message_with_a_bad_layout_is_refused(block: str, value: np.ndarray) -> None:
+    gp = SparseOnlineGP(7, 3)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        gp.update(rng.uniform(-1, 1, 7), rng.normal(size=3))
+    state = gp.state()
+    state[block] = value
+    with pytest.raises(LayoutError):
+        msg_to_model(pack(state), 7, 3)
+    assert msg_to_model(pack(gp.state()), 7, 3).size == gp.size
+
+
+def test_a_huge_max_size_does_not_allocate_it() -> None:
+    state = SparseOnlineGP(7, 3).state()
+    state["max_size"] = np.array(10_000_000)
+    assert msg_to_model(pack(state), 7, 3).max_size == 10_000_000

@@ -71,6 +71,10 @@ def test_switching_never_jumps() -> None:
     ("{shape: figure_eight, plane: ab}", "'plane'"),
     ("shape: [unclosed", "YAML"),
     ("", "mapping"),
+    ("{shape: [1, 2]}", "unknown shape"),
+    ("{shape: {a: 1}}", "unknown shape"),
+    ("{shape: hold, 1: 2, foo: 3}", "every key must be a name"),
+    ("{shape: circle, period: 0.05}", "max_path_speed"),
 ])
 def test_bad_commands_are_rejected_and_the_motion_goes_on(text: str, reason: str) -> None:
     cmd = TrajectoryCommander(REST_FLANGE)
@@ -80,6 +84,14 @@ def test_bad_commands_are_rejected_and_the_motion_goes_on(text: str, reason: str
         cmd.command(text, 5.0)
     np.testing.assert_allclose([cmd.position(t) for t in (5.0, 6.0)], before)
     assert cmd.active["shape"] == "circle"
+
+
+def test_a_point_move_never_outruns_max_speed() -> None:
+    cmd = TrajectoryCommander(REST_FLANGE)
+    cmd.command("{shape: point, target: [0.3, 0.4, 0.3], duration: 0.002}", 0.0)
+    pts = sample(cmd, 0.0, 5.0)
+    speed = np.linalg.norm(np.diff(pts, axis=0), axis=1) / DT
+    assert speed.max() <= ShapeDefaults().max_speed * 1.001
 
 
 def test_defaults_fill_what_a_command_leaves_out() -> None:

@@ -19,14 +19,13 @@ from fwgp_ros.control.reference import JointReference
 from fwgp_ros.ik.cg_inverse import CGInverse
 from fwgp_ros.ik.rate_limited import RateLimitedIK
 from fwgp_ros.ik.variance_penalty import VariancePenalized
-from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, THETA_REST
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, THETA_REST
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.trajectories.commander import ShapeDefaults, TrajectoryCommander
 from sim_bridge.wam import WamSim, model_path
 
 FloatArray = NDArray[np.float64]
-MAX_JOINT_SPEED = np.array([1.571, 1.047, 2.094, 2.094, 4.189, 4.189, 1.047])
 
 
 @dataclass

@@ -31,6 +31,9 @@ JOINT_UPPER: FloatArray = np.array([2.6, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0])
 
 THETA_REST: FloatArray = np.array([0.0, 0.5, 0.0, 1.9, 0.0, 0.0, 0.0])
 
+# Joint speed limits [rad/s] used for planning (OpenRAVE's WAM model; Barrett publishes none).
+MAX_JOINT_SPEED: FloatArray = np.array([1.571, 1.047, 2.094, 2.094, 4.189, 4.189, 1.047])
+
 
 def dh_transform(a: float, alpha: float, d: float, theta: float) -> FloatArray:
     """Homogeneous transform Rz(theta) Tz(d) Tx(a) Rx(alpha)."""

@@ -117,7 +117,7 @@ class SparseOnlineGP:
     # ----------------------------------------------------------------------------- state
     def reset(self) -> None:
         """Forget all data: empty basis, prior GP."""
-        self._allocate(32 if self.max_size is None else self.max_size + 1)
+        self._allocate(32 if self.max_size is None else min(32, self.max_size + 1))  # grows
         self._m = 0
         self.n_seen = 0
         self.n_added = 0  # points that ever entered the basis (not saved: a run statistic)
@@ -208,6 +208,9 @@ class SparseOnlineGP:
             if not np.isfinite(value).all():
                 raise ValueError(f"model state '{key}' contains NaN or Inf")
         basis, alpha, C, Q = a["basis"], a["alpha"], a["C"], a["Q"]
+        for key in ("amplitude", "noise_var", "eps_tol", "max_size", "n_seen"):
+            if a[key].size != 1:
+                raise ValueError(f"model state '{key}' must be one number, has {a[key].size}")
         if basis.ndim != 2 or alpha.ndim != 2 or alpha.shape[0] != basis.shape[0]:
             raise ValueError(f"basis {basis.shape} and alpha {alpha.shape} do not match")
         m = basis.shape[0]

@@ -17,7 +17,9 @@ from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import from_stamp, point_stamped, to_stamp
 from fwgp_ros.ros.params import (
     Param,
+    ParameterError,
     all_finite,
+    all_positive,
     declare,
     length,
     non_negative,
@@ -37,7 +39,8 @@ PARAMS = (
           (length(3), all_finite)),
     Param("center", list(_D.center), "default centre [m] of figure_eight and star",
           (length(3), all_finite)),
-    Param("size", list(_D.size), "default figure_eight width, height [m]", (length(2), all_finite)),
+    Param("size", list(_D.size), "default figure_eight width, height [m]",
+          (length(2), all_positive)),
     Param("plane", _D.plane, "default plane of figure_eight and star", (one_of(*PLANES),)),
     Param("period", _D.period, "default period [s] of figure_eight and star", (positive,)),
     Param("star_radius", _D.star_radius, "default outer radius [m] of the star", (positive,)),
@@ -48,6 +51,8 @@ PARAMS = (
     Param("circle_period", _D.circle_period, "default circle period [s]", (positive,)),
     Param("blend_time", _D.blend_time, "shortest switch between paths [s]", (positive,)),
     Param("max_speed", _D.max_speed, "peak speed [m/s] of a move onto a path", (positive,)),
+    Param("max_path_speed", _D.max_path_speed, "reject paths faster than this [m/s]",
+          (positive,)),
     Param("workspace_radius", _D.workspace_radius, "reject paths beyond this distance [m]",
           (positive,)),
     Param("lookahead", 0.002, "s ahead of now each desired point is published for (one period:"
@@ -70,8 +75,15 @@ class TrajectoryCommanderNode(PeriodicNode):
             circle_center=tuple(p["circle_center"]), circle_radius=p["circle_radius"],
             circle_plane=p["circle_plane"], circle_period=p["circle_period"],
             blend_time=p["blend_time"], max_speed=p["max_speed"],
+            max_path_speed=p["max_path_speed"],
             workspace_radius=p["workspace_radius"],
         )
+        if p["initial_command"]:  # refuse a bad one now, not when the arm is found
+            try:
+                TrajectoryCommander(np.array(p["start_point"]), self.defaults).command(
+                    p["initial_command"], 0.0)
+            except CommandError as exc:
+                raise ParameterError(f"parameter 'initial_command': {exc}") from exc
         self.core: TrajectoryCommander | None = None
         self.counts = {"accepted": 0, "rejected": 0}
         self.pub_desired = self.create_publisher(PointStamped, "task_space/desired",
@@ -119,7 +131,7 @@ class TrajectoryCommanderNode(PeriodicNode):
         assert self.core is not None
         try:
             active = self.core.command(text, from_stamp(self.stamp()))
-        except CommandError as exc:
+        except Exception as exc:  # a command must never take the commander down
             self.counts["rejected"] += 1
             self.get_logger().error(f"rejected trajectory command {text[:200]!r}: {exc}")
             self.report("rejected", self.core.active, reason=str(exc))

@@ -14,7 +14,7 @@ from std_msgs.msg import Float64MultiArray
 
 from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
-from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER, MAX_JOINT_SPEED
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp
 from fwgp_ros.ros.params import (
@@ -68,7 +68,7 @@ class TorqueControllerNode(PeriodicNode):
         self.hold_posture: np.ndarray | None = None
         self.latencies: list[float] = []  # state stamp → its torque published [s]
         self.counts = {"holds": 0, "state_stale_periods": 0, "saturated_periods": 0,
-                       "bad_states": 0, "bad_commands": 0}
+                       "bad_states": 0, "bad_commands": 0, "limited_commands": 0}
         self.pub = self.create_publisher(Float64MultiArray, "effort_controller/commands",
                                          qos.COMMAND)
         self.subscribe(JointState, "joint_states", self.on_state,
@@ -103,10 +103,27 @@ class TorqueControllerNode(PeriodicNode):
             self.get_logger().error(f"ignored joint_command: {exc}", throttle_duration_sec=1.0)
             return
         stamp = from_stamp(msg.header.stamp)
+        target = self.guard(stamp, target)
         if self.reference.add(stamp, target):
             self.command_received = self.now()
             if self.state_stamp is not None and stamp >= self.state_stamp:
                 self.trigger()
+
+    def guard(self, stamp: float, target: np.ndarray) -> np.ndarray:
+        """Clip a target into the joint limits and limit its step to the joint speed limits:
+        whatever an IK sends (a restarted one, a user), no torque spike follows."""
+        limited = np.clip(target, JOINT_LOWER, JOINT_UPPER)
+        previous = self.reference.stamp
+        start = self.reference.target if previous is not None else self.q
+        if previous is not None or self.state_stamp is not None:
+            dt = max(stamp - previous, self.period) if previous is not None else self.period
+            step = MAX_JOINT_SPEED * dt
+            limited = start + np.clip(limited - start, -step, step)
+        if not np.array_equal(limited, target):
+            self.counts["limited_commands"] += 1
+            self.get_logger().warn("joint_command beyond the joint limits or speed limits: "
+                                   "limited", throttle_duration_sec=1.0)
+        return limited
 
     def command_stale(self, now: float) -> bool:
         return now - self.command_received > self.p["command_timeout"]

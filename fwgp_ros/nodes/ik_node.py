@@ -18,7 +18,13 @@ from std_msgs.msg import Float64MultiArray
 from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel
 from fwgp_ros.ik.rate_limited import RateLimitedIK
 from fwgp_ros.ik.variance_penalty import VariancePenalized
-from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER, THETA_REST
+from fwgp_ros.kinematics.wam_dh import (
+    JOINT_LOWER,
+    JOINT_NAMES,
+    JOINT_UPPER,
+    MAX_JOINT_SPEED,
+    THETA_REST,
+)
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.array_blocks import LayoutError
@@ -26,6 +32,7 @@ from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, joint_state, to
 from fwgp_ros.ros.model_msg import msg_to_model
 from fwgp_ros.ros.params import (
     Param,
+    ParameterError,
     all_finite,
     all_positive,
     declare,
@@ -36,8 +43,6 @@ from fwgp_ros.ros.params import (
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
 
-MAX_JOINT_SPEED = [1.571, 1.047, 2.094, 2.094, 4.189, 4.189, 1.047]  # rad/s (OpenRAVE WAM)
-
 PARAMS = (
     Param("regularization", 1e-5, "λ of the rest-posture term", (non_negative,)),
     Param("variance_penalty", 1e-3, "β of the GP-variance term (0: the paper's F exactly)",
@@ -46,13 +51,13 @@ PARAMS = (
     Param("max_evals", 20, "evaluation budget of one inversion", (positive,)),
     Param("tolerance", 5e-5, "residual [m] at which an inversion stops", (positive,)),
     Param("limit_margin", 0.02, "distance [rad] kept from every joint limit", (non_negative,)),
-    Param("max_joint_speed", MAX_JOINT_SPEED, "rate limit [rad/s] of the published target",
+    Param("max_joint_speed", MAX_JOINT_SPEED.tolist(), "rate limit [rad/s] of the published target",
           (length(7), all_positive)),
     Param("restart_residual", 0.01, "m: a stuck inversion this far off restarts perturbed",
           (non_negative,)),
     Param("restart_sigma", 0.05, "std [rad] of the perturbed restart (0: never restart)",
           (non_negative,)),
-    Param("seed", 0, "seed of the restart perturbations"),
+    Param("seed", 0, "seed of the restart perturbations", (non_negative,)),
     Param("trust_radius", 0.2, "rad: each solution stays this close to the current joints",
           (positive,)),
     Param("desired_timeout", 0.5, "s without task_space/desired before holding the target",
@@ -69,6 +74,11 @@ class IkOptimizerNode(PeriodicNode):
         self.p = p
         self.trigger_timeout = p["lockstep_timeout"]
         margin = p["limit_margin"]
+        if np.any(JOINT_LOWER + margin >= JOINT_UPPER - margin):
+            raise ParameterError(f"parameter 'limit_margin' = {margin}: leaves no joint range")
+        rest = np.array(p["theta_rest"])
+        if np.any(rest < JOINT_LOWER + margin) or np.any(rest > JOINT_UPPER - margin):
+            raise ParameterError("parameter 'theta_rest': outside the joint limits less the margin")
         solver = CGInverse(lam=p["regularization"], theta_rest=p["theta_rest"],
                            lower=JOINT_LOWER + margin, upper=JOINT_UPPER - margin,
                            max_evals=p["max_evals"], tol=p["tolerance"])
@@ -143,7 +153,7 @@ class IkOptimizerNode(PeriodicNode):
             self.model = msg_to_model(msg, 7, 3)
             self.forward = (VariancePenalized(self.model, self.beta) if self.penalties
                             else self.model.mean_and_jacobian)
-        except LayoutError as exc:
+        except (LayoutError, MemoryError) as exc:
             self.counts["bad_models"] += 1
             self.get_logger().error(f"ignored fwgp/model: {exc}; keeping the last good model",
                                     throttle_duration_sec=1.0)

@@ -78,13 +78,17 @@ class ForwardModelLearnerNode(PeriodicNode):
                 raise ParameterError(f"parameter 'initial_model': {exc}") from exc
             self.get_logger().info(f"starting from {p['initial_model']} ({self.gp.size} bases)")
         self.model_file = Path(p["model_file"])
+        if p["autosave_period"] > 0 and not self.model_file.resolve().parent.is_dir():
+            raise ParameterError(f"parameter 'model_file': no folder {self.model_file.parent} "
+                                 "to autosave into")
         self.decoder = JointStateDecoder(JOINT_NAMES)
         self.pairer = StampPairer(p["pair_buffer"])
         self.pending: list[tuple[float, np.ndarray, np.ndarray]] = []
         self.published_stamp = -np.inf
         self.saved_at = time.monotonic()
         self.update_times: list[float] = []
-        self.counts = {"updates": 0, "bad_states": 0, "bad_points": 0, "rejected_updates": 0}
+        self.counts = {"updates": 0, "bad_states": 0, "bad_points": 0, "rejected_updates": 0,
+                       "failed_saves": 0}
         self.pub = self.create_publisher(Float64MultiArray, "fwgp/model", qos.LATCHED)
         self.subscribe(JointState, "joint_states", self.on_state, SAMPLES)
         self.subscribe(PointStamped, "task_space/measured", self.on_point, SAMPLES)
@@ -139,7 +143,13 @@ class ForwardModelLearnerNode(PeriodicNode):
         self.pending.clear()
         period = self.p["autosave_period"]
         if period > 0 and time.monotonic() - self.saved_at >= period:
-            self.save()
+            try:
+                self.save()
+            except OSError as exc:
+                self.saved_at = time.monotonic()  # retry after another period, not every tick
+                self.counts["failed_saves"] += 1
+                self.get_logger().error(f"autosave to {self.model_file} failed: {exc}",
+                                        throttle_duration_sec=10.0)
 
     def publish_model(self) -> None:
         self.pub.publish(model_to_msg(self.gp))

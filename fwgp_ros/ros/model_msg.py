@@ -22,11 +22,15 @@ def msg_to_model(msg: Float64MultiArray, input_dim: int, output_dim: int) -> Spa
     for name, block in blocks.items():
         if name in MATRIX_BLOCKS:
             state[name] = block
+        elif block.size == 1:
+            state[name] = block.reshape(())
+        elif name == "width" and block.size == input_dim:
+            state[name] = block.ravel()
         else:
-            state[name] = block.ravel() if block.size > 1 else block.reshape(())
+            raise LayoutError(f"block {name!r} holds {block.size} values, expected one")
     try:
         gp = SparseOnlineGP.from_state(state)
-    except ValueError as exc:
+    except (ValueError, TypeError) as exc:
         raise LayoutError(str(exc)) from exc
     if gp.input_dim != input_dim or gp.output_dim != output_dim:
         raise LayoutError(

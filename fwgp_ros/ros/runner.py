@@ -6,10 +6,12 @@ ends its current period, the node releases what it holds and the process exits w
 
 from __future__ import annotations
 
+import sys
 import threading
 from collections.abc import Callable, Sequence
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -29,7 +31,11 @@ def run_node(
     factory: Callable[[], LoopingNode], name: str, args: Sequence[str] | None = None
 ) -> int:
     """Build the node with ``factory`` and run its loop until a signal; return the exit code."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:  # e.g. a --ros-args value that is not valid YAML
+        print(f"{name}: bad command line: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return 2
     stop = stop_on_signals()
     executor = SingleThreadedExecutor()
     node: LoopingNode | None = None

@@ -9,7 +9,7 @@ rejected with a reason and the current motion goes on unchanged.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -47,6 +47,7 @@ class ShapeDefaults:
     circle_period: float = 24.0
     blend_time: float = 1.0  # s, shortest switch
     max_speed: float = 0.25  # m/s, peak speed of a move to a point or onto a path
+    max_path_speed: float = 2.5  # m/s: faster paths are refused (the fast ball circle: 2.03)
     workspace_radius: float = 0.9  # m from the shoulder; the WAM reaches 0.91 m
 
 
@@ -81,8 +82,10 @@ def parse(text: str) -> dict[str, Any]:
         raise CommandError(f"not valid YAML/JSON: {str(exc).splitlines()[0]}") from exc
     if not isinstance(cmd, dict):
         raise CommandError(f"a command must be a mapping with a 'shape', got {text[:80]!r}")
+    if not all(isinstance(key, str) for key in cmd):
+        raise CommandError(f"every key must be a name, got {sorted(map(str, cmd))}")
     shape = cmd.get("shape")
-    if shape not in SHAPE_KEYS:
+    if not isinstance(shape, str) or shape not in SHAPE_KEYS:
         raise CommandError(f"unknown shape {shape!r}, expected one of {sorted(SHAPE_KEYS)}")
     unknown = set(cmd) - SHAPE_KEYS[shape] - COMMON_KEYS
     if unknown:
@@ -116,10 +119,10 @@ class TrajectoryCommander:
         here = self.position(t)
         gap = distance(here, new.position(t))
         minimum = _positive(cmd, "blend") if "blend" in cmd else self.defaults.blend_time
+        duration = blend_duration(gap, self.defaults.max_speed, minimum)
         if described["shape"] == "point" and "duration" in cmd:
-            duration = _positive(cmd, "duration")
-        else:
-            duration = blend_duration(gap, self.defaults.max_speed, minimum)
+            duration = max(_positive(cmd, "duration"), blend_duration(gap, self.defaults.max_speed,
+                                                                       0.0))
         self.path = Blend(self.path, new, t, duration)
         self.active = {**described, "blend_s": round(duration, 3)}
         return self.active
@@ -157,15 +160,20 @@ class TrajectoryCommander:
         return cls(**common, radius=radius), {**described, "radius": radius}
 
     def _check_reach(self, path: Path, t: float, described: dict[str, Any]) -> None:
+        """Refuse paths that leave the workspace or move faster than ``max_path_speed``."""
         period = described.get("period", 1.0)
-        samples = np.array([path.position(t + s * period) for s in np.linspace(0, 1, 200)])
+        times = t + np.linspace(0.0, period, 1001)
+        samples = np.array([path.position(s) for s in times])
         reach = float(np.linalg.norm(samples, axis=1).max())
         if reach > self.defaults.workspace_radius:
             raise CommandError(
                 f"{described['shape']} reaches {reach:.3f} m from the shoulder, beyond the "
                 f"workspace radius {self.defaults.workspace_radius} m"
             )
+        speed = float((np.linalg.norm(np.diff(samples, axis=0), axis=1) / np.diff(times)).max())
+        if speed > self.defaults.max_path_speed:
+            raise CommandError(
+                f"{described['shape']} moves at up to {speed:.2f} m/s, faster than "
+                f"max_path_speed {self.defaults.max_path_speed} m/s"
+            )
 
-
-def with_overrides(defaults: ShapeDefaults, **values: Any) -> ShapeDefaults:
-    return replace(defaults, **values)

@@ -1,0 +1,42 @@
+"""Every node refuses a bad parameter at startup: exit code 2, one line naming it."""
+
+from __future__ import annotations
+
+import pytest
+
+from fwgp_ros.executables import EXECUTABLES
+
+CASES = [
+    ("wam_sim", "rate_hz:=-1.0", "rate_hz"),
+    ("wam_sim", "noise_seed:=-1", "noise_seed"),
+    ("wam_sim", "model:=octopus", "model"),
+    ("wam_sim", "initial_positions:=[0.0, 0.5, 0.0, 9.0, 0.0, 0.0, 0.0]", "initial_positions"),
+    ("forward_model_learner", "kernel_width:=[0.7, 0.7]", "kernel_width"),
+    ("forward_model_learner", "initial_model:=/nonexistent/model.npz", "initial_model"),
+    ("forward_model_learner", "noise_var:=0.0", "noise_var"),
+    ("ik_optimizer", "limit_margin:=2.0", "limit_margin"),
+    ("ik_optimizer", "seed:=-1", "seed"),
+    ("ik_optimizer", "max_joint_speed:=[1.0]", "max_joint_speed"),
+    ("torque_controller", "kp:=[1.0, 2.0]", "kp"),
+    ("torque_controller", "state_timeout:=abc", "state_timeout"),
+    ("trajectory_commander", 'initial_command:="{shape: spiral}"', "initial_command"),
+    ("trajectory_commander", "size:=[0.4, -0.5]", "size"),
+    ("trajectory_commander", "loop:=fast", "loop"),
+]
+
+
+@pytest.mark.parametrize(("executable", "override", "name"), CASES)
+def test_bad_parameter_stops_the_node_naming_it(spawn, executable: str, override: str,
+                                                 name: str) -> None:
+    proc = spawn("-m", EXECUTABLES[executable], "--ros-args", "-p", override)
+    assert proc.wait(timeout=20) == 2
+    out = proc.log.read_text()
+    assert f"parameter '{name}'" in out
+    assert "Traceback" not in out
+
+
+def test_a_malformed_command_line_is_one_line(spawn) -> None:
+    proc = spawn("-m", EXECUTABLES["wam_sim"], "--ros-args", "-p", "mode:={unclosed")
+    assert proc.wait(timeout=20) == 2
+    out = proc.log.read_text()
+    assert "wam_sim: bad command line" in out and "Traceback" not in out
