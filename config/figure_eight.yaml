@@ -33,6 +33,8 @@
   ros__parameters:
     kp: [900.0, 900.0, 900.0, 900.0, 900.0, 900.0, 900.0]
     kd: [60.0, 60.0, 60.0, 60.0, 60.0, 60.0, 60.0]
+    # The same bounds as wam_sim's: the controller must never ask for more than the arm gives.
+    torque_limits: [150.0, 125.0, 40.0, 60.0, 5.0, 5.0, 2.0]
 /**/mcap_recorder:
   ros__parameters:
     # `topics` unset: every topic of the namespace, plus /clock and /diagnostics.

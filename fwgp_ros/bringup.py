@@ -103,15 +103,17 @@ class Pipeline:
     _threads: list[threading.Thread] = field(default_factory=list)
 
     def start(self) -> None:
+        """Fork every node first, then start the log relays: a fork with ``preexec_fn`` must
+        not happen while this process runs other threads of its own."""
         width = max(len(s.executable) for s in self.specs)
         for spec in self.specs:
-            proc = subprocess.Popen(
+            self.procs[spec.executable] = subprocess.Popen(
                 spec.argv(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                 env=self.env, preexec_fn=_die_with_parent, bufsize=1,
                 process_group=0,  # Ctrl-C reaches the bring-up only; it stops the nodes
             )
-            self.procs[spec.executable] = proc
-            prefix = f"[{spec.executable:<{width}}] "
+        for name, proc in self.procs.items():
+            prefix = f"[{name:<{width}}] "
             thread = threading.Thread(target=self._relay, args=(proc, prefix), daemon=True)
             thread.start()
             self._threads.append(thread)

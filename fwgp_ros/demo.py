@@ -25,23 +25,35 @@ from fwgp_ros.bringup import CONFIG_DIR, BringupError, Pipeline, load_pipeline, 
 from fwgp_ros.experiments import report
 from fwgp_ros.metrics import tracking_errors, window_rmse
 from fwgp_ros.ros.messages import from_stamp
+from fwgp_ros.ros.periodic import DrainedByOwner, drain
 from fwgp_ros.signals import stop_on_signals
 
 ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class Monitor:
-    """Collects the desired and actual streams and every node's diagnostics."""
+    """Collects the desired and actual streams and every node's diagnostics.
+
+    The two 500 Hz streams are drained in batches (no executor callback per message), so
+    watching the pipeline costs little of the CPU whose rates the demo reports.
+    """
 
     def __init__(self, node: rclpy.node.Node, tracked: str) -> None:
         self.desired: list[tuple[float, float, float, float]] = []
         self.actual: list[tuple[float, float, float, float]] = []
         self.diagnostics: dict[str, list[dict[str, str]]] = defaultdict(list)
-        node.create_subscription(PointStamped, "task_space/desired",
-                                 lambda m: self.desired.append(_row(m)), ALL)
-        node.create_subscription(PointStamped, f"task_space/{tracked}",
-                                 lambda m: self.actual.append(_row(m)), ALL)
+        group = DrainedByOwner()
+        self.streams = [
+            (node.create_subscription(PointStamped, topic, _never, ALL, callback_group=group),
+             lambda m, rows=rows: rows.append(_row(m)))
+            for topic, rows in (("task_space/desired", self.desired),
+                                (f"task_space/{tracked}", self.actual))
+        ]
         node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 100)
+
+    def drain(self) -> None:
+        for sub, keep in self.streams:
+            drain(sub, keep)
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -64,6 +76,10 @@ class Monitor:
         return "-"
 
 
+def _never(_msg: PointStamped) -> None:
+    """The executor never runs the drained streams."""
+
+
 def _row(msg: PointStamped) -> tuple[float, float, float, float]:
     return from_stamp(msg.header.stamp), msg.point.x, msg.point.y, msg.point.z
 
@@ -77,6 +93,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="sim in lockstep: simulated seconds, independent of the CPU")
     parser.add_argument("--window", type=float, default=5.0, help="progress window [s]")
     parser.add_argument("--tracked", choices=("end_effector", "ball"), default="end_effector")
+    parser.add_argument("--no-data-timeout", type=float, default=30.0,
+                        help="give up when the tracked point has not arrived after S wall s")
     parser.add_argument("--bag", type=Path, default=None,
                         help="bag folder the recorder writes (default fwgp_demo_<date>-<time>)")
     return parser.parse_args(argv)
@@ -121,16 +139,23 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fwgp_demo: {exc}", file=sys.stderr)
         return 2
     stop = stop_on_signals()
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("fwgp_demo")
-    monitor = Monitor(node, args.tracked)
     code = 0
     started = time.monotonic()
-    try:
-        with Pipeline(specs, env=os.environ.copy()) as pipeline:
+    with Pipeline(specs, env=os.environ.copy()) as pipeline:  # forks before rclpy's threads
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node("fwgp_demo")
+        monitor = Monitor(node, args.tracked)
+        try:
             shown = 0.0
             while not stop.is_set():
                 rclpy.spin_once(node, timeout_sec=0.05)
+                monitor.drain()
+                if not monitor.actual and time.monotonic() - started > args.no_data_timeout:
+                    print(f"fwgp_demo: no task_space/{args.tracked} after "
+                          f"{args.no_data_timeout:g} s"
+                          " (does the pipeline's wam_sim have that point?)", file=sys.stderr)
+                    code = 1
+                    break
                 dead = pipeline.dead()
                 if dead is not None:
                     print(f"fwgp_demo: {dead[0]} {signal_name(dead[1])}", file=sys.stderr)
@@ -146,9 +171,9 @@ def main(argv: list[str] | None = None) -> int:
                           f"wall {time.monotonic() - started:6.1f} s", flush=True)
                 if elapsed >= args.duration:
                     break
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
     summarize(monitor, args.duration)
     if (bag / "metadata.yaml").is_file():
         print(f"bag: {bag}")

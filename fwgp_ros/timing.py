@@ -49,8 +49,6 @@ class LoopStats:
     def __init__(self, period: float, now: Callable[[], float] = time.monotonic) -> None:
         self.period = period
         self._now = now
-        self.total_ticks = 0
-        self.total_misses = 0
         self._start_window()
 
     def _start_window(self) -> None:
@@ -67,7 +65,6 @@ class LoopStats:
             self._intervals.append(now - self._last_tick)
         self._last_tick = now
         self._ticks += 1
-        self.total_ticks += 1
         return now
 
     def tick_finished(self, started: float, deadline: float) -> None:
@@ -76,7 +73,6 @@ class LoopStats:
         self._work.append(now - started)
         if now > deadline + self.period:
             self._misses += 1
-            self.total_misses += 1
 
     def summary(self) -> dict[str, float]:
         """Figures of the window since the last call, then start a new window."""

@@ -11,7 +11,7 @@ from fwgp_ros.ik.cg_inverse import CGInverse, IKResult, true_kinematics
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, THETA_REST, forward_kinematics
 from fwgp_ros.models.sogp import SparseOnlineGP
 
-SOLVER = CGInverse()
+SOLVER = CGInverse(max_evals=20)  # the budget ik_optimizer runs with
 
 
 @pytest.fixture(scope="module")

@@ -57,9 +57,3 @@ class ComputedTorque:
         tau = d.qfrc_inverse[self._dof]
         saturated = bool(np.any(np.abs(tau) > self.torque_limits))
         return np.clip(tau, -self.torque_limits, self.torque_limits), saturated
-
-    def gravity(self, q: FloatArray) -> FloatArray:
-        """Holding torque at rest in ``q`` (the model's own estimate)."""
-        zero = np.zeros(len(q))
-        tau, _ = self.torque(q, zero, q, zero, zero)
-        return tau
