@@ -25,7 +25,7 @@ ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 EIGHT_PERIOD = 10.0  # s, config/figure_eight.yaml
-RMSE_BOUND = 0.015  # m over the last eight of 30 s; measured 2–6 mm (README, "Tests")
+RMSE_BOUND = 0.015  # m over the last eight of 30 s; measured 4.2, 5.4, 7.3 mm (README, "Tests")
 
 
 class Recorder:

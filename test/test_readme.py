@@ -20,7 +20,8 @@ def test_every_executable_is_documented(name: str) -> None:
 
 def node_params() -> list[tuple[str, str]]:
     found = []
-    for name, module_name in sorted(EXECUTABLES.items()):
+    modules = [*sorted(EXECUTABLES.items()), ("every loop", "fwgp_ros.ros.periodic")]
+    for name, module_name in modules:
         module = importlib.import_module(module_name)
         for attr in vars(module).values():
             if isinstance(attr, tuple) and attr and all(isinstance(p, Param) for p in attr):
