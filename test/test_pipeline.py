@@ -140,8 +140,8 @@ def test_bad_command_is_rejected_and_killing_the_ik_makes_the_arm_hold(probe, pi
     speed = np.linalg.norm(np.diff(after[:, 1:], axis=0), axis=1) / np.diff(after[:, 0])
     print(f"end-effector speed 0.5–1 s after killing the IK: max {1e3 * speed.max():.3f} mm/s")
     assert speed.max() < 1e-3
-    limits = np.array(TORQUE_LIMITS) + 1e-9
-    assert np.all(np.abs(np.array(rec.effort)) <= limits)
+    held = np.abs(np.array(rec.effort[-len(after):]))
+    assert np.all(held < 0.9 * np.array(TORQUE_LIMITS)), "the hold saturates a joint"
 
 
 def test_realtime_pipeline_runs_every_node_for_10_s(probe, ros_env, tmp_path: Path) -> None:
