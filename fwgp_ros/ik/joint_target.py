@@ -2,8 +2,8 @@
 
 A step θ̇·dt faster than ``max_speed`` on some joint is scaled down as a whole (not clipped per
 joint), so the target still moves in the commanded direction and the task-space path keeps its
-shape, only slower; the feedback term of the IK makes up the lag afterwards. A non-finite velocity leaves the target where
-it is.
+shape, only slower; the feedback term of the IK makes up the lag afterwards. A non-finite
+velocity leaves the target where it is.
 """
 
 from __future__ import annotations

@@ -43,17 +43,24 @@ FloatArray = NDArray[np.float64]
 
 def velocity_model(
     init_D_velocity: float = 0.5,
-    init_D_joints: float = 10.0,
+    init_D_joints: float = 50.0,
+    joint_scale: float = 10.0,
     init_alpha: float = 250.0,
     init_lambda: float = 0.99,
     final_lambda: float = 0.99999,
     **options: float,
 ) -> LWPR:
-    """LWPR of (ẋ [m/s] ×3, θ [rad] ×7) → θ̇ [rad/s] ×7; ``init_D`` diagonal in (s/m)² for
-    the velocity inputs and rad⁻² for the joints (wide in ẋ, in which θ̇ is linear)."""
-    init_D = [init_D_velocity] * 3 + [init_D_joints] * 7
+    """LWPR of (ẋ [m/s] ×3, θ [rad] ×7) → θ̇ [rad/s] ×7.
+
+    ``init_D`` is diagonal, in (s/m)² for the velocity inputs and rad⁻² for the joints. The
+    joint inputs enter LWPR divided by ``joint_scale``: PLS picks directions by covariance, so
+    this makes it regress θ̇ on ẋ first (θ̇ = A(θ)ẋ + b is the resolved-rate structure) and
+    leaves θ mostly to localise the receptive fields; a local model steep in θ would turn any
+    trend of the self-generated data into an exponential runaway, θ̇ ∝ θ."""
+    scale = [1.0] * 3 + [joint_scale] * 7
+    init_D = [init_D_velocity] * 3 + [init_D_joints * joint_scale**2] * 7
     return LWPR(10, 7, init_D, init_alpha=init_alpha, init_lambda=init_lambda,
-                final_lambda=final_lambda, **options)
+                final_lambda=final_lambda, norm_in=scale, **options)
 
 
 class LwprIK:
@@ -110,7 +117,7 @@ class LwprIK:
                 xd = self.filtered[0] + a * (xd - self.filtered[0])
                 qd_mid = self.filtered[1] + a * (qd_mid - self.filtered[1])
             self.filtered = (xd, qd_mid)
-            self.model.update(np.concatenate((xd, q_mid)), qd_mid - self._posture(q_mid))
+            self.model.update(np.concatenate((xd, q_mid)), qd_mid)
         else:
             self.filtered = None  # a (re)start: nothing to difference against
         self.x = np.array(x, dtype=float)

@@ -52,6 +52,10 @@ the one with the largest det D (the narrowest, the least needed) is removed.
   an RF moves its metric only once its W does; 1 − h is floored at 1e-3.
 - When a projection is added, the residual statistics of the one before it restart too, so
   that the next MSE_R/MSE_{R−1} compares the same samples (older errors are larger).
+- Optional ridge (ours, 0 = plain LWPR): β_r = SR_r/(SS_r + ρW_r), p_r = SZ_r/(SS_r + ρW_r),
+  i.e. a prior spread ρ per unit weight in every projection. A fresh RF fed by a smooth
+  stream has seen almost no spread along its later projections; unshrunk, their β_r are huge
+  and any query off the data extrapolates wildly.
 - No confidence intervals, no second-order (Hessian) terms, no RF-level error pruning.
 
 Inputs and outputs are divided by ``norm_in`` / ``norm_out`` before anything else, so
@@ -99,6 +103,7 @@ class LWPR:
         init_n_reg: int = 2,
         max_reg: int | None = None,
         min_data: float = 10.0,
+        ridge: float = 0.0,
         update_D: bool = True,
         diag_only: bool = False,
         norm_in: float | Sequence[float] = 1.0,
@@ -118,8 +123,8 @@ class LWPR:
                             ("w_cutoff", w_cutoff), ("add_threshold", add_threshold)):
             if not value > 0:
                 raise ValueError(f"{name} must be > 0, got {value}")
-        if not (0 <= penalty and min_data >= 0 and w_prune > 0):
-            raise ValueError("penalty and min_data must be >= 0, w_prune > 0")
+        if not (0 <= penalty and min_data >= 0 and ridge >= 0 and w_prune > 0):
+            raise ValueError("penalty, min_data and ridge must be >= 0, w_prune > 0")
         for name, value in (("init_lambda", init_lambda), ("final_lambda", final_lambda),
                             ("tau_lambda", tau_lambda)):
             if not 0 < value <= 1:
@@ -127,7 +132,7 @@ class LWPR:
         self.init_alpha, self.penalty = init_alpha, penalty
         self.w_gen, self.w_prune, self.w_cutoff = w_gen, w_prune, w_cutoff
         self.init_lambda, self.final_lambda, self.tau_lambda = init_lambda, final_lambda, tau_lambda
-        self.add_threshold, self.min_data = add_threshold, min_data
+        self.add_threshold, self.min_data, self.ridge = add_threshold, min_data, ridge
         self.init_n_reg = min(init_n_reg, self.max_reg)
         self.update_D = update_D
         self.metric_mask = np.eye(n_in) if diag_only else np.triu(np.ones((n_in, n_in)))
@@ -218,7 +223,7 @@ class LWPR:
             u = lw3 * g["U"][:, :, r] + (wo * res)[..., None] * z
             s = _projection(z, u)
             ss = lw * old[..., SS] + wo * s * s
-            inv_ss = np.divide(1.0, ss, out=np.zeros_like(ss), where=ss > TINY)
+            inv_ss = self._inverse_ss(ss, lw * old[..., WR] + wo)
             beta = (lw * old[..., SR] + wo * s * res) * inv_ss
             sz = lw3 * g["SZ"][:, :, r] + (wo * s)[..., None] * z
             e = res - beta * s
@@ -279,6 +284,11 @@ class LWPR:
         g["M"] = M - step
         g["D"] = np.einsum("aki,akj->aij", g["M"], g["M"])
 
+    def _inverse_ss(self, ss: FloatArray, wr: FloatArray) -> FloatArray:
+        """1/(SS + ρ·W_r), the ridge-shrunk inverse spread of a projection (0 if none yet)."""
+        shrunk = ss + self.ridge * wr
+        return np.divide(1.0, shrunk, out=np.zeros_like(shrunk), where=ss > TINY)
+
     # prediction -------------------------------------------------------------------------
     def predict(self, x: ArrayLike) -> FloatArray:
         """ŷ(x); zeros where no RF is active (an untrained model predicts 0)."""
@@ -293,13 +303,39 @@ class LWPR:
         y = rf["b0"][idx].copy()
         for r in range(int(n_reg.max())):
             stats = rf["S"][idx, :, r]
-            inv_ss = np.divide(1.0, stats[..., SS], out=np.zeros(y.shape),
-                               where=stats[..., SS] > TINY)
+            inv_ss = self._inverse_ss(stats[..., SS], stats[..., WR])
             s = np.where(n_reg > r, _projection(z, rf["U"][idx, :, r]), 0.0)
             y += stats[..., SR] * inv_ss * s
             z -= s[..., None] * (rf["SZ"][idx, :, r] * inv_ss[..., None])
         wa = w[idx]
         return (wa @ y) / wa.sum() * self.norm_out
+
+    def slopes(self, x: ArrayLike) -> FloatArray:
+        """Σ_k w_k ∂ŷ_k/∂x / Σ_k w_k (n_out × n_in): the active local models' slopes blended
+        with the prediction's weights (not ∂ŷ/∂x, which also has terms from ∂w/∂x); zeros
+        where no RF is active."""
+        xn = check_vector("x", x, self.n_in) / self.norm_in
+        w = self._activations(xn)
+        idx = np.flatnonzero(w > self.w_cutoff)
+        if idx.size == 0:
+            return np.zeros((self.n_out, self.n_in))
+        rf = self.rf
+        n_reg = rf["n_reg"][idx]
+        # The local model is linear in z: push the unit input changes through its projections.
+        z = np.tile(np.eye(self.n_in), (idx.size, self.n_out, 1, 1))  # (A, O, n_in, d)
+        grad = np.zeros(z.shape[:3])
+        for r in range(int(n_reg.max())):
+            stats = rf["S"][idx, :, r]
+            inv_ss = self._inverse_ss(stats[..., SS], stats[..., WR])
+            u = rf["U"][idx, :, r]
+            norm = np.sqrt(np.einsum("aod,aod->ao", u, u))
+            unit = u / np.where(norm > 0, norm, 1.0)[..., None]
+            s = np.einsum("aojd,aod->aoj", z, unit) * (n_reg > r)[..., None]
+            grad += (stats[..., SR] * inv_ss)[..., None] * s
+            z -= s[..., None] * (rf["SZ"][idx, :, r] * inv_ss[..., None])[:, :, None, :]
+        wa = w[idx]
+        blended = np.einsum("a,aoj->oj", wa, grad) / wa.sum()
+        return blended * self.norm_out[:, None] / self.norm_in[None, :]
 
 
 def _projection(z: FloatArray, u: FloatArray) -> FloatArray:

@@ -1,0 +1,191 @@
+"""What every IK node shares, so that ``ik_optimizer``, ``analytic_ik`` and ``lwpr_ik`` are
+drop-ins for one another: ``joint_states`` and ``task_space/desired`` in, ``joint_command`` out
+(θ_d in ``wam_j1``…``wam_j7`` order, stamped with the desired point it serves), the lockstep
+trigger, holding while the method cannot act, and the diagnostics of all that.
+
+A subclass adapts one IK core: :meth:`IkNode.solve` (the target for the latest desired
+point), :meth:`IkNode.hold`, and optionally :meth:`IkNode.can_act`, extra inputs
+(:meth:`IkNode.on_joint_state`, :meth:`IkNode.inputs_ready`) and its own figures.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from numpy.typing import NDArray
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+
+from fwgp_ros.kinematics.wam_dh import (
+    JOINT_LOWER,
+    JOINT_NAMES,
+    JOINT_UPPER,
+    MAX_JOINT_SPEED,
+    THETA_REST,
+)
+from fwgp_ros.ros import qos
+from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, joint_state, to_stamp
+from fwgp_ros.ros.params import (
+    Param,
+    ParameterError,
+    all_finite,
+    all_positive,
+    declare,
+    length,
+    non_negative,
+    positive,
+)
+from fwgp_ros.ros.periodic import PeriodicNode
+
+FloatArray = NDArray[np.float64]
+
+SHARED_PARAMS = (
+    Param("theta_rest", THETA_REST.tolist(), "rest posture [rad]", (length(7), all_finite)),
+    Param("limit_margin", 0.02, "distance [rad] kept from every joint limit", (non_negative,)),
+    Param("max_joint_speed", MAX_JOINT_SPEED.tolist(), "rate limit [rad/s] of the published target",
+          (length(7), all_positive)),
+    Param("desired_timeout", 0.5, "s without task_space/desired before holding the target",
+          (positive,)),
+    Param("lockstep_timeout", 0.02, "lockstep: wall s to wait for the desired point of a state",
+          (positive,)),
+)
+
+
+class IkNode(PeriodicNode):
+    def __init__(self, name: str, params: Sequence[Param]) -> None:
+        super().__init__(name)
+        p = declare(self, (*params, *SHARED_PARAMS))
+        self.p = p
+        self.trigger_timeout = p["lockstep_timeout"]
+        margin = p["limit_margin"]
+        if np.any(JOINT_LOWER + margin >= JOINT_UPPER - margin):
+            raise ParameterError(f"parameter 'limit_margin' = {margin}: leaves no joint range")
+        self.lower, self.upper = JOINT_LOWER + margin, JOINT_UPPER - margin
+        self.theta_rest = np.array(p["theta_rest"])
+        if np.any(self.theta_rest < self.lower) or np.any(self.theta_rest > self.upper):
+            raise ParameterError("parameter 'theta_rest': outside the joint limits less the margin")
+        self.max_joint_speed = np.array(p["max_joint_speed"])
+        self.decoder = JointStateDecoder(JOINT_NAMES)
+        self.q: FloatArray | None = None
+        self.state_stamp = -np.inf
+        self.desired: FloatArray | None = None
+        self.desired_stamp = -np.inf
+        self.desired_received = -np.inf
+        self.solved_stamp = -np.inf
+        self.used_desired = -np.inf
+        self.solve_times: list[float] = []
+        self.counts = {"solves": 0, "bad_desired": 0, "bad_states": 0, "hold_ticks": 0}
+        self.pub = self.create_publisher(JointState, "joint_command", qos.COMMAND)
+        self.subscribe(JointState, "joint_states", self.on_state, self.state_qos())
+        self.subscribe(PointStamped, "task_space/desired", self.on_desired,
+                       qos.input_sub(self.lockstep))
+
+    # hooks ------------------------------------------------------------------------------
+    def solve(self, x_desired: FloatArray, stamp: float, q: FloatArray) -> FloatArray:
+        """The joint target for ``x_desired`` stamped ``stamp``, the arm being at ``q``."""
+        raise NotImplementedError
+
+    def hold(self, q: FloatArray) -> FloatArray:
+        """The target while the method cannot act (never a jump)."""
+        raise NotImplementedError
+
+    def can_act(self) -> bool:
+        """False while the method lacks an input of its own (a model, a measurement)."""
+        return True
+
+    def state_qos(self) -> QoSProfile:
+        return qos.input_sub(self.lockstep)
+
+    def on_joint_state(self, msg: JointState, stamp: float, q: FloatArray) -> None:
+        """A new state has been taken (a learning method reads more of it here)."""
+
+    def inputs_ready(self) -> bool:
+        """Lockstep: whatever else the method needs for the current state has arrived."""
+        return True
+
+    def method_diagnostics(self) -> tuple[dict[str, float | int | str], list[str]]:
+        """The method's own figures and problems for /diagnostics."""
+        return {}, []
+
+    # inputs -----------------------------------------------------------------------------
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def on_state(self, msg: JointState) -> None:
+        try:
+            q = self.decoder.decode(msg, "position")
+        except ValueError as exc:
+            self.counts["bad_states"] += 1
+            self.get_logger().error(f"ignored joint_states: {exc}", throttle_duration_sec=1.0)
+            return
+        stamp = from_stamp(msg.header.stamp)
+        if stamp <= self.state_stamp:
+            return
+        self.q, self.state_stamp = q, stamp
+        self.on_joint_state(msg, stamp, q)
+        self.maybe_trigger()
+
+    def on_desired(self, msg: PointStamped) -> None:
+        x = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if not np.all(np.isfinite(x)):
+            self.counts["bad_desired"] += 1
+            self.get_logger().error("ignored task_space/desired with NaN or Inf",
+                                    throttle_duration_sec=1.0)
+            return
+        stamp = from_stamp(msg.header.stamp)
+        if stamp <= self.desired_stamp:
+            return
+        self.desired, self.desired_stamp = x, stamp
+        self.desired_received = self.now()
+        self.maybe_trigger()
+
+    def maybe_trigger(self) -> None:
+        if self.ready():
+            self.trigger()
+
+    def ready(self) -> bool:
+        """Lockstep: a state not solved from yet, and a desired point not used yet, for then
+        or later (with the commander's lookahead: the next period)."""
+        return (self.state_stamp > self.solved_stamp and self.desired_stamp > self.used_desired
+                and self.desired_stamp >= self.state_stamp and self.inputs_ready())
+
+    # loop -------------------------------------------------------------------------------
+    def desired_stale(self) -> bool:
+        return self.now() - self.desired_received > self.p["desired_timeout"]
+
+    def tick(self) -> None:
+        if self.q is None:
+            return
+        if self.lockstep and self.solved_stamp == self.state_stamp:
+            return
+        if self.desired is None or self.desired_stale() or not self.can_act():
+            self.counts["hold_ticks"] += 1
+            target = self.hold(self.q)
+            stamp = max(self.state_stamp, self.desired_stamp)
+        else:
+            started = time.perf_counter()
+            target = self.solve(self.desired, self.desired_stamp, self.q)
+            self.solve_times.append(time.perf_counter() - started)
+            self.counts["solves"] += 1
+            stamp = self.desired_stamp
+        self.pub.publish(joint_state(to_stamp(stamp), JOINT_NAMES, target))
+        self.solved_stamp, self.used_desired = self.state_stamp, self.desired_stamp
+
+    def node_diagnostics(
+        self, loop: dict[str, float]
+    ) -> tuple[dict[str, float | int | str], list[str]]:
+        times = np.array(self.solve_times or [0.0]) * 1e3
+        self.solve_times = []
+        own, problems = self.method_diagnostics()
+        if self.desired_stale():
+            problems = [*problems, "no recent task_space/desired: holding"]
+        figures: dict[str, float | int | str] = {
+            "solve_p50_ms": float(np.percentile(times, 50)),
+            "solve_p99_ms": float(np.percentile(times, 99)),
+            **own,
+            **self.counts,
+        }
+        return figures, problems
