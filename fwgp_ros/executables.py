@@ -5,6 +5,8 @@ EXECUTABLES: dict[str, str] = {
     "wam_sim": "sim_bridge.sim_node",
     "forward_model_learner": "fwgp_ros.nodes.learner_node",
     "ik_optimizer": "fwgp_ros.nodes.ik_node",
+    "analytic_ik": "fwgp_ros.nodes.analytic_node",
+    "lwpr_ik": "fwgp_ros.nodes.lwpr_node",
     "torque_controller": "fwgp_ros.nodes.controller_node",
     "trajectory_commander": "fwgp_ros.nodes.commander_node",
     "fwgp_bringup": "fwgp_ros.bringup",

@@ -56,8 +56,9 @@ SHARED_PARAMS = (
 
 class IkNode(PeriodicNode):
     def __init__(self, name: str, params: Sequence[Param]) -> None:
+        """``params``: the node's own parameters followed by :data:`SHARED_PARAMS`."""
         super().__init__(name)
-        p = declare(self, (*params, *SHARED_PARAMS))
+        p = declare(self, params)
         self.p = p
         self.trigger_timeout = p["lockstep_timeout"]
         margin = p["limit_margin"]

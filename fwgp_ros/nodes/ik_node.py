@@ -15,7 +15,7 @@ from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel
 from fwgp_ros.ik.rate_limited import RateLimitedIK
 from fwgp_ros.ik.variance_penalty import VariancePenalized
 from fwgp_ros.models.sogp import SparseOnlineGP
-from fwgp_ros.nodes.ik_base import FloatArray, IkNode
+from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.array_blocks import LayoutError
 from fwgp_ros.ros.model_msg import msg_to_model
@@ -35,6 +35,7 @@ PARAMS = (
     Param("seed", 0, "seed of the restart perturbations", (non_negative,)),
     Param("trust_radius", 0.2, "rad: each solution stays this close to the current joints",
           (positive,)),
+    *SHARED_PARAMS,
 )
 
 

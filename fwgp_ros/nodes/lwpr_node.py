@@ -1,0 +1,140 @@
+"""``lwpr_ik``: the learned differential-IK baseline (LWPR of (ẋ, θ) → θ̇, D'Souza et al. 2001;
+:mod:`fwgp_ros.ik.lwpr_ik`), as a drop-in for ``ik_optimizer``: same inputs plus
+``task_space/measured``, same ``joint_command`` output, lockstep behaviour and holding
+(:mod:`fwgp_ros.nodes.ik_base`).
+
+It learns from every ``joint_states`` / ``task_space/measured`` pair (matched by stamp, as the
+learner does), so both streams are read reliably with a deep queue; in lockstep a state is
+solved only once its measured point has been learned from. It holds until the first pair.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from fwgp_ros.ik.lwpr_ik import LwprIK, velocity_model
+from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
+from fwgp_ros.pairing import StampPairer
+from fwgp_ros.ros.params import Param, ParameterError, non_negative, positive
+from fwgp_ros.ros.runner import run_node
+
+# Every sample matters to learning: reliable, with room for a 100 ms stall at 500 Hz.
+SAMPLES = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+PARAMS = (
+    Param("gain", 10.0, "K [1/s] of the task-space error feedback", (non_negative,)),
+    Param("posture_gain", 0.5, "k₀ [1/s] of the executed pull to theta_rest", (non_negative,)),
+    Param("exploration_std", 0.1, "std [rad/s] of the exploration velocity per joint",
+          (non_negative,)),
+    Param("exploration_tau", 0.2, "correlation time [s] of the exploration", (positive,)),
+    Param("exploration_decay", 0.0, "s over which exploration fades (0: never)",
+          (non_negative,)),
+    Param("velocity_filter_tau", 0.0, "low-pass [s] of the learned ẋ and θ̇ (0: none)",
+          (non_negative,)),
+    Param("max_gap", 0.1, "s between samples beyond which a difference restarts",
+          (positive,)),
+    Param("seed", 0, "seed of the exploration", (non_negative,)),
+    Param("init_alpha", 250.0, "LWPR initial learning rate of the distance metrics",
+          (positive,)),
+    Param("init_lambda", 0.99, "LWPR initial forgetting factor", (positive,)),
+    Param("final_lambda", 0.99999, "LWPR final forgetting factor", (positive,)),
+    Param("tau_lambda", 0.999, "LWPR annealing rate of the forgetting factor", (positive,)),
+    Param("init_D_velocity", 0.5, "initial metric [(s/m)²] along the ẋ inputs", (positive,)),
+    Param("init_D_joints", 50.0, "initial metric [rad⁻²] along the θ inputs", (positive,)),
+    Param("w_gen", 0.1, "LWPR: a new field where no field is activated above this",
+          (positive,)),
+    Param("max_reg", 3, "LWPR: most PLS projections per field and output", (positive,)),
+    Param("ridge", 3e-3, "LWPR ridge ρ of each projection [(m/s)²]", (non_negative,)),
+    Param("pair_buffer", 50, "unmatched samples kept per stream while waiting for a partner",
+          (positive,)),
+    *SHARED_PARAMS,
+)
+
+
+class LwprIkNode(IkNode):
+    def __init__(self) -> None:
+        super().__init__("lwpr_ik", PARAMS)
+        p = self.p
+        try:
+            model = velocity_model(
+                init_D_velocity=p["init_D_velocity"], init_D_joints=p["init_D_joints"],
+                init_alpha=p["init_alpha"], init_lambda=p["init_lambda"],
+                final_lambda=p["final_lambda"], tau_lambda=p["tau_lambda"], w_gen=p["w_gen"],
+                max_reg=p["max_reg"], ridge=p["ridge"])
+            self.ik = LwprIK(model, self.max_joint_speed, gain=p["gain"],
+                             posture_gain=p["posture_gain"], theta_rest=self.theta_rest,
+                             lower=self.lower, upper=self.upper,
+                             exploration_std=p["exploration_std"],
+                             exploration_tau=p["exploration_tau"],
+                             exploration_decay=p["exploration_decay"],
+                             velocity_filter_tau=p["velocity_filter_tau"],
+                             max_gap=p["max_gap"], seed=p["seed"])
+        except ValueError as exc:
+            raise ParameterError(f"parameter of the LWPR model: {exc}") from exc
+        self.pairer = StampPairer(p["pair_buffer"])
+        self.observed_stamp = -np.inf
+        self.counts.update(bad_points=0, samples=0)
+        self.subscribe(PointStamped, "task_space/measured", self.on_measured, SAMPLES)
+
+    def state_qos(self) -> QoSProfile:
+        return SAMPLES
+
+    def on_joint_state(self, msg: JointState, stamp: float, q: FloatArray) -> None:
+        try:
+            qd = self.decoder.decode(msg, "velocity")
+        except ValueError as exc:
+            self.counts["bad_states"] += 1
+            self.get_logger().error(f"joint_states not learned from: {exc}",
+                                    throttle_duration_sec=1.0)
+            return
+        self.learn(self.pairer.add_joints(_key(msg), np.concatenate((q, qd))))
+
+    def on_measured(self, msg: PointStamped) -> None:
+        x = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if not np.all(np.isfinite(x)):
+            self.counts["bad_points"] += 1
+            self.get_logger().error("ignored task_space/measured with NaN or Inf",
+                                    throttle_duration_sec=1.0)
+            return
+        self.learn(self.pairer.add_point(_key(msg), x))
+        self.maybe_trigger()
+
+    def learn(self, pair: tuple[tuple[int, int], FloatArray, FloatArray] | None) -> None:
+        if pair is None:
+            return
+        (sec, nanosec), joints, x = pair
+        stamp = sec + 1e-9 * nanosec
+        self.ik.observe(stamp, joints[:7], joints[7:], x)
+        self.observed_stamp = stamp
+        self.counts["samples"] += 1
+
+    def inputs_ready(self) -> bool:
+        return self.observed_stamp >= self.state_stamp
+
+    def can_act(self) -> bool:
+        return self.ik.x is not None
+
+    def hold(self, q: FloatArray) -> FloatArray:
+        return self.ik.hold(q)
+
+    def solve(self, x_desired: FloatArray, stamp: float, q: FloatArray) -> FloatArray:
+        return self.ik.step(x_desired, q, stamp)
+
+    def method_diagnostics(self) -> tuple[dict[str, float | int | str], list[str]]:
+        problems = [] if self.ik.x is not None else ["no task_space/measured yet: holding"]
+        return {**self.ik.figures(), **self.pairer.dropped}, problems
+
+
+def _key(msg: JointState | PointStamped) -> tuple[int, int]:
+    return msg.header.stamp.sec, msg.header.stamp.nanosec
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(LwprIkNode, "lwpr_ik", args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

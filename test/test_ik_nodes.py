@@ -1,0 +1,73 @@
+"""The IK nodes as processes, fed by a kinematic arm in the probe: each publishes finite
+``joint_command`` targets in ``wam_j1``…``wam_j7`` order within the joint limits, and a
+SIGTERM ends it with exit code 0. ``ik_optimizer`` (no model yet) checks the shared base."""
+
+from __future__ import annotations
+
+import signal
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from fwgp_ros.executables import EXECUTABLES
+from fwgp_ros.kinematics.wam_dh import (
+    JOINT_LOWER,
+    JOINT_NAMES,
+    JOINT_UPPER,
+    THETA_REST,
+    forward_kinematics,
+)
+from fwgp_ros.ros.messages import joint_state, point_stamped, to_stamp
+
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+PERIOD = 0.004  # s of stamp time per sample the probe sends
+
+
+def drive(probe, seconds: float) -> list[JointState]:
+    """Run an ideal arm (it is wherever the last command put it) towards a point 3 cm off the
+    rest posture's flange, publishing its state, its flange and the desired point."""
+    node = probe.node
+    states = node.create_publisher(JointState, "joint_states", 10)
+    measured = node.create_publisher(PointStamped, "task_space/measured", 10)
+    desired = node.create_publisher(PointStamped, "task_space/desired", 10)
+    commands: list[JointState] = []
+    node.create_subscription(JointState, "joint_command", commands.append, RELIABLE)
+    start = forward_kinematics(THETA_REST)
+    q, q_prev = THETA_REST.copy(), THETA_REST.copy()
+    for k in range(round(seconds / PERIOD)):
+        t = 1.0 + k * PERIOD
+        if commands:
+            q_prev, q = q, np.array(commands[-1].position)
+        stamp = to_stamp(t)
+        states.publish(joint_state(stamp, JOINT_NAMES, q, (q - q_prev) / PERIOD))
+        measured.publish(point_stamped(stamp, "wam_base", forward_kinematics(q)))
+        ramp = min(1.0, k * PERIOD / 1.0)
+        desired.publish(point_stamped(stamp, "wam_base", start + ramp * np.array([0, 0.03, 0])))
+        probe.spin_for(PERIOD)
+    return commands
+
+
+@pytest.mark.parametrize("executable", ["analytic_ik", "lwpr_ik", "ik_optimizer"])
+def test_ik_node_publishes_finite_targets_and_stops_on_sigterm(probe, spawn,
+                                                               executable: str) -> None:
+    proc = spawn("-m", EXECUTABLES[executable])
+    assert probe.spin_until(lambda: probe.node.count_subscribers("joint_states") > 0, 20)
+    commands = drive(probe, 3.0)
+    assert proc.poll() is None, proc.log.read_text()
+    assert len(commands) > 100
+    targets = np.array([m.position for m in commands])
+    for msg in commands:
+        assert list(msg.name) == list(JOINT_NAMES)
+    assert np.all(np.isfinite(targets))
+    assert np.all((targets >= JOINT_LOWER) & (targets <= JOINT_UPPER))
+    reached = forward_kinematics(targets[-1]) - forward_kinematics(THETA_REST)
+    if executable == "analytic_ik":
+        np.testing.assert_allclose(reached, [0, 0.03, 0], atol=2e-3)
+    if executable == "ik_optimizer":  # without a model it holds the posture it found
+        np.testing.assert_allclose(targets, np.tile(THETA_REST, (len(targets), 1)))
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=5) == 0
+    assert "Traceback" not in proc.log.read_text()
