@@ -40,7 +40,7 @@ class ShapeDefaults:
     size: tuple[float, float] = (0.4, 0.5)
     plane: str = "yz"
     period: float = 10.0
-    star_radius: float = 0.25  # reaches past the eight: the switch explores new postures
+    star_radius: float = 0.3  # reaches past the eight: the switch explores new postures
     circle_center: tuple[float, float, float] = (0.55, 0.0, 0.05)
     circle_radius: float = 0.2
     circle_plane: str = "xy"
