@@ -43,3 +43,26 @@
     chunk_size: 65536  # bytes; a SIGKILL loses at most the chunk being filled (~60 ms here)
     queue_depth: 1000  # per topic: 500 Hz x 2 s of stall
     rate_hz: 100.0
+# Baselines, drop-ins for ik_optimizer (bring up one IK node per pipeline).
+/**/analytic_ik:
+  ros__parameters:
+    gain: 20.0  # K [1/s]: the IK loop's error halves every ~17 ms
+    nullspace_gain: 0.5
+    damping_threshold: 0.05
+    max_damping: 0.05
+/**/lwpr_ik:
+  ros__parameters:
+    # LWPR as in the seed paper: initial learning rate 250, initial forgetting factor 0.99.
+    init_alpha: 250.0
+    init_lambda: 0.99
+    final_lambda: 0.99999
+    tau_lambda: 0.999
+    init_D_velocity: 0.5
+    init_D_joints: 20.0
+    max_reg: 3
+    ridge: 3.0e-3
+    gain: 10.0
+    posture_gain: 0.5
+    exploration_std: 0.1
+    exploration_tau: 0.2
+    seed: 0

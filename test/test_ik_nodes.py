@@ -1,10 +1,12 @@
 """The IK nodes as processes, fed by a kinematic arm in the probe: each publishes finite
 ``joint_command`` targets in ``wam_j1``…``wam_j7`` order within the joint limits, and a
-SIGTERM ends it with exit code 0. ``ik_optimizer`` (no model yet) checks the shared base."""
+SIGTERM ends it with exit code 0. Each runs with its section of config/figure_eight.yaml;
+``ik_optimizer`` (no model yet, so holding) checks the shared base."""
 
 from __future__ import annotations
 
 import signal
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,6 +24,7 @@ from fwgp_ros.kinematics.wam_dh import (
 )
 from fwgp_ros.ros.messages import joint_state, point_stamped, to_stamp
 
+CONFIG = Path(__file__).resolve().parent.parent / "config" / "figure_eight.yaml"
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 PERIOD = 0.004  # s of stamp time per sample the probe sends
 
@@ -53,7 +56,7 @@ def drive(probe, seconds: float) -> list[JointState]:
 @pytest.mark.parametrize("executable", ["analytic_ik", "lwpr_ik", "ik_optimizer"])
 def test_ik_node_publishes_finite_targets_and_stops_on_sigterm(probe, spawn,
                                                                executable: str) -> None:
-    proc = spawn("-m", EXECUTABLES[executable])
+    proc = spawn("-m", EXECUTABLES[executable], "--ros-args", "--params-file", str(CONFIG))
     assert probe.spin_until(lambda: probe.node.count_subscribers("joint_states") > 0, 20)
     commands = drive(probe, 3.0)
     assert proc.poll() is None, proc.log.read_text()

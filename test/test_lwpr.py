@@ -1,5 +1,5 @@
 """LWPR on its own: online error down to the noise level on a 1-D function and on the LWPR
-paper's 2-D "cross"; the pieces (PLS, slopes, fields, forgetting, bad input) by behaviour.
+paper's 2-D "cross"; the pieces (PLS, fields, forgetting, metric, bad input) by behaviour.
 
 Bounds set from measurement (seeds 0-2): 1-D, 2000 samples: online MSE of the last 500
 1.09-1.25 σ², noise-free nMSE 0.0015-0.0026. Cross, 12000 samples: online MSE of the last
@@ -72,20 +72,6 @@ def test_linear_map_is_learned_by_one_field_with_projections_added() -> None:
     assert np.all(model.rf["n_reg"][0] > 2)  # started with 2, added while they helped
     x = rng.normal(size=5)
     np.testing.assert_allclose(model.predict(x), a @ x, atol=0.05 * np.linalg.norm(a @ x))
-    np.testing.assert_allclose(model.slopes(x), a, atol=0.05)
-
-
-def test_slopes_are_the_derivative_of_a_single_local_model() -> None:
-    rng = np.random.default_rng(2)
-    model = LWPR(3, 2, 1e-3, norm_in=[1.0, 2.0, 0.5], norm_out=[3.0, 1.0])
-    for _ in range(300):
-        x = rng.normal(size=3)
-        model.update(x, [np.sin(x[0]) + x[1] * x[2], x[0] - x[2] ** 2])
-    assert model.n_rf == 1  # so ŷ is exactly the local model, weights cancel
-    x, h = rng.normal(size=3) * 0.3, 1e-6
-    numeric = np.array([(model.predict(x + h * e) - model.predict(x - h * e)) / (2 * h)
-                        for e in np.eye(3)]).T
-    np.testing.assert_allclose(model.slopes(x), numeric, atol=1e-6)
 
 
 def test_fields_are_created_where_none_is_active_and_overlaps_pruned() -> None:

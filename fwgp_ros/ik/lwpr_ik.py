@@ -7,23 +7,31 @@ joint_states) are averaged over the same interval, so all three belong to its mi
 optional first-order low-pass of time constant ``velocity_filter_tau`` acts on ẋ and θ̇ alike
 (the same linear filter on both keeps θ̇ ≈ J⁺ẋ consistent) against measurement noise.
 
-**Control** (:meth:`LwprIK.step`): θ̇_d = f̂(ẋ_d + K(x_d − x), θ) with x the latest measured
-point and θ the measured joints, integrated from the previous target (:class:`JointTarget`),
-ẋ_d being the stamped difference of the desired points. Here x cannot be computed at the target
-as in :mod:`fwgp_ros.ik.analytic`: the method has no forward model, so the feedback closes
-through the arm.
+**Control** (:meth:`LwprIK.step`): θ̇_d = f̂(ẋ_d + K(x_d − x), θ) + k₀(θ_rest − θ) + ξ with x
+the latest measured point and θ the measured joints, integrated from the previous target
+(:class:`JointTarget`); ẋ_d is the stamped difference of the desired points. x cannot be
+computed at the target as in :mod:`fwgp_ros.ik.analytic`: the method has no forward model, so
+this feedback closes through the arm.
 
-**Why the mapping can be learned at all.** For one θ the data satisfy ẋ = J(θ)θ̇ exactly, so
-the regression E[θ̇ | ẋ, θ] is a weighted pseudo-inverse of J plus the mean null-space motion
-of the data: the averaging over redundant solutions that D'Souza et al. rely on for local
-consistency. An untrained model predicts θ̇ = 0, which would never move the arm nor produce a
-single informative sample, so an exploration term is added to θ̇_d: an Ornstein–Uhlenbeck
-process (std ``exploration_std`` per joint, correlation time ``exploration_tau``, seeded),
-like the motor babbling that bootstraps the original; ``exploration_decay`` (s, 0: never)
-lets it fade as the model takes over.
+**Why it can work, and what we added.** For one θ the data satisfy ẋ = J(θ)θ̇ exactly, so the
+regression E[θ̇ | ẋ, θ] is a pseudo-inverse of J plus the mean null-space motion of the data:
+the averaging over redundant solutions that D'Souza et al. rely on. Learned from the arm's own
+motion that mean is whatever the model commanded before, so the null-space motion would
+reproduce itself, and the random part of it integrate, without bound (measured: joints at their
+limits within seconds). Two additions, both ours:
 
-Defaults of :func:`velocity_model` are the seed paper's LWPR settings: initial learning rate
-α = 250 (LWPR's ``init_alpha``), initial forgetting factor 0.99 annealed towards 0.99999.
+- Exploration ξ, an Ornstein–Uhlenbeck velocity (std ``exploration_std`` per joint,
+  correlation time ``exploration_tau``, seeded; ``exploration_decay`` > 0 fades it): an
+  untrained model predicts θ̇ = 0 and would never move the arm, and isotropic excitation is
+  what pulls the learned slope ∂f̂/∂ẋ towards the minimum-norm inverse instead of a copy of
+  itself (the regression contracts the old slope by the share of ẋ that ξ explains).
+- The posture pull k₀(θ_rest − θ), executed and learned like the rest: the learned null-space
+  motion then integrates the posture error while the executed pull acts proportionally, a PI
+  loop on the posture instead of a free random walk.
+
+The LWPR settings of :func:`velocity_model` are the seed paper's where it gives them (initial
+distance-metric learning rate α = 250, initial forgetting factor 0.99, annealed towards
+0.99999) and measured choices of ours elsewhere (its docstring).
 """
 
 from __future__ import annotations
@@ -43,24 +51,39 @@ FloatArray = NDArray[np.float64]
 
 def velocity_model(
     init_D_velocity: float = 0.5,
-    init_D_joints: float = 50.0,
+    init_D_joints: float = 20.0,
     joint_scale: float = 10.0,
     init_alpha: float = 250.0,
     init_lambda: float = 0.99,
     final_lambda: float = 0.99999,
-    **options: float,
+    tau_lambda: float = 0.999,
+    max_reg: int = 3,
+    ridge: float = 3e-3,
+    w_gen: float = 0.1,
 ) -> LWPR:
     """LWPR of (ẋ [m/s] ×3, θ [rad] ×7) → θ̇ [rad/s] ×7.
 
-    ``init_D`` is diagonal, in (s/m)² for the velocity inputs and rad⁻² for the joints. The
-    joint inputs enter LWPR divided by ``joint_scale``: PLS picks directions by covariance, so
-    this makes it regress θ̇ on ẋ first (θ̇ = A(θ)ẋ + b is the resolved-rate structure) and
-    leaves θ mostly to localise the receptive fields; a local model steep in θ would turn any
-    trend of the self-generated data into an exponential runaway, θ̇ ∝ θ."""
+    ``init_D`` is diagonal, in (s/m)² for the velocity inputs (wide: θ̇ is linear in ẋ) and
+    rad⁻² for the joints. The joint inputs enter LWPR divided by ``joint_scale``: PLS picks
+    directions by covariance, so it then regresses θ̇ on ẋ first (the resolved-rate structure
+    θ̇ = A(θ)ẋ + b) and leaves θ mostly to localise the fields; a local model steep in θ turns
+    any trend of self-generated data into an exponential runaway, θ̇ ∝ θ. ``max_reg`` = 3
+    projections (the three directions of ẋ) bound the cost, ``ridge`` [(m/s)²] shrinks the
+    slopes along directions a field has barely seen, and ``tau_lambda`` = 0.999 lengthens the
+    memory within seconds: at λ = 0.99 a field remembers 0.2 s of a 500 Hz stream, too little
+    to tell the slope in ẋ from the drift along the path.
+
+    Measured on the figure eight (ideal world, MuJoCo arm and computed-torque controller, the
+    :class:`LwprIK` defaults; RMSE of the 10 s cycle ending at 20 s / 60 s): these defaults
+    22 / 23 mm (27 mm at 4 min); init_D_joints 50 or 10: 37 or 35 / 23 mm; joint_scale 1000:
+    22 / 24 mm; at init_D_joints 50, no metric adaptation: 74 / 47 mm, ridge 1e-3: 43 / 21 mm,
+    1e-2: 63 mm at 20 s (it under-acts); ridge 0, or λ annealed at τ = 0.9999: joints at their
+    limits within seconds."""
     scale = [1.0] * 3 + [joint_scale] * 7
     init_D = [init_D_velocity] * 3 + [init_D_joints * joint_scale**2] * 7
     return LWPR(10, 7, init_D, init_alpha=init_alpha, init_lambda=init_lambda,
-                final_lambda=final_lambda, norm_in=scale, **options)
+                final_lambda=final_lambda, tau_lambda=tau_lambda, max_reg=max_reg,
+                ridge=ridge, w_gen=w_gen, norm_in=scale)
 
 
 class LwprIK:
@@ -71,11 +94,11 @@ class LwprIK:
         model: LWPR,
         max_speed: FloatArray,
         gain: float = 10.0,
-        posture_gain: float = 1.0,
+        posture_gain: float = 0.5,
         theta_rest: FloatArray = THETA_REST,
         lower: FloatArray = JOINT_LOWER,
         upper: FloatArray = JOINT_UPPER,
-        exploration_std: float = 0.05,
+        exploration_std: float = 0.1,
         exploration_tau: float = 0.2,
         exploration_decay: float = 0.0,
         velocity_filter_tau: float = 0.0,

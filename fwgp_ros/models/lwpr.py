@@ -17,8 +17,7 @@ sample (x, y) of weight w:
 
 The local prediction replays the projections: ŷ_k = β₀ + Σ_r β_r s_r. An RF starts with
 ``init_n_reg`` projections (at most ``max_reg``) and gains one, up to ``max_reg``, while the
-last one still cuts the
-weighted mean squared residual, MSE_R/MSE_{R−1} < ``add_threshold``.
+last one still cuts the weighted mean squared residual, MSE_R/MSE_{R−1} < ``add_threshold``.
 
 **Distance metric.** Stochastic gradient descent M ← M − α ∂J/∂M on the paper's leave-one-out
 cost J = (1/W) Σ_i w_i Σ_r e_cv,r,i² + (γ/N) Σ D_ij², with e_cv = e/(1 − w s²/SS) the PRESS
@@ -177,10 +176,6 @@ class LWPR:
         self.pruned += 1
 
     # learning ---------------------------------------------------------------------------
-    def activations(self, x: ArrayLike) -> FloatArray:
-        """w_k of every RF at the (raw) input ``x``."""
-        return self._activations(check_vector("x", x, self.n_in) / self.norm_in)
-
     def _activations(self, xn: FloatArray) -> FloatArray:
         k = self.n_rf
         v = xn - self.rf["c"][:k]
@@ -309,33 +304,6 @@ class LWPR:
             z -= s[..., None] * (rf["SZ"][idx, :, r] * inv_ss[..., None])
         wa = w[idx]
         return (wa @ y) / wa.sum() * self.norm_out
-
-    def slopes(self, x: ArrayLike) -> FloatArray:
-        """Σ_k w_k ∂ŷ_k/∂x / Σ_k w_k (n_out × n_in): the active local models' slopes blended
-        with the prediction's weights (not ∂ŷ/∂x, which also has terms from ∂w/∂x); zeros
-        where no RF is active."""
-        xn = check_vector("x", x, self.n_in) / self.norm_in
-        w = self._activations(xn)
-        idx = np.flatnonzero(w > self.w_cutoff)
-        if idx.size == 0:
-            return np.zeros((self.n_out, self.n_in))
-        rf = self.rf
-        n_reg = rf["n_reg"][idx]
-        # The local model is linear in z: push the unit input changes through its projections.
-        z = np.tile(np.eye(self.n_in), (idx.size, self.n_out, 1, 1))  # (A, O, n_in, d)
-        grad = np.zeros(z.shape[:3])
-        for r in range(int(n_reg.max())):
-            stats = rf["S"][idx, :, r]
-            inv_ss = self._inverse_ss(stats[..., SS], stats[..., WR])
-            u = rf["U"][idx, :, r]
-            norm = np.sqrt(np.einsum("aod,aod->ao", u, u))
-            unit = u / np.where(norm > 0, norm, 1.0)[..., None]
-            s = np.einsum("aojd,aod->aoj", z, unit) * (n_reg > r)[..., None]
-            grad += (stats[..., SR] * inv_ss)[..., None] * s
-            z -= s[..., None] * (rf["SZ"][idx, :, r] * inv_ss[..., None])[:, :, None, :]
-        wa = w[idx]
-        blended = np.einsum("a,aoj->oj", wa, grad) / wa.sum()
-        return blended * self.norm_out[:, None] / self.norm_in[None, :]
 
 
 def _projection(z: FloatArray, u: FloatArray) -> FloatArray:

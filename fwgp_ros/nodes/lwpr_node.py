@@ -43,7 +43,7 @@ PARAMS = (
     Param("final_lambda", 0.99999, "LWPR final forgetting factor", (positive,)),
     Param("tau_lambda", 0.999, "LWPR annealing rate of the forgetting factor", (positive,)),
     Param("init_D_velocity", 0.5, "initial metric [(s/m)²] along the ẋ inputs", (positive,)),
-    Param("init_D_joints", 50.0, "initial metric [rad⁻²] along the θ inputs", (positive,)),
+    Param("init_D_joints", 20.0, "initial metric [rad⁻²] along the θ inputs", (positive,)),
     Param("w_gen", 0.1, "LWPR: a new field where no field is activated above this",
           (positive,)),
     Param("max_reg", 3, "LWPR: most PLS projections per field and output", (positive,)),
