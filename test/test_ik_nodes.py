@@ -1,7 +1,8 @@
 """The IK nodes as processes, fed by a kinematic arm in the probe: each publishes finite
 ``joint_command`` targets in ``wam_j1``…``wam_j7`` order within the joint limits, and a
 SIGTERM ends it with exit code 0. Each runs with its section of config/figure_eight.yaml;
-``ik_optimizer`` (no model yet, so holding) checks the shared base."""
+``ik_optimizer`` (no model yet, so holding) checks the shared base. A bad parameter stops a
+baseline at startup, naming it."""
 
 from __future__ import annotations
 
@@ -74,3 +75,17 @@ def test_ik_node_publishes_finite_targets_and_stops_on_sigterm(probe, spawn,
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=5) == 0
     assert "Traceback" not in proc.log.read_text()
+
+
+@pytest.mark.parametrize(("executable", "override", "name"), [
+    ("analytic_ik", "gain:=-1.0", "gain"),
+    ("analytic_ik", "limit_margin:=2.0", "limit_margin"),
+    ("lwpr_ik", "init_lambda:=1.5", "init_lambda"),
+    ("lwpr_ik", "max_reg:=11", "max_reg"),
+])
+def test_bad_parameter_stops_the_node_naming_it(spawn, executable: str, override: str,
+                                                 name: str) -> None:
+    proc = spawn("-m", EXECUTABLES[executable], "--ros-args", "-p", override)
+    assert proc.wait(timeout=20) == 2
+    out = proc.log.read_text()
+    assert f"parameter '{name}'" in out and "Traceback" not in out

@@ -161,7 +161,8 @@ class LwprIK:
         return self.target.integrate(qdot + self._explore(dt, t), dt)
 
     def _posture(self, q: FloatArray) -> FloatArray:
-        """The known pull k₀(θ_rest − θ) [rad/s], executed always and never learned."""
+        """The pull k₀(θ_rest − θ) [rad/s], executed on top of the model (which learns it along
+        with the rest of the motion)."""
         return self.posture_gain * (self.theta_rest - q)
 
     def _explore(self, dt: float, t: float) -> FloatArray:

@@ -25,7 +25,7 @@ residual of projection r. Through w = exp(−½vᵀMᵀMv), ∂w/∂M = −w (Mv
 point (our derivation for one univariate regression per projection, holding u_r, x₀ and β₀
 fixed, as the paper does):
 
-    ∂J/∂w = Σ_r −E_r/W² + (e_cv,r² − 2 P_r s_r e_r H_r − 2 P_r² s_r² R_r)/W,   P_r = 1/SS_r
+    ∂J/∂w = Σ_r −E_r/W² + (e_cv,r² − 2 P_r s_r e_r H_r − 2 P_r² s_r² R_r)/W,   P_r = 1/SS_r,
     E ← λE + w e_cv²,   H ← λH + w s e_cv/(1 − h),   R ← λR + w² s² e_cv²/(1 − h)
 
 (e is the fitted residual, H and R summarise the earlier points); the penalty adds
@@ -33,7 +33,8 @@ fixed, as the paper does):
 
 **RF creation and pruning.** A sample that activates no RF above ``w_gen`` becomes the centre
 of a new RF with metric ``init_D``. When a sample activates two or more RFs above ``w_prune``,
-the one with the largest det D (the narrowest, the least needed) is removed.
+the one with the largest det D (the narrowest, the least needed) is removed; ``w_prune`` = 1,
+the default, never prunes.
 
 **Forgetting.** Each RF's λ is annealed on its own updates, λ ← τλ + (1 − τ)λ_final, from
 ``init_lambda`` (the seed paper's 0.99 for the IK) towards ``final_lambda``.

@@ -10,6 +10,8 @@ solved only once its measured point has been learned from. It holds until the fi
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -18,8 +20,17 @@ from sensor_msgs.msg import JointState
 from fwgp_ros.ik.lwpr_ik import LwprIK, velocity_model
 from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
 from fwgp_ros.pairing import StampPairer
-from fwgp_ros.ros.params import Param, ParameterError, non_negative, positive
+from fwgp_ros.ros.params import Param, non_negative, positive
 from fwgp_ros.ros.runner import run_node
+
+
+def forgetting(v: Any) -> str | None:
+    return None if isinstance(v, float) and 0.0 < v <= 1.0 else "must be in (0, 1]"
+
+
+def projections(v: Any) -> str | None:
+    return None if isinstance(v, int) and 1 <= v <= 10 else "must be 1..10 (the inputs)"
+
 
 # Every sample matters to learning: reliable, with room for a 100 ms stall at 500 Hz.
 SAMPLES = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -39,14 +50,14 @@ PARAMS = (
     Param("seed", 0, "seed of the exploration", (non_negative,)),
     Param("init_alpha", 250.0, "LWPR initial learning rate of the distance metrics",
           (positive,)),
-    Param("init_lambda", 0.99, "LWPR initial forgetting factor", (positive,)),
-    Param("final_lambda", 0.99999, "LWPR final forgetting factor", (positive,)),
-    Param("tau_lambda", 0.999, "LWPR annealing rate of the forgetting factor", (positive,)),
+    Param("init_lambda", 0.99, "LWPR initial forgetting factor", (forgetting,)),
+    Param("final_lambda", 0.99999, "LWPR final forgetting factor", (forgetting,)),
+    Param("tau_lambda", 0.999, "LWPR annealing rate of the forgetting factor", (forgetting,)),
     Param("init_D_velocity", 0.5, "initial metric [(s/m)²] along the ẋ inputs", (positive,)),
     Param("init_D_joints", 20.0, "initial metric [rad⁻²] along the θ inputs", (positive,)),
     Param("w_gen", 0.1, "LWPR: a new field where no field is activated above this",
           (positive,)),
-    Param("max_reg", 3, "LWPR: most PLS projections per field and output", (positive,)),
+    Param("max_reg", 3, "LWPR: most PLS projections per field and output", (projections,)),
     Param("ridge", 3e-3, "LWPR ridge ρ of each projection [(m/s)²]", (non_negative,)),
     Param("pair_buffer", 50, "unmatched samples kept per stream while waiting for a partner",
           (positive,)),
@@ -58,22 +69,19 @@ class LwprIkNode(IkNode):
     def __init__(self) -> None:
         super().__init__("lwpr_ik", PARAMS)
         p = self.p
-        try:
-            model = velocity_model(
-                init_D_velocity=p["init_D_velocity"], init_D_joints=p["init_D_joints"],
-                init_alpha=p["init_alpha"], init_lambda=p["init_lambda"],
-                final_lambda=p["final_lambda"], tau_lambda=p["tau_lambda"], w_gen=p["w_gen"],
-                max_reg=p["max_reg"], ridge=p["ridge"])
-            self.ik = LwprIK(model, self.max_joint_speed, gain=p["gain"],
-                             posture_gain=p["posture_gain"], theta_rest=self.theta_rest,
-                             lower=self.lower, upper=self.upper,
-                             exploration_std=p["exploration_std"],
-                             exploration_tau=p["exploration_tau"],
-                             exploration_decay=p["exploration_decay"],
-                             velocity_filter_tau=p["velocity_filter_tau"],
-                             max_gap=p["max_gap"], seed=p["seed"])
-        except ValueError as exc:
-            raise ParameterError(f"parameter of the LWPR model: {exc}") from exc
+        model = velocity_model(
+            init_D_velocity=p["init_D_velocity"], init_D_joints=p["init_D_joints"],
+            init_alpha=p["init_alpha"], init_lambda=p["init_lambda"],
+            final_lambda=p["final_lambda"], tau_lambda=p["tau_lambda"], w_gen=p["w_gen"],
+            max_reg=p["max_reg"], ridge=p["ridge"])
+        self.ik = LwprIK(model, self.max_joint_speed, gain=p["gain"],
+                         posture_gain=p["posture_gain"], theta_rest=self.theta_rest,
+                         lower=self.lower, upper=self.upper,
+                         exploration_std=p["exploration_std"],
+                         exploration_tau=p["exploration_tau"],
+                         exploration_decay=p["exploration_decay"],
+                         velocity_filter_tau=p["velocity_filter_tau"],
+                         max_gap=p["max_gap"], seed=p["seed"])
         self.pairer = StampPairer(p["pair_buffer"])
         self.observed_stamp = -np.inf
         self.counts.update(bad_points=0, samples=0)
