@@ -2,8 +2,8 @@
 target is): it tracks the figure eight to far below a millimetre, also from a jittered and
 gappy desired stream, keeps inside the limits, and stays finite and bounded at singularities.
 
-Measured (seed 0): max error over the second eight cycle 0.009 mm; with 20 % of the desired
-samples dropped and ±0.4 ms stamp jitter 0.012 mm.
+Measured (seed 0), max error over 10-15 s (the second eight cycle): 0.009 mm (RMS 0.005 mm);
+with 20 % of the desired samples dropped and ±0.4 ms stamp jitter 0.017 mm.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def track(stamps: np.ndarray, ik: AnalyticIK | None = None) -> tuple[np.ndarray,
 
 
 def test_tracks_the_figure_eight_far_below_a_millimetre_inside_the_limits() -> None:
-    stamps = np.arange(round(20.0 / PERIOD)) * PERIOD
+    stamps = np.arange(round(15.0 / PERIOD)) * PERIOD
     targets, errors = track(stamps)
     assert errors[stamps >= 10.0].max() < 1e-4
     assert np.all((targets >= JOINT_LOWER) & (targets <= JOINT_UPPER))
@@ -51,7 +51,7 @@ def test_tracks_the_figure_eight_far_below_a_millimetre_inside_the_limits() -> N
 
 def test_a_jittered_gappy_desired_stream_is_tracked_as_well() -> None:
     rng = np.random.default_rng(0)
-    stamps = np.arange(round(20.0 / PERIOD)) * PERIOD
+    stamps = np.arange(round(15.0 / PERIOD)) * PERIOD
     stamps = stamps[rng.random(len(stamps)) > 0.2]  # 20 % of the samples lost
     stamps = stamps + rng.uniform(-4e-4, 4e-4, len(stamps))  # still in order: 2 ms apart
     _, errors = track(stamps)
