@@ -46,7 +46,7 @@ PARAMS = (
           (one_of("end_effector", "ball"),)),
     Param("command_timeout", 0.1, "s of sim time without a valid command before the hold",
           (positive,)),
-    Param("lockstep_timeout", 0.05, "wall s lockstep waits for a command before stepping anyway",
+    Param("lockstep_timeout", 0.5, "wall s lockstep waits for a command before stepping anyway",
           (positive,)),
     Param("measurement_noise_std", 0.0, "std [m] of Gaussian noise on task_space/measured",
           (non_negative,)),

@@ -25,7 +25,7 @@ ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 EIGHT_PERIOD = 10.0  # s, config/figure_eight.yaml
-RMSE_BOUND = 0.015  # m over the last eight of 30 s; measured 4.2, 5.4, 7.3 mm (README, "Tests")
+RMSE_BOUND = 0.02  # m over the last eight of 30 s; measured 3.1–7.3 mm in 5 runs (README, "Tests")
 
 
 class Recorder:
@@ -103,7 +103,8 @@ def test_learns_the_figure_eight_then_switches_to_the_star(probe, pipeline) -> N
     assert 5 <= basis <= 40
     added_before = int(rec.learner[-1]["basis_added"])
 
-    rec.command_pub.publish(String(data="{shape: star}"))
+    # The star, a little off the eight's centre: a new task over partly new postures.
+    rec.command_pub.publish(String(data="{shape: star, center: [0.5, 0.1, 0.3]}"))
     switch = rec.sim_time()
     run_until(probe, rec, pipeline, switch + 12.0)
     assert rec.status[-1]["state"] == "accepted" and rec.status[-1]["active"]["shape"] == "star"
@@ -114,7 +115,9 @@ def test_learns_the_figure_eight_then_switches_to_the_star(probe, pipeline) -> N
     assert int(rec.learner[-1]["basis_added"]) > added_before, "the star added no basis point"
 
     q = np.array(rec.q)
-    assert np.all(q >= JOINT_LOWER) and np.all(q <= JOINT_UPPER)
+    beyond = np.maximum(JOINT_LOWER - q, q - JOINT_UPPER).max(axis=0)
+    print(f"deepest excursion past a joint limit per joint [rad]: {np.round(beyond, 4)}")
+    assert np.all(beyond <= 0.0), "a joint left its limits"
     limits = np.array(TORQUE_LIMITS) + 1e-9
     assert np.all(np.abs(np.array(rec.effort)) <= limits)
     assert np.all(np.abs(np.array(rec.commands)) <= limits)

@@ -45,7 +45,7 @@ class LoopConfig:
     variance_penalty: float = 1e-3
     max_evals: int = 20
     tolerance: float = 5e-5
-    limit_margin: float = 0.02
+    limit_margin: float = 0.05
     restart_residual: float = 0.01
     restart_sigma: float = 0.05
     trust_radius: float = 0.2

@@ -43,7 +43,7 @@ PARAMS = (
     Param("command_timeout", 0.05, "s without a joint_command before holding", (positive,)),
     Param("state_timeout", 0.05, "s without joint_states before commanding stops",
           (positive,)),
-    Param("lockstep_timeout", 0.02, "lockstep: wall s to wait for the command of a new state",
+    Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the command of a new state",
           (positive,)),
 )
 

@@ -44,12 +44,13 @@ FloatArray = NDArray[np.float64]
 
 SHARED_PARAMS = (
     Param("theta_rest", THETA_REST.tolist(), "rest posture [rad]", (length(7), all_finite)),
-    Param("limit_margin", 0.02, "distance [rad] kept from every joint limit", (non_negative,)),
+    Param("limit_margin", 0.05, "distance [rad] kept from every joint limit (room for the "
+          "tracking error: the arm itself must never reach a limit)", (non_negative,)),
     Param("max_joint_speed", MAX_JOINT_SPEED.tolist(), "rate limit [rad/s] of the published target",
           (length(7), all_positive)),
     Param("desired_timeout", 0.5, "s without task_space/desired before holding the target",
           (positive,)),
-    Param("lockstep_timeout", 0.02, "lockstep: wall s to wait for the desired point of a state",
+    Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the desired point of a state",
           (positive,)),
 )
 
