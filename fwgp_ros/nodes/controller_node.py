@@ -83,8 +83,7 @@ class TorqueControllerNode(PeriodicNode):
             q = self.decoder.decode(msg, "position")
             qd = self.decoder.decode(msg, "velocity")
         except ValueError as exc:
-            self.counts["bad_states"] += 1
-            self.get_logger().error(f"ignored joint_states: {exc}", throttle_duration_sec=1.0)
+            self.reject("bad_states", "joint_states", exc)
             return
         stamp = from_stamp(msg.header.stamp)
         if self.state_stamp is not None and stamp <= self.state_stamp:
@@ -99,8 +98,7 @@ class TorqueControllerNode(PeriodicNode):
         try:
             target = self.decoder.decode(msg, "position")
         except ValueError as exc:
-            self.counts["bad_commands"] += 1
-            self.get_logger().error(f"ignored joint_command: {exc}", throttle_duration_sec=1.0)
+            self.reject("bad_commands", "joint_command", exc)
             return
         stamp = from_stamp(msg.header.stamp)
         target = self.guard(stamp, target)

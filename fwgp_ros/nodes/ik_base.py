@@ -120,8 +120,7 @@ class IkNode(PeriodicNode):
         try:
             q = self.decoder.decode(msg, "position")
         except ValueError as exc:
-            self.counts["bad_states"] += 1
-            self.get_logger().error(f"ignored joint_states: {exc}", throttle_duration_sec=1.0)
+            self.reject("bad_states", "joint_states", exc)
             return
         stamp = from_stamp(msg.header.stamp)
         if stamp <= self.state_stamp:
@@ -133,9 +132,7 @@ class IkNode(PeriodicNode):
     def on_desired(self, msg: PointStamped) -> None:
         x = np.array([msg.point.x, msg.point.y, msg.point.z])
         if not np.all(np.isfinite(x)):
-            self.counts["bad_desired"] += 1
-            self.get_logger().error("ignored task_space/desired with NaN or Inf",
-                                    throttle_duration_sec=1.0)
+            self.reject("bad_desired", "task_space/desired", "NaN or Inf")
             return
         stamp = from_stamp(msg.header.stamp)
         if stamp <= self.desired_stamp:

@@ -65,9 +65,7 @@ class IkOptimizerNode(IkNode):
             self.forward = (VariancePenalized(self.model, self.beta) if self.penalties
                             else self.model.mean_and_jacobian)
         except (LayoutError, MemoryError) as exc:
-            self.counts["bad_models"] += 1
-            self.get_logger().error(f"ignored fwgp/model: {exc}; keeping the last good model",
-                                    throttle_duration_sec=1.0)
+            self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")
             return
         self.model_received = self.now()
 

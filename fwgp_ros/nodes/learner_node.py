@@ -25,7 +25,7 @@ from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros import qos
-from fwgp_ros.ros.messages import JointStateDecoder
+from fwgp_ros.ros.messages import JointStateDecoder, stamp_key
 from fwgp_ros.ros.model_msg import model_to_msg
 from fwgp_ros.ros.params import (
     Param,
@@ -110,19 +110,16 @@ class ForwardModelLearnerNode(PeriodicNode):
             if np.any(outside):
                 raise ValueError(f"joints outside their limits: {np.round(theta, 3).tolist()}")
         except ValueError as exc:
-            self.counts["bad_states"] += 1
-            self.get_logger().error(f"ignored joint_states: {exc}", throttle_duration_sec=1.0)
+            self.reject("bad_states", "joint_states", exc)
             return
-        self.keep(self.pairer.add_joints(_key(msg), theta))
+        self.keep(self.pairer.add_joints(stamp_key(msg), theta))
 
     def on_point(self, msg: PointStamped) -> None:
         x = np.array([msg.point.x, msg.point.y, msg.point.z])
         if not np.all(np.isfinite(x)):
-            self.counts["bad_points"] += 1
-            self.get_logger().error("ignored task_space/measured with NaN or Inf",
-                                    throttle_duration_sec=1.0)
+            self.reject("bad_points", "task_space/measured", "NaN or Inf")
             return
-        self.keep(self.pairer.add_point(_key(msg), x))
+        self.keep(self.pairer.add_point(stamp_key(msg), x))
 
     def keep(self, pair: tuple[Any, ...] | None) -> None:
         if pair is not None:
@@ -205,10 +202,6 @@ class ForwardModelLearnerNode(PeriodicNode):
         }
         problems = [] if self.gp.n_seen else ["no samples yet"]
         return figures, problems
-
-
-def _key(msg: JointState | PointStamped) -> tuple[int, int]:
-    return msg.header.stamp.sec, msg.header.stamp.nanosec
 
 
 def main(args: list[str] | None = None) -> int:

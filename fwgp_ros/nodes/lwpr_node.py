@@ -20,6 +20,7 @@ from sensor_msgs.msg import JointState
 from fwgp_ros.ik.lwpr_ik import LwprIK, velocity_model
 from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
 from fwgp_ros.pairing import StampPairer
+from fwgp_ros.ros.messages import stamp_key
 from fwgp_ros.ros.params import Param, non_negative, positive
 from fwgp_ros.ros.runner import run_node
 
@@ -98,16 +99,14 @@ class LwprIkNode(IkNode):
             self.get_logger().error(f"joint_states not learned from: {exc}",
                                     throttle_duration_sec=1.0)
             return
-        self.learn(self.pairer.add_joints(_key(msg), np.concatenate((q, qd))))
+        self.learn(self.pairer.add_joints(stamp_key(msg), np.concatenate((q, qd))))
 
     def on_measured(self, msg: PointStamped) -> None:
         x = np.array([msg.point.x, msg.point.y, msg.point.z])
         if not np.all(np.isfinite(x)):
-            self.counts["bad_points"] += 1
-            self.get_logger().error("ignored task_space/measured with NaN or Inf",
-                                    throttle_duration_sec=1.0)
+            self.reject("bad_points", "task_space/measured", "NaN or Inf")
             return
-        self.learn(self.pairer.add_point(_key(msg), x))
+        self.learn(self.pairer.add_point(stamp_key(msg), x))
         self.maybe_trigger()
 
     def learn(self, pair: tuple[tuple[int, int], FloatArray, FloatArray] | None) -> None:
@@ -134,10 +133,6 @@ class LwprIkNode(IkNode):
     def method_diagnostics(self) -> tuple[dict[str, float | int | str], list[str]]:
         problems = [] if self.ik.x is not None else ["no task_space/measured yet: holding"]
         return {**self.ik.figures(), **self.pairer.dropped}, problems
-
-
-def _key(msg: JointState | PointStamped) -> tuple[int, int]:
-    return msg.header.stamp.sec, msg.header.stamp.nanosec
 
 
 def main(args: list[str] | None = None) -> int:

@@ -20,6 +20,11 @@ def from_stamp(stamp: Time) -> float:
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
+def stamp_key(msg: JointState | PointStamped) -> tuple[int, int]:
+    """The exact stamp of a message, for pairing streams sample by sample."""
+    return msg.header.stamp.sec, msg.header.stamp.nanosec
+
+
 def joint_state(
     stamp: Time,
     names: Sequence[str],

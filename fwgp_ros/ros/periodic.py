@@ -81,6 +81,7 @@ class PeriodicNode(LoopingNode):
         self._drained: list[tuple[Subscription, Callable[[Any], None]]] = []
         self._drained_group = DrainedByOwner()
         self.stats = LoopStats(self.period)
+        self.counts: dict[str, int] = {}  # the node's event counters, for its diagnostics
         self.trigger_timeouts = 0
         self._triggered = False
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -116,6 +117,11 @@ class PeriodicNode(LoopingNode):
 
     def trigger(self) -> None:
         self._triggered = True
+
+    def reject(self, counter: str, topic: str, reason: object) -> None:
+        """Count an ignored input in ``self.counts`` and log why, at most once a second."""
+        self.counts[counter] = self.counts.get(counter, 0) + 1
+        self.get_logger().error(f"ignored {topic}: {reason}", throttle_duration_sec=1.0)
 
     def _wait_for_deadline(
         self, executor: SingleThreadedExecutor, clock: DeadlineClock, stop: threading.Event
