@@ -89,3 +89,40 @@ def test_bad_parameter_stops_the_node_naming_it(spawn, executable: str, override
     assert proc.wait(timeout=20) == 2
     out = proc.log.read_text()
     assert f"parameter '{name}'" in out and "Traceback" not in out
+
+
+def test_ik_optimizer_inverts_a_model_and_keeps_it_when_a_bad_one_arrives(probe, spawn) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import DurabilityPolicy
+    from std_msgs.msg import Float64MultiArray
+
+    from fwgp_ros.models.sogp import SparseOnlineGP
+    from fwgp_ros.ros.model_msg import model_to_msg
+
+    gp = SparseOnlineGP(7, 3, max_size=None)
+    rng = np.random.default_rng(0)
+    for _ in range(400):  # the forward kinematics around the rest posture
+        theta = THETA_REST + rng.uniform(-0.15, 0.15, 7)
+        gp.update(theta, forward_kinematics(theta))
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    models = probe.node.create_publisher(Float64MultiArray, "fwgp/model", latched)
+    models.publish(model_to_msg(gp))
+    diags: list[DiagnosticArray] = []
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    proc = spawn("-m", EXECUTABLES["ik_optimizer"], "--ros-args", "--params-file", str(CONFIG),
+                 "-p", "diagnostics_period:=0.5")
+    assert probe.spin_until(lambda: probe.node.count_subscribers("fwgp/model") > 0, 20)
+    probe.spin_for(1.0)  # the latched good model reaches the late-joining IK first
+    bad = model_to_msg(gp)
+    bad.data = bad.data[:-5]  # layout and data disagree
+    models.publish(bad)
+    commands = drive(probe, 3.0)
+    assert proc.poll() is None, proc.log.read_text()
+    reached = forward_kinematics(np.array(commands[-1].position)) - forward_kinematics(THETA_REST)
+    # the good model still steers (holding would leave it 30 mm off; the GP is coarse here)
+    np.testing.assert_allclose(reached, [0, 0.03, 0], atol=0.01)
+    assert probe.spin_until(lambda: any(
+        kv.key == "bad_models" and int(kv.value) >= 1
+        for d in diags for s in d.status if "ik_optimizer" in s.name for kv in s.values), 5)
+    assert "ignored fwgp/model" in proc.log.read_text()
