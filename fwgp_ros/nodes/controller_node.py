@@ -148,6 +148,7 @@ class TorqueControllerNode(PeriodicNode):
         else:
             self.hold_posture = None
             q_des, qd_des, qdd_des = self.reference.at(self.state_stamp)
+            np.clip(q_des, JOINT_LOWER, JOINT_UPPER, out=q_des)  # extrapolation stays inside
         tau, saturated = self.law.torque(self.q, self.qd, q_des, qd_des, qdd_des)
         if saturated:
             self.counts["saturated_periods"] += 1
