@@ -18,7 +18,7 @@ from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
 from fwgp_ros.ik.cg_inverse import CGInverse
 from fwgp_ros.ik.rate_limited import RateLimitedIK
-from fwgp_ros.ik.variance_penalty import VariancePenalized
+from fwgp_ros.ik.variance_penalty import inverted_model
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, THETA_REST
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.sogp import SparseOnlineGP
@@ -91,9 +91,7 @@ class ClosedLoop:
                                         max_extrapolation=0.02, max_gap=0.05)
         self.law = ComputedTorque(model_path("end_effector"), np.full(7, cfg.kp),
                                   np.full(7, cfg.kd), self.sim.torque_limits)
-        self.penalties = int(cfg.variance_penalty > 0)
-        self.forward = (VariancePenalized(self.gp, cfg.variance_penalty) if self.penalties
-                        else self.gp.mean_and_jacobian)
+        self.forward, self.penalties = inverted_model(self.gp, cfg.variance_penalty)
         self.commander = TrajectoryCommander(self.tracked_point(), cfg.defaults)
         self.commander.command(cfg.command, self.sim.time)
 

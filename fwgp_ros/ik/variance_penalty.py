@@ -13,9 +13,17 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from fwgp_ros.ik.cg_inverse import ForwardModel
 from fwgp_ros.models.sogp import SparseOnlineGP
 
 FloatArray = NDArray[np.float64]
+
+
+def inverted_model(gp: SparseOnlineGP, beta: float) -> tuple[ForwardModel, int]:
+    """What CG inverts for a GP and β, and how many penalty residuals it appends."""
+    if beta > 0:
+        return VariancePenalized(gp, beta), 1
+    return gp.mean_and_jacobian, 0
 
 
 class VariancePenalized:

@@ -75,9 +75,6 @@ class TorqueControllerNode(PeriodicNode):
                                  qos.input_sub(self.lockstep))
         self.subscribe(JointState, "joint_command", self.on_command, qos.COMMAND)
 
-    def now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
     def on_state(self, msg: JointState) -> None:
         try:
             q = self.decoder.decode(msg, "position")

@@ -113,9 +113,6 @@ class IkNode(PeriodicNode):
         return {}, []
 
     # inputs -----------------------------------------------------------------------------
-    def now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
     def on_state(self, msg: JointState) -> None:
         try:
             q = self.decoder.decode(msg, "position")

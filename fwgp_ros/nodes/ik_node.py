@@ -13,7 +13,7 @@ from std_msgs.msg import Float64MultiArray
 
 from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel
 from fwgp_ros.ik.rate_limited import RateLimitedIK
-from fwgp_ros.ik.variance_penalty import VariancePenalized
+from fwgp_ros.ik.variance_penalty import inverted_model
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
 from fwgp_ros.ros import qos
@@ -51,7 +51,7 @@ class IkOptimizerNode(IkNode):
                                 p["trust_radius"])
         self.model: SparseOnlineGP | None = None
         self.beta = p["variance_penalty"]
-        self.penalties = int(self.beta > 0)
+        self.penalties = 0
         self.forward: ForwardModel | None = None
         self.model_received = -np.inf
         self.evals: list[int] = []
@@ -62,8 +62,7 @@ class IkOptimizerNode(IkNode):
     def on_model(self, msg: Float64MultiArray) -> None:
         try:
             self.model = msg_to_model(msg, 7, 3)
-            self.forward = (VariancePenalized(self.model, self.beta) if self.penalties
-                            else self.model.mean_and_jacobian)
+            self.forward, self.penalties = inverted_model(self.model, self.beta)
         except (LayoutError, MemoryError) as exc:
             self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")
             return

@@ -118,6 +118,10 @@ class PeriodicNode(LoopingNode):
     def trigger(self) -> None:
         self._triggered = True
 
+    def now(self) -> float:
+        """The node's clock [s]: wall time, or sim time under use_sim_time."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def reject(self, counter: str, topic: str, reason: object) -> None:
         """Count an ignored input in ``self.counts`` and log why, at most once a second."""
         self.counts[counter] = self.counts.get(counter, 0) + 1
