@@ -88,6 +88,7 @@ class WamSimNode(PeriodicNode):
 
         self.command = np.zeros(7)
         self.command_time = -np.inf  # sim time of the last valid command
+        self.loop_closed = False  # lockstep: time starts with the first command
         self.counts = {"commands_rejected": 0, "commands_clamped": 0, "hold_periods": 0}
         self.epoch = 0.0  # stamp = epoch + sim time; realtime re-anchors it on the wall clock
 
@@ -126,6 +127,7 @@ class WamSimNode(PeriodicNode):
             tau = np.clip(tau, -limits, limits)
         self.command = tau
         self.command_time = self.sim.time
+        self.loop_closed = True
         self.trigger()
 
     def on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -174,9 +176,17 @@ class WamSimNode(PeriodicNode):
 
     def tick(self) -> None:
         """Realtime: publish the state of now, then step to the next deadline (as a robot
-        samples, then actuates). Lockstep: the command for the last state is in: step, publish."""
+        samples, then actuates). Lockstep: the command for the last state is in (or timed out):
+        step, publish; but no time passes before the first command, so a run does not depend
+        on how long its nodes took to start."""
         if not self.lockstep:
             self.publish_state()
+        elif not self.loop_closed:
+            self.get_logger().info("lockstep: waiting for the first effort command before time "
+                                   "starts; publishing the initial state again",
+                                   throttle_duration_sec=5.0)
+            self.publish_state()  # for the nodes that joined after it was first sent
+            return
         self.sim.step(self.torque())
         if self.lockstep:
             self.publish_state()

@@ -101,10 +101,10 @@ def test_a_model_message_with_a_bad_layout_is_refused(block: str, value: np.ndar
     state[block] = value
     with pytest.raises(LayoutError):
         msg_to_model(pack(state), 7, 3)
-    assert msg_to_model(pack(gp.state()), 7, 3).size == gp.size
+    assert msg_to_model(pack(gp.state()), 7, 3)[0].size == gp.size
 
 
 def test_a_huge_max_size_does_not_allocate_it() -> None:
     state = SparseOnlineGP(7, 3).state()
     state["max_size"] = np.array(10_000_000)
-    assert msg_to_model(pack(state), 7, 3).max_size == 10_000_000
+    assert msg_to_model(pack(state), 7, 3)[0].max_size == 10_000_000

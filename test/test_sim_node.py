@@ -64,7 +64,9 @@ def test_lockstep_sim_streams_rejects_bad_commands_and_stops_on_sigterm(probe, s
     assert probe.spin_until(lambda: len(diags) >= n_diag + 2, timeout=5)
 
     stamps = np.array([from_stamp(m.header.stamp) for m in states])
-    steps = np.diff(stamps)
+    repeated = int(np.sum(stamps == 0.0)) - 1  # the initial state, again until a command comes
+    assert repeated >= 0 and np.all(stamps[: repeated + 1] == 0.0)
+    steps = np.diff(stamps[repeated:])
     np.testing.assert_allclose(steps, 0.002, atol=1e-6)  # one state per 2 ms of sim time
     for msg in states:
         assert list(msg.name) == list(JOINT_NAMES)

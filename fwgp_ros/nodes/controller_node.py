@@ -133,6 +133,10 @@ class TorqueControllerNode(PeriodicNode):
             return
         if self.lockstep and self.commanded_stamp == self.state_stamp:
             return  # one command per state, or the simulator would step on a stale one
+        if self.lockstep and not np.isfinite(self.command_received):
+            self.get_logger().info("lockstep: waiting for the first joint_command",
+                                   throttle_duration_sec=5.0)
+            return  # the simulator's time starts only when the whole loop is up
         if self.command_stale(now):
             if self.hold_posture is None:
                 self.hold_posture = self.q.copy()

@@ -79,6 +79,7 @@ class IkNode(PeriodicNode):
         self.solved_stamp = -np.inf
         self.used_desired = -np.inf
         self.solve_times: list[float] = []
+        self.synced = False  # lockstep: a tick has had all its inputs (then waits may time out)
         self.counts = {"solves": 0, "bad_desired": 0, "bad_states": 0, "hold_ticks": 0}
         self.pub = self.create_publisher(JointState, "joint_command", qos.COMMAND)
         self.subscribe(JointState, "joint_states", self.on_state, self.state_qos())
@@ -107,6 +108,12 @@ class IkNode(PeriodicNode):
     def inputs_ready(self) -> bool:
         """Lockstep: whatever else the method needs for the current state has arrived."""
         return True
+
+    def on_wait_expired(self) -> None:
+        """Lockstep: the tick goes ahead although :meth:`ready` is False (a timed-out wait)."""
+
+    def on_lockstep_step(self) -> None:
+        """Lockstep: just before the step for the state stamped ``self.state_stamp``."""
 
     def method_diagnostics(self) -> tuple[dict[str, float | int | str], list[str]]:
         """The method's own figures and problems for /diagnostics."""
@@ -155,8 +162,17 @@ class IkNode(PeriodicNode):
     def tick(self) -> None:
         if self.q is None:
             return
-        if self.lockstep and self.solved_stamp == self.state_stamp:
-            return
+        if self.lockstep:
+            if self.solved_stamp == self.state_stamp:
+                return
+            if not self.ready():
+                if not self.synced:
+                    self.get_logger().info("lockstep: waiting for every input before time "
+                                           "starts", throttle_duration_sec=5.0)
+                    return  # the simulator's time starts only when the whole loop is up
+                self.on_wait_expired()
+            self.synced = True
+            self.on_lockstep_step()
         if self.desired is None or self.desired_stale() or not self.can_act():
             self.counts["hold_ticks"] += 1
             target = self.hold(self.q)

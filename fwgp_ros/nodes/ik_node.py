@@ -12,6 +12,7 @@ import numpy as np
 from std_msgs.msg import Float64MultiArray
 
 from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel
+from fwgp_ros.ik.delayed_model import DelayedModels
 from fwgp_ros.ik.rate_limited import RateLimitedIK
 from fwgp_ros.ik.variance_penalty import inverted_model
 from fwgp_ros.models.sogp import SparseOnlineGP
@@ -35,6 +36,8 @@ PARAMS = (
     Param("seed", 0, "seed of the restart perturbations", (non_negative,)),
     Param("trust_radius", 0.2, "rad: each solution stays this close to the current joints",
           (positive,)),
+    Param("lockstep_model_delay", 0.03, "lockstep: s of sample time between a state and the "
+          "newest model it may use (fixed, so runs repeat exactly)", (non_negative,)),
     *SHARED_PARAMS,
 )
 
@@ -54,19 +57,48 @@ class IkOptimizerNode(IkNode):
         self.penalties = 0
         self.forward: ForwardModel | None = None
         self.model_received = -np.inf
+        self.delayed: DelayedModels[tuple[SparseOnlineGP, ForwardModel, int]] = DelayedModels(
+            p["lockstep_model_delay"])
+        self.wait_for_models = True  # lockstep; off after a wait timed out, until a model comes
         self.evals: list[int] = []
         self.residual = float("nan")
-        self.counts.update(not_converged=0, bad_models=0)
-        self.subscribe(Float64MultiArray, "fwgp/model", self.on_model, qos.LATCHED)
+        self.counts.update(not_converged=0, bad_models=0, model_waits_expired=0)
+        self.subscribe(Float64MultiArray, "fwgp/model", self.on_model,
+                       qos.model_qos(self.lockstep))
 
     def on_model(self, msg: Float64MultiArray) -> None:
         try:
-            self.model = msg_to_model(msg, 7, 3)
-            self.forward, self.penalties = inverted_model(self.model, self.beta)
+            model, stamp = msg_to_model(msg, 7, 3)
+            prepared = (model, *inverted_model(model, self.beta))
         except (LayoutError, MemoryError) as exc:
             self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")
             return
         self.model_received = self.now()
+        if self.lockstep:
+            self.delayed.add(stamp, prepared)
+            self.wait_for_models = True
+            self.maybe_trigger()
+        else:
+            self.use(prepared)
+
+    def use(self, prepared: tuple[SparseOnlineGP, ForwardModel, int]) -> None:
+        self.model, self.forward, self.penalties = prepared
+
+    def inputs_ready(self) -> bool:
+        return not self.wait_for_models or self.delayed.known(self.state_stamp)
+
+    def on_wait_expired(self) -> None:
+        if not self.inputs_ready():
+            self.counts["model_waits_expired"] += 1
+            self.wait_for_models = False
+            self.get_logger().warning(
+                f"no model for t = {self.state_stamp:.3f} s within lockstep_timeout: going on "
+                "with the last one until the learner publishes again")
+
+    def on_lockstep_step(self) -> None:
+        prepared = self.delayed.take(self.state_stamp)
+        if prepared is not None:
+            self.use(prepared)
 
     def can_act(self) -> bool:
         return self.forward is not None and self.model is not None and self.model.size > 0

@@ -86,11 +86,13 @@ class ForwardModelLearnerNode(PeriodicNode):
         self.pairer = StampPairer(p["pair_buffer"])
         self.pending: list[tuple[float, np.ndarray, np.ndarray]] = []
         self.published_stamp = -np.inf
+        self.sample_stamp = -1.0  # of the newest sample learned
         self.saved_at = time.monotonic()
         self.update_times: list[float] = []
         self.counts = {"updates": 0, "bad_states": 0, "bad_points": 0, "rejected_updates": 0,
                        "failed_saves": 0}
-        self.pub = self.create_publisher(Float64MultiArray, "fwgp/model", qos.LATCHED)
+        self.pub = self.create_publisher(Float64MultiArray, "fwgp/model",
+                                         qos.model_qos(self.lockstep))
         self.subscribe(JointState, "joint_states", self.on_state, SAMPLES)
         self.subscribe(PointStamped, "task_space/measured", self.on_point, SAMPLES)
         self.create_service(Trigger, "~/save_model", self.on_save)
@@ -138,6 +140,7 @@ class ForwardModelLearnerNode(PeriodicNode):
                 continue
             self.update_times.append(time.perf_counter() - started)
             self.counts["updates"] += 1
+            self.sample_stamp = stamp
             if stamp - self.published_stamp >= self.p["model_publish_period"]:
                 self.publish_model()
                 self.published_stamp = stamp
@@ -153,7 +156,7 @@ class ForwardModelLearnerNode(PeriodicNode):
                                         throttle_duration_sec=10.0)
 
     def publish_model(self) -> None:
-        self.pub.publish(model_to_msg(self.gp))
+        self.pub.publish(model_to_msg(self.gp, self.sample_stamp))
 
     def save(self) -> str:
         save_model(self.gp, self.model_file)

@@ -11,13 +11,24 @@ from fwgp_ros.ros.array_blocks import LayoutError, pack, unpack
 MATRIX_BLOCKS = ("basis", "alpha", "C", "Q")
 
 
-def model_to_msg(gp: SparseOnlineGP) -> Float64MultiArray:
-    return pack(gp.state())
+STAMP_BLOCK = "stamp"  # s: stamp of the newest sample learned (-1 before the first)
 
 
-def msg_to_model(msg: Float64MultiArray, input_dim: int, output_dim: int) -> SparseOnlineGP:
-    """The GP a message carries; LayoutError if it is malformed or of other dimensions."""
+def model_to_msg(gp: SparseOnlineGP, stamp: float = -1.0) -> Float64MultiArray:
+    return pack({**gp.state(), STAMP_BLOCK: np.array(stamp)})
+
+
+def msg_to_model(
+    msg: Float64MultiArray, input_dim: int, output_dim: int
+) -> tuple[SparseOnlineGP, float]:
+    """The GP a message carries and its stamp (-inf if it has none); LayoutError if it is
+    malformed or of other dimensions."""
     blocks = unpack(msg)
+    stamp = float("-inf")
+    if STAMP_BLOCK in blocks:
+        if blocks[STAMP_BLOCK].size != 1:
+            raise LayoutError(f"block {STAMP_BLOCK!r} holds {blocks[STAMP_BLOCK].size} values")
+        stamp = float(blocks.pop(STAMP_BLOCK)[0, 0])
     state: dict[str, np.ndarray] = {}
     for name, block in blocks.items():
         if name in MATRIX_BLOCKS:
@@ -37,4 +48,4 @@ def msg_to_model(msg: Float64MultiArray, input_dim: int, output_dim: int) -> Spa
             f"model maps R^{gp.input_dim} -> R^{gp.output_dim}, expected "
             f"R^{input_dim} -> R^{output_dim}"
         )
-    return gp
+    return gp, stamp

@@ -34,3 +34,15 @@ LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+# Lockstep: the IK picks the model in force by its stamp, so none may be overwritten unread.
+LATCHED_QUEUE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+def model_qos(lockstep: bool) -> QoSProfile:
+    """QoS of ``fwgp/model``, at both ends."""
+    return LATCHED_QUEUE if lockstep else LATCHED
