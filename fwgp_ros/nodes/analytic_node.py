@@ -5,7 +5,7 @@ kinematics (:mod:`fwgp_ros.ik.analytic`), as a drop-in for ``ik_optimizer``: sam
 
 from __future__ import annotations
 
-from fwgp_ros.ik.analytic import AnalyticIK
+from fwgp_ros import builders
 from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
 from fwgp_ros.ros.params import Param, non_negative, positive
 from fwgp_ros.ros.runner import run_node
@@ -28,11 +28,7 @@ class AnalyticIkNode(IkNode):
     def __init__(self) -> None:
         super().__init__("analytic_ik", PARAMS)
         p = self.p
-        self.ik = AnalyticIK(self.max_joint_speed, gain=p["gain"],
-                             nullspace_gain=p["nullspace_gain"], theta_rest=self.theta_rest,
-                             lower=self.lower, upper=self.upper,
-                             epsilon=p["damping_threshold"], rho_max=p["max_damping"],
-                             max_gap=p["max_gap"])
+        self.ik = builders.analytic_ik(p, self.lower, self.upper)
 
     def hold(self, q: FloatArray) -> FloatArray:
         return self.ik.hold(q)

@@ -13,6 +13,7 @@ from geometry_msgs.msg import PointStamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
+from fwgp_ros import builders
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import from_stamp, point_stamped, to_stamp
 from fwgp_ros.ros.params import (
@@ -69,15 +70,7 @@ class TrajectoryCommanderNode(PeriodicNode):
         self.frame_id = p["frame_id"]
         self.lookahead = p["lookahead"]
         self.initial_command = p["initial_command"]
-        self.defaults = ShapeDefaults(
-            center=tuple(p["center"]), size=tuple(p["size"]), plane=p["plane"],
-            period=p["period"], star_radius=p["star_radius"],
-            circle_center=tuple(p["circle_center"]), circle_radius=p["circle_radius"],
-            circle_plane=p["circle_plane"], circle_period=p["circle_period"],
-            blend_time=p["blend_time"], max_speed=p["max_speed"],
-            max_path_speed=p["max_path_speed"],
-            workspace_radius=p["workspace_radius"],
-        )
+        self.defaults = builders.shape_defaults(p)
         if p["initial_command"]:  # refuse a bad one now, not when the arm is found
             try:
                 TrajectoryCommander(np.array(p["start_point"]), self.defaults).command(

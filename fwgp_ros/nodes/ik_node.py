@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 from std_msgs.msg import Float64MultiArray
 
-from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel
+from fwgp_ros import builders
+from fwgp_ros.ik.cg_inverse import ForwardModel
 from fwgp_ros.ik.delayed_model import DelayedModels
-from fwgp_ros.ik.rate_limited import RateLimitedIK
 from fwgp_ros.ik.variance_penalty import inverted_model
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
@@ -46,12 +46,7 @@ class IkOptimizerNode(IkNode):
     def __init__(self) -> None:
         super().__init__("ik_optimizer", PARAMS)
         p = self.p
-        solver = CGInverse(lam=p["regularization"], theta_rest=p["theta_rest"],
-                           lower=self.lower, upper=self.upper,
-                           max_evals=p["max_evals"], tol=p["tolerance"])
-        self.ik = RateLimitedIK(solver, self.max_joint_speed * self.period,
-                                p["restart_residual"], p["restart_sigma"], p["seed"],
-                                p["trust_radius"])
+        self.ik = builders.rate_limited_ik(p, self.period, self.lower, self.upper)
         self.model: SparseOnlineGP | None = None
         self.beta = p["variance_penalty"]
         self.penalties = 0

@@ -19,10 +19,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from fwgp_ros import builders
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER
-from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
-from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, stamp_key
@@ -66,12 +65,10 @@ class ForwardModelLearnerNode(PeriodicNode):
         super().__init__("forward_model_learner")
         p = declare(self, PARAMS)
         self.p = p
-        width = p["kernel_width"]
-        if len(width) not in (1, 7):
-            raise ParameterError(f"parameter 'kernel_width': {len(width)} values, expected 1 or 7")
-        self.kernel = SquaredExponential(p["kernel_amplitude"],
-                                         width[0] if len(width) == 1 else np.array(width))
-        self.gp = self.new_model()
+        try:
+            self.gp = builders.sparse_gp(p)
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
         if p["initial_model"]:
             try:
                 self.gp = load_model(p["initial_model"], 7, 3)
@@ -99,11 +96,6 @@ class ForwardModelLearnerNode(PeriodicNode):
         self.create_service(Trigger, "~/load_model", self.on_load)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.publish_model()
-
-    def new_model(self) -> SparseOnlineGP:
-        p = self.p
-        return SparseOnlineGP(7, 3, self.kernel, noise_var=p["noise_var"],
-                              eps_tol=p["novelty_threshold"], max_size=p["max_basis_size"])
 
     def on_state(self, msg: JointState) -> None:
         try:
@@ -185,7 +177,7 @@ class ForwardModelLearnerNode(PeriodicNode):
         return res
 
     def on_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        self.gp = self.new_model()
+        self.gp = builders.sparse_gp(self.p)
         self.publish_model()
         res.success, res.message = True, "model reset to untrained"
         self.get_logger().info(res.message)

@@ -17,7 +17,7 @@ from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from fwgp_ros.ik.lwpr_ik import LwprIK, velocity_model
+from fwgp_ros import builders
 from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros.messages import stamp_key
@@ -70,19 +70,7 @@ class LwprIkNode(IkNode):
     def __init__(self) -> None:
         super().__init__("lwpr_ik", PARAMS)
         p = self.p
-        model = velocity_model(
-            init_D_velocity=p["init_D_velocity"], init_D_joints=p["init_D_joints"],
-            init_alpha=p["init_alpha"], init_lambda=p["init_lambda"],
-            final_lambda=p["final_lambda"], tau_lambda=p["tau_lambda"], w_gen=p["w_gen"],
-            max_reg=p["max_reg"], ridge=p["ridge"])
-        self.ik = LwprIK(model, self.max_joint_speed, gain=p["gain"],
-                         posture_gain=p["posture_gain"], theta_rest=self.theta_rest,
-                         lower=self.lower, upper=self.upper,
-                         exploration_std=p["exploration_std"],
-                         exploration_tau=p["exploration_tau"],
-                         exploration_decay=p["exploration_decay"],
-                         velocity_filter_tau=p["velocity_filter_tau"],
-                         max_gap=p["max_gap"], seed=p["seed"])
+        self.ik = builders.lwpr_ik(p, self.lower, self.upper)
         self.pairer = StampPairer(p["pair_buffer"])
         self.observed_stamp = -np.inf
         self.counts.update(bad_points=0, samples=0)

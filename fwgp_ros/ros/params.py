@@ -87,3 +87,29 @@ def all_positive(v: Any) -> str | None:
 
 def _finite(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def resolve(params: Sequence[Param], values: dict[str, Any], where: str) -> dict[str, Any]:
+    """``params``' defaults overridden by ``values`` (from a parameter file) and validated as
+    :func:`declare` does, for the headless runner; ``where`` names the source in errors."""
+    known = {p.name for p in params}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ParameterError(f"{where}: unknown parameter(s) {unknown}")
+    out: dict[str, Any] = {}
+    for p in params:
+        value = values.get(p.name, p.default)
+        numeric = isinstance(p.default, float) and isinstance(value, int)
+        if not numeric and not isinstance(value, type(p.default)):
+            raise ParameterError(f"{where}: parameter '{p.name}': wrong type (expected "
+                                 f"{type(p.default).__name__} like {p.default!r}), got {value!r}")
+        value = float(value) if numeric else value
+        if isinstance(value, list):
+            value = [float(x) if isinstance(x, int) and not isinstance(x, bool)
+                     and p.default and isinstance(p.default[0], float) else x for x in value]
+        for check in p.checks:
+            problem = check(value)
+            if problem:
+                raise ParameterError(f"{where}: parameter '{p.name}' = {value!r}: {problem}")
+        out[p.name] = value
+    return out

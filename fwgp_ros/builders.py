@@ -1,0 +1,75 @@
+"""The core objects from a node's parameter values: one construction for the node and the
+headless runner, so both run exactly the same thing (the dicts are what
+:func:`fwgp_ros.ros.params.declare` or :func:`~fwgp_ros.ros.params.resolve` return)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fwgp_ros.ik.analytic import AnalyticIK
+from fwgp_ros.ik.cg_inverse import CGInverse
+from fwgp_ros.ik.lwpr_ik import LwprIK, velocity_model
+from fwgp_ros.ik.rate_limited import RateLimitedIK
+from fwgp_ros.models.kernels import SquaredExponential
+from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.trajectories.commander import ShapeDefaults
+
+FloatArray = NDArray[np.float64]
+Params = dict[str, Any]
+
+
+def sparse_gp(p: Params) -> SparseOnlineGP:
+    """``forward_model_learner``'s untrained GP; ValueError for a bad kernel width."""
+    width = p["kernel_width"]
+    if len(width) not in (1, 7):
+        raise ValueError(f"parameter 'kernel_width': {len(width)} values, expected 1 or 7")
+    kernel = SquaredExponential(p["kernel_amplitude"],
+                                width[0] if len(width) == 1 else np.array(width))
+    return SparseOnlineGP(7, 3, kernel, noise_var=p["noise_var"],
+                          eps_tol=p["novelty_threshold"], max_size=p["max_basis_size"])
+
+
+def rate_limited_ik(p: Params, period: float, lower: FloatArray,
+                    upper: FloatArray) -> RateLimitedIK:
+    """``ik_optimizer``'s inversion."""
+    solver = CGInverse(lam=p["regularization"], theta_rest=p["theta_rest"], lower=lower,
+                       upper=upper, max_evals=p["max_evals"], tol=p["tolerance"])
+    return RateLimitedIK(solver, np.array(p["max_joint_speed"]) * period,
+                         p["restart_residual"], p["restart_sigma"], p["seed"],
+                         p["trust_radius"])
+
+
+def analytic_ik(p: Params, lower: FloatArray, upper: FloatArray) -> AnalyticIK:
+    return AnalyticIK(np.array(p["max_joint_speed"]), gain=p["gain"],
+                      nullspace_gain=p["nullspace_gain"], theta_rest=np.array(p["theta_rest"]),
+                      lower=lower, upper=upper, epsilon=p["damping_threshold"],
+                      rho_max=p["max_damping"], max_gap=p["max_gap"])
+
+
+def lwpr_ik(p: Params, lower: FloatArray, upper: FloatArray) -> LwprIK:
+    model = velocity_model(
+        init_D_velocity=p["init_D_velocity"], init_D_joints=p["init_D_joints"],
+        init_alpha=p["init_alpha"], init_lambda=p["init_lambda"],
+        final_lambda=p["final_lambda"], tau_lambda=p["tau_lambda"], w_gen=p["w_gen"],
+        max_reg=p["max_reg"], ridge=p["ridge"])
+    return LwprIK(model, np.array(p["max_joint_speed"]), gain=p["gain"],
+                  posture_gain=p["posture_gain"], theta_rest=np.array(p["theta_rest"]),
+                  lower=lower, upper=upper, exploration_std=p["exploration_std"],
+                  exploration_tau=p["exploration_tau"],
+                  exploration_decay=p["exploration_decay"],
+                  velocity_filter_tau=p["velocity_filter_tau"], max_gap=p["max_gap"],
+                  seed=p["seed"])
+
+
+def shape_defaults(p: Params) -> ShapeDefaults:
+    """``trajectory_commander``'s defaults for what a command leaves out."""
+    return ShapeDefaults(
+        center=tuple(p["center"]), size=tuple(p["size"]), plane=p["plane"],
+        period=p["period"], star_radius=p["star_radius"],
+        circle_center=tuple(p["circle_center"]), circle_radius=p["circle_radius"],
+        circle_plane=p["circle_plane"], circle_period=p["circle_period"],
+        blend_time=p["blend_time"], max_speed=p["max_speed"],
+        max_path_speed=p["max_path_speed"], workspace_radius=p["workspace_radius"])

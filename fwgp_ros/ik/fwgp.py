@@ -1,0 +1,81 @@
+"""FWGP as one :class:`~fwgp_ros.ik.base.IKMethod`: the learner and the IK optimizer of the
+pipeline in one object, for the headless loop.
+
+It is the same composition the two nodes make over ``fwgp/model``: the sparse online GP
+learns every observed (θ, x) pair; every ``publish_period`` of sample time a copy of it is
+"published" (rebuilt from its state, as the IK node rebuilds it from the message); the
+inversion uses the model in force at the state's stamp (:class:`DelayedModels`, as the IK
+node does in lockstep), and the target is rate-limited (:class:`RateLimitedIK`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fwgp_ros.ik.cg_inverse import ForwardModel
+from fwgp_ros.ik.delayed_model import DelayedModels
+from fwgp_ros.ik.rate_limited import RateLimitedIK
+from fwgp_ros.ik.variance_penalty import inverted_model
+from fwgp_ros.models.sogp import SparseOnlineGP
+
+FloatArray = NDArray[np.float64]
+Prepared = tuple[SparseOnlineGP, ForwardModel, int]
+
+
+class FwgpIK:
+    def __init__(
+        self,
+        gp: SparseOnlineGP,
+        ik: RateLimitedIK,
+        variance_penalty: float = 1e-3,
+        publish_period: float = 0.02,
+        model_delay: float = 0.03,
+    ) -> None:
+        self.gp = gp
+        self.ik = ik
+        self.beta = variance_penalty
+        self.publish_period = publish_period
+        self.delayed: DelayedModels[Prepared] = DelayedModels(model_delay)
+        self.in_force: Prepared | None = None
+        self.published = -np.inf
+        self.state_stamp = -np.inf
+        self.rejected_updates = 0
+        self.last_evals = 0
+        self._publish(-1.0)  # the untrained model, as the learner publishes at start
+
+    def _publish(self, stamp: float) -> None:
+        model = SparseOnlineGP.from_state(self.gp.state())
+        self.delayed.add(stamp, (model, *inverted_model(model, self.beta)))
+
+    def observe(self, t: float, q: FloatArray, qd: FloatArray, x: FloatArray) -> None:
+        self.state_stamp = t
+        try:
+            self.gp.update(q, x)
+        except ValueError:
+            self.rejected_updates += 1
+            return
+        if t - self.published >= self.publish_period:
+            self._publish(t)
+            self.published = t
+
+    def hold(self, q: FloatArray) -> FloatArray:
+        return self.ik.hold(q)
+
+    def step(self, x_desired: FloatArray, q: FloatArray, t: float) -> FloatArray:
+        taken = self.delayed.take(self.state_stamp)
+        if taken is not None:
+            self.in_force = taken
+        if self.in_force is None or self.in_force[0].size == 0:
+            self.last_evals = 0
+            return self.ik.hold(q)
+        _, forward, penalties = self.in_force
+        result = self.ik.step(forward, x_desired, q, penalties)
+        self.last_evals = result.n_evals
+        return self.ik.hold(q)
+
+    def figures(self) -> dict[str, float]:
+        size = 0 if self.in_force is None else self.in_force[0].size
+        return {"basis_size": self.gp.size, "basis_in_force": size,
+                "basis_added": self.gp.n_added, "ik_evals": self.last_evals,
+                "restarts": self.ik.restarts, "rejected_updates": self.rejected_updates}
