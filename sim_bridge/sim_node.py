@@ -57,6 +57,8 @@ PARAMS = (
           "viscous damping [N m s/rad] of the hold", (length(7), all_non_negative)),
     Param("joint_damping", [0.0] * 7, "joint viscous friction [N m s/rad] in the physics",
           (length(7), all_non_negative)),
+    Param("joint_friction", [0.0] * 7, "joint Coulomb friction [N m] in the physics",
+          (length(7), all_non_negative)),
     Param("initial_positions", THETA_REST.tolist(), "posture [rad] at start and on ~/reset",
           (length(7), all_finite)),
     Param("frame_id", "wam_base", "frame of the task-space points", ()),
@@ -78,7 +80,7 @@ class WamSimNode(PeriodicNode):
         self.q0 = q0
         try:
             self.sim = WamSim(p["model"], self.period, np.array(p["torque_limits"]),
-                              np.array(p["joint_damping"]))
+                              np.array(p["joint_damping"]), np.array(p["joint_friction"]))
         except ValueError as exc:
             raise ParameterError(f"parameter 'rate_hz': {exc}") from exc
         self.sim_time_at_diag = 0.0

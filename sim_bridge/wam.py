@@ -48,6 +48,7 @@ class WamSim:
         control_period: float = CONTROL_PERIOD,
         torque_limits: FloatArray | None = None,
         joint_damping: FloatArray | None = None,
+        joint_friction: FloatArray | None = None,
     ) -> None:
         self.model = mujoco.MjModel.from_xml_path(str(model_path(model)))
         self.data = mujoco.MjData(self.model)
@@ -71,6 +72,8 @@ class WamSim:
             self.model.actuator_ctrlrange[:] = np.stack([-limits, limits], axis=1)
         if joint_damping is not None:
             self.model.dof_damping[self._vadr] = np.asarray(joint_damping, dtype=float)
+        if joint_friction is not None:  # Coulomb friction [N m], MuJoCo's frictionloss
+            self.model.dof_frictionloss[self._vadr] = np.asarray(joint_friction, dtype=float)
         self.torque_limits = self.model.actuator_ctrlrange[:, 1].copy()
         self.applied_torque = np.zeros(7)
         self.reset()

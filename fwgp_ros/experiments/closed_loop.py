@@ -1,14 +1,17 @@
-"""Algorithm 1 of the paper in one process: learn, command, invert, control, step.
+"""Algorithm 1 of the paper in one process: observe, command, invert, control, step.
 
 Each period runs the same core objects as the nodes, in the order a lockstep pipeline runs
-them: the learner takes the state's (θ, x) pair, the commander gives x_d(t), the IK inverts the
-model from the current joints, the controller computes the torque and the simulator steps.
-The IK sees every model update at once (the nodes see it after ``model_publish_period``).
+them: the IK method observes the state's (θ, θ̇, x) sample, the commander gives x_d one
+period ahead (the commander node's ``lookahead``), the method returns the joint target for
+it, the controller turns the target stream into a torque at the state's stamp and the
+simulator steps. No middleware, no wall clock: a run depends only on its configuration and
+seed.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,116 +19,129 @@ from numpy.typing import NDArray
 
 from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
-from fwgp_ros.ik.cg_inverse import CGInverse
-from fwgp_ros.ik.rate_limited import RateLimitedIK
-from fwgp_ros.ik.variance_penalty import inverted_model
-from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, THETA_REST
-from fwgp_ros.models.kernels import SquaredExponential
-from fwgp_ros.models.sogp import SparseOnlineGP
-from fwgp_ros.trajectories.commander import ShapeDefaults, TrajectoryCommander
-from sim_bridge.wam import WamSim, model_path
+from fwgp_ros.ik.base import IKMethod
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
+from fwgp_ros.trajectories.commander import TrajectoryCommander
+from sim_bridge.wam import WamSim
 
 FloatArray = NDArray[np.float64]
+DIVERGED_PAST_LIMIT = 0.1  # rad past a joint limit: the method has lost the arm
+COLUMNS = {"t": 1, "desired": 3, "actual": 3, "end_effector": 3, "measured": 3, "q": 7,
+           "qd": 7, "effort": 7, "target": 7, "torque": 7, "ik_seconds": 1}
 
 
-@dataclass
-class LoopConfig:
-    """The parameters of one run; defaults as in config/figure_eight.yaml."""
+@dataclass(frozen=True)
+class World:
+    """What the controller does not know about the robot it drives."""
 
-    model: str = "end_effector"
-    tracked: str = "end_effector"
-    command: str = "{shape: figure_eight}"
-    defaults: ShapeDefaults = field(default_factory=ShapeDefaults)
-    kernel_amplitude: float = 1.0
-    kernel_width: float = 0.7
-    noise_var: float = 1e-4
-    novelty_threshold: float = 1e-2
-    max_basis_size: int = 25
-    regularization: float = 1e-5
-    variance_penalty: float = 1e-3
-    max_evals: int = 20
-    tolerance: float = 5e-5
-    limit_margin: float = 0.05
-    restart_residual: float = 0.01
-    restart_sigma: float = 0.05
-    trust_radius: float = 0.2
-    kp: float = 900.0
-    kd: float = 60.0
-    velocity_filter_tau: float = 0.01
-    accel_filter_tau: float = 0.02
-    measurement_noise_std: float = 0.0
-    seed: int = 0
+    name: str
+    measurement_noise_std: float = 0.0  # m, Gaussian, on the measured task-space point
+    joint_damping: tuple[float, ...] = (0.0,) * 7  # N m s/rad, in the simulator only
+    joint_friction: tuple[float, ...] = (0.0,) * 7  # N m (Coulomb), in the simulator only
+    mass_scale: tuple[float, ...] = (1.0,) * 7  # of each link's mass and inertia, controller
 
 
 @dataclass
 class Trace:
-    """What a run produced, one row per control period."""
+    """What a run produced, one row per control period, plus the method's figures once per
+    ``figures_period``; ``diverged`` says why a run was stopped early ('' if it was not)."""
 
-    t: FloatArray
-    desired: FloatArray
-    actual: FloatArray
-    end_effector: FloatArray
-    q: FloatArray
-    torque: FloatArray
-    basis_size: FloatArray
-    ik_evals: FloatArray
-    ik_seconds: FloatArray
+    columns: dict[str, FloatArray]
+    figures: list[tuple[float, dict[str, float]]] = field(default_factory=list)
+    diverged: str = ""
+    wall_seconds: float = 0.0
+
+    def __getattr__(self, name: str) -> FloatArray:
+        try:
+            return self.__dict__["columns"][name]
+        except KeyError:
+            raise AttributeError(name) from None
 
 
 class ClosedLoop:
-    def __init__(self, cfg: LoopConfig) -> None:
-        self.cfg = cfg
-        self.sim = WamSim(cfg.model)
-        self.rng = np.random.default_rng(cfg.seed)
-        self.gp = SparseOnlineGP(
-            7, 3, SquaredExponential(cfg.kernel_amplitude, cfg.kernel_width),
-            noise_var=cfg.noise_var, eps_tol=cfg.novelty_threshold, max_size=cfg.max_basis_size)
-        solver = CGInverse(lam=cfg.regularization, theta_rest=THETA_REST,
-                           lower=JOINT_LOWER + cfg.limit_margin,
-                           upper=JOINT_UPPER - cfg.limit_margin,
-                           max_evals=cfg.max_evals, tol=cfg.tolerance)
-        period = self.sim.control_period
-        self.ik = RateLimitedIK(solver, MAX_JOINT_SPEED * period, cfg.restart_residual,
-                                cfg.restart_sigma, cfg.seed, cfg.trust_radius)
-        self.reference = JointReference(cfg.velocity_filter_tau, cfg.accel_filter_tau,
-                                        max_extrapolation=0.02, max_gap=0.05)
-        self.law = ComputedTorque(model_path("end_effector"), np.full(7, cfg.kp),
-                                  np.full(7, cfg.kd), self.sim.torque_limits)
-        self.forward, self.penalties = inverted_model(self.gp, cfg.variance_penalty)
-        self.commander = TrajectoryCommander(self.tracked_point(), cfg.defaults)
-        self.commander.command(cfg.command, self.sim.time)
+    def __init__(
+        self,
+        method: IKMethod,
+        sim: WamSim,
+        law: ComputedTorque,
+        reference: JointReference,
+        commander: TrajectoryCommander,
+        tracked: str = "end_effector",
+        measurement_noise_std: float = 0.0,
+        seed: int = 0,
+        lookahead: float = 0.002,
+    ) -> None:
+        self.method, self.sim, self.law = method, sim, law
+        self.reference, self.commander = reference, commander
+        self.tracked = tracked
+        self.noise_std = measurement_noise_std
+        self.rng = np.random.default_rng(seed)
+        self.lookahead = lookahead
 
     def tracked_point(self) -> FloatArray:
-        if self.cfg.tracked == "ball":
-            return self.sim.ball_position()
-        return self.sim.tool_position()
+        return self.sim.ball_position() if self.tracked == "ball" else self.sim.tool_position()
 
-    def run(self, duration: float, switch_at: float | None = None,
-            switch_command: str = "") -> Trace:
+    def run(
+        self,
+        duration: float,
+        commands: list[tuple[float, str]] = (),  # type: ignore[assignment]
+        figures_period: float = 1.0,
+        progress: Callable[[float, Trace], None] | None = None,
+    ) -> Trace:
+        """Run ``duration`` s of sim time, applying each (sim time, command) when it is due;
+        ``progress`` is called once per ``figures_period`` with the trace so far."""
         n = round(duration / self.sim.control_period)
-        rows = {k: np.zeros((n, d)) for k, d in (
-            ("t", 1), ("desired", 3), ("actual", 3), ("end_effector", 3), ("q", 7),
-            ("torque", 7), ("basis_size", 1), ("ik_evals", 1), ("ik_seconds", 1))}
+        rows = {k: np.full((n, d), np.nan) for k, d in COLUMNS.items()}
+        trace = Trace(rows)
+        pending = sorted(commands)
+        next_figures = 0.0
+        started = time.perf_counter()
         for k in range(n):
             t = self.sim.time
-            if switch_at is not None and abs(t - switch_at) < 1e-9:
-                self.commander.command(switch_command, t)
+            while pending and pending[0][0] <= t + 1e-9:
+                self.commander.command(pending.pop(0)[1], t)
             q, qd = self.sim.positions, self.sim.velocities
             actual = self.tracked_point()
             measured = actual
-            if self.cfg.measurement_noise_std > 0:
-                measured = actual + self.rng.normal(0.0, self.cfg.measurement_noise_std, 3)
-            self.gp.update(q, measured)
-            x_d = self.commander.position(t)
-            started = time.perf_counter()
-            result = self.ik.step(self.forward, x_d, q, self.penalties)
-            rows["ik_seconds"][k] = time.perf_counter() - started
-            rows["ik_evals"][k] = result.n_evals
-            assert self.ik.target is not None
-            self.reference.add(t, self.ik.target)
-            tau, _ = self.law.torque(q, qd, *self.reference.at(t))
-            rows["t"][k], rows["desired"][k], rows["actual"][k] = t, x_d, actual
-            rows["end_effector"][k], rows["q"][k] = self.sim.tool_position(), q
-            rows["torque"][k], rows["basis_size"][k] = tau, self.gp.size
+            if self.noise_std > 0:
+                measured = actual + self.rng.normal(0.0, self.noise_std, 3)
+            self.method.observe(t, q, qd, measured)
+            t_d = t + self.lookahead
+            x_d = self.commander.position(t_d)
+            tic = time.perf_counter()
+            target = self.method.step(x_d, q, t_d)
+            rows["ik_seconds"][k] = time.perf_counter() - tic
+            self.reference.add(t_d, target)
+            q_des, qd_des, qdd_des = self.reference.at(t)
+            np.clip(q_des, JOINT_LOWER, JOINT_UPPER, out=q_des)
+            tau, _ = self.law.torque(q, qd, q_des, qd_des, qdd_des)
+            for key, value in (("t", t), ("desired", x_d), ("actual", actual),
+                               ("end_effector", self.sim.tool_position()),
+                               ("measured", measured), ("q", q), ("qd", qd),
+                               ("effort", self.sim.applied_torque), ("target", target),
+                               ("torque", tau)):
+                rows[key][k] = value
+            if t >= next_figures - 1e-9:
+                trace.figures.append((t, dict(self.method.figures())))
+                next_figures += figures_period
+                if progress is not None:
+                    trace.wall_seconds = time.perf_counter() - started
+                    progress(t, trace)
+            trace.diverged = self._diverged(q, target)
+            if trace.diverged:
+                trace.columns = {key: v[: k + 1] for key, v in rows.items()}
+                break
             self.sim.step(tau)
-        return Trace(**{k: (v[:, 0] if v.shape[1] == 1 else v) for k, v in rows.items()})
+        trace.wall_seconds = time.perf_counter() - started
+        trace.columns = {key: (v[:, 0] if v.shape[1] == 1 else v)
+                         for key, v in trace.columns.items()}
+        return trace
+
+    @staticmethod
+    def _diverged(q: FloatArray, target: FloatArray) -> str:
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(target))):
+            return "NaN or Inf in the joints or the target"
+        past = float(np.max(np.maximum(JOINT_LOWER - q, q - JOINT_UPPER)))
+        if past > DIVERGED_PAST_LIMIT:
+            return f"a joint {past:.2f} rad past its limit"
+        return ""

@@ -1,0 +1,14 @@
+description: >
+  Experiment B, slow (paper Sec. III-B, Fig. 3): the ball on its 20 cm string tracks a
+  horizontal circle of 0.2 m radius, 24 s per turn, for 4 minutes. FWGP only.
+params: ../figure_eight.yaml
+model: ball
+tracked: ball
+duration: 240.0
+commands:
+  - [0.0, "{shape: circle, period: 24.0}"]
+window: 24.0  # one turn
+rmse_at: [24.0, 240.0]
+methods: [fwgp]
+worlds: [ideal, realistic]
+seed: 0

@@ -1,0 +1,313 @@
+"""``fwgp_experiment``: run the paper's experiments headless, one process per run, no middleware.
+
+An experiment config (``config/experiments/*.yaml``) names the node parameter file, the
+trajectory commands and their times, the duration, the methods and the worlds. Every
+(method, world) pair runs the same core objects the nodes run (:mod:`fwgp_ros.builders`),
+built from the same parameter file, and writes a bag that ``fwgp_report`` reads; the runs'
+figures go to ``summary.json`` and ``summary.md``. Everything is checked before the first run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from fwgp_ros import builders
+from fwgp_ros.bag.reader import BagReader
+from fwgp_ros.bringup import CONFIG_DIR
+from fwgp_ros.control.computed_torque import ComputedTorque
+from fwgp_ros.control.reference import JointReference
+from fwgp_ros.experiments import outcomes
+from fwgp_ros.experiments.closed_loop import ClosedLoop, Trace, World
+from fwgp_ros.experiments.progress import Progress
+from fwgp_ros.experiments.report import run_metrics
+from fwgp_ros.experiments.run_data import load_run
+from fwgp_ros.experiments.trace_bag import write_trace_bag
+from fwgp_ros.ik.base import IKMethod
+from fwgp_ros.ik.fwgp import FwgpIK
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
+from fwgp_ros.ros.model_msg import model_to_msg
+from fwgp_ros.ros.params import ParameterError, resolve
+from fwgp_ros.trajectories.commander import CommandError, TrajectoryCommander
+from sim_bridge.wam import WamSim, model_path
+
+EXPERIMENT_DIR = CONFIG_DIR / "experiments"
+METHODS = {"fwgp": "ik_optimizer", "lwpr": "lwpr_ik", "analytic": "analytic_ik"}
+
+
+class ExperimentError(ValueError):
+    """A config that cannot run: said before anything runs."""
+
+
+@dataclass
+class Experiment:
+    name: str
+    params: dict[str, dict[str, Any]]  # node name → its validated parameters
+    duration: float
+    commands: list[tuple[float, str]]
+    methods: list[str]
+    worlds: list[World]
+    model: str = "end_effector"
+    tracked: str = "end_effector"
+    seed: int = 0
+    window: float = 10.0  # s, RMSE window (one cycle of the path)
+    rmse_at: list[float] = field(default_factory=list)  # window ends reported [s]
+    switch: float | None = None  # s, the task switch whose recovery is measured
+
+
+def node_parameters(path: Path) -> dict[str, dict[str, Any]]:
+    """The ``ros__parameters`` of every node section of a parameter file, by node name."""
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ExperimentError(f"cannot read parameter file {path}: {exc}") from exc
+    if not isinstance(raw, dict):
+        raise ExperimentError(f"{path}: not a ROS 2 parameter file")
+    return {key.split("/")[-1]: (section or {}).get("ros__parameters", {})
+            for key, section in raw.items() if isinstance(section, dict)}
+
+
+def load_worlds(path: Path) -> dict[str, World]:
+    try:
+        raw = yaml.safe_load(path.read_text())
+        return {name: World(name, float(w.get("measurement_noise_std", 0.0)),
+                            *(tuple(float(x) for x in w.get(k, d)) for k, d in (
+                                ("joint_damping", [0.0] * 7), ("joint_friction", [0.0] * 7),
+                                ("mass_scale", [1.0] * 7))))
+                for name, w in raw.items()}
+    except (OSError, yaml.YAMLError, AttributeError, TypeError, ValueError) as exc:
+        raise ExperimentError(f"cannot read worlds from {path}: {exc}") from exc
+
+
+def _node_params(files: dict[str, dict[str, Any]], name: str) -> dict[str, Any]:
+    """Validated like the node validates them (the node module declares them)."""
+    from fwgp_ros.executables import EXECUTABLES
+
+    from fwgp_ros.ros.periodic import LOOP_PARAMS
+
+    module = __import__(EXECUTABLES[name], fromlist=["PARAMS"])
+    try:
+        return resolve((*LOOP_PARAMS, *module.PARAMS), files.get(name, {}), name)
+    except ParameterError as exc:
+        raise ExperimentError(str(exc)) from exc
+
+
+def load_experiment(path: Path) -> Experiment:
+    """The experiment in ``path``, checked; ExperimentError says what is wrong."""
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ExperimentError(f"cannot read experiment {path}: {exc}") from exc
+    if not isinstance(raw, dict):
+        raise ExperimentError(f"{path}: an experiment is a mapping")
+    known = {"params", "worlds_file", "duration", "commands", "methods", "worlds", "model",
+             "tracked", "seed", "window", "rmse_at", "switch", "description"}
+    if unknown := sorted(set(raw) - known):
+        raise ExperimentError(f"{path}: unknown key(s) {unknown}")
+    files = node_parameters(path.parent / raw.get("params", "../figure_eight.yaml"))
+    nodes = ("wam_sim", "torque_controller", "trajectory_commander", "forward_model_learner",
+             *METHODS.values())
+    params = {n: _node_params(files, n) for n in nodes}
+    worlds = load_worlds(path.parent / raw.get("worlds_file", "worlds.yaml"))
+    exp = Experiment(
+        name=path.stem, params=params, duration=_number(raw, "duration", path),
+        commands=[(float(at), str(text)) for at, text in raw.get("commands", [])],
+        methods=list(raw.get("methods", ["fwgp"])),
+        worlds=[], model=str(raw.get("model", "end_effector")),
+        tracked=str(raw.get("tracked", "end_effector")), seed=int(raw.get("seed", 0)),
+        window=float(raw.get("window", 10.0)),
+        rmse_at=[float(x) for x in raw.get("rmse_at", [])],
+        switch=float(raw["switch"]) if raw.get("switch") is not None else None)
+    for name in raw.get("worlds", ["ideal"]):
+        if name not in worlds:
+            raise ExperimentError(f"{path}: unknown world {name!r}, expected one of "
+                                  f"{sorted(worlds)}")
+        exp.worlds.append(worlds[name])
+    check(exp, path)
+    return exp
+
+
+def _number(raw: dict[str, Any], key: str, path: Path) -> float:
+    value = raw.get(key)
+    if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+        raise ExperimentError(f"{path}: '{key}' must be a number > 0, got {value!r}")
+    return float(value)
+
+
+def check(exp: Experiment, path: Path) -> None:
+    if bad := [m for m in exp.methods if m not in METHODS]:
+        raise ExperimentError(f"{path}: unknown method(s) {bad}, expected {sorted(METHODS)}")
+    try:
+        model_path(exp.model)
+    except ValueError as exc:
+        raise ExperimentError(f"{path}: {exc}") from exc
+    if exp.tracked not in ("end_effector", "ball") or (exp.tracked == "ball"
+                                                       and exp.model != "ball"):
+        raise ExperimentError(f"{path}: tracked {exp.tracked!r} with model {exp.model!r}")
+    if not exp.window > 0 or any(not 0 < t <= exp.duration for t in exp.rmse_at):
+        raise ExperimentError(f"{path}: window must be > 0 and every rmse_at in (0, duration]")
+    commander = TrajectoryCommander(np.array([0.55, 0.0, 0.25]),
+                                    builders.shape_defaults(exp.params["trajectory_commander"]))
+    for at, text in exp.commands:
+        try:
+            commander.command(text, at)
+        except CommandError as exc:
+            raise ExperimentError(f"{path}: command {text!r} at {at} s: {exc}") from exc
+
+
+def build_method(exp: Experiment, method: str) -> IKMethod:
+    """The method's core objects, built from its node's parameters as the node builds them."""
+    p = exp.params[METHODS[method]]
+    lower = JOINT_LOWER + p["limit_margin"]
+    upper = JOINT_UPPER - p["limit_margin"]
+    period = 1.0 / exp.params["wam_sim"]["rate_hz"]
+    if method == "analytic":
+        return builders.analytic_ik(p, lower, upper)
+    if method == "lwpr":
+        return builders.lwpr_ik(p, lower, upper)
+    learner = exp.params["forward_model_learner"]
+    return FwgpIK(builders.sparse_gp(learner), builders.rate_limited_ik(p, period, lower, upper),
+                  p["variance_penalty"], learner["model_publish_period"],
+                  p["lockstep_model_delay"])
+
+
+def build_loop(exp: Experiment, method: IKMethod, world: World) -> ClosedLoop:
+    sim_p, ctl = exp.params["wam_sim"], exp.params["torque_controller"]
+    sim = WamSim(exp.model, 1.0 / sim_p["rate_hz"], np.array(sim_p["torque_limits"]),
+                 np.array(world.joint_damping), np.array(world.joint_friction))
+    sim.reset(np.array(sim_p["initial_positions"]))
+    law = ComputedTorque(model_path("end_effector"), np.array(ctl["kp"]), np.array(ctl["kd"]),
+                         np.array(ctl["torque_limits"]),
+                         np.array(ctl["mass_scale"]) * np.array(world.mass_scale))
+    reference = JointReference(ctl["velocity_filter_tau"], ctl["accel_filter_tau"],
+                               ctl["max_extrapolation"], max_gap=ctl["command_timeout"])
+    loop = ClosedLoop(method, sim, law, reference, TrajectoryCommander(
+        np.zeros(3), builders.shape_defaults(exp.params["trajectory_commander"])),
+        exp.tracked, world.measurement_noise_std, exp.seed,
+        exp.params["trajectory_commander"]["lookahead"])
+    loop.commander = TrajectoryCommander(loop.tracked_point(), loop.commander.defaults)
+    return loop
+
+
+@dataclass
+class RunResult:
+    method: str
+    world: str
+    trace: Trace
+    bag: Path
+    figures: dict[str, Any]
+
+
+def run_one(exp: Experiment, method: str, world: World, out: Path, quiet: bool) -> RunResult:
+    ik = build_method(exp, method)
+    loop = build_loop(exp, ik, world)
+    models: list[tuple[float, Any]] = []
+    bar = Progress(f"{exp.name} {method} {world.name}", exp.duration, quiet)
+
+    def progress(t: float, trace: Trace) -> None:
+        if isinstance(ik, FwgpIK):
+            models.append((t, model_to_msg(ik.gp, t)))
+        bar.update(t, trace)
+
+    trace = loop.run(exp.duration, exp.commands, progress=progress)
+    bar.done(trace)
+    ball = None
+    if exp.model == "ball":
+        ball = trace.actual if exp.tracked == "ball" else None
+    folder = out / f"{method}_{world.name}"
+    write_trace_bag(folder, trace, METHODS[method], exp.commands, models, ball)
+    figures = outcomes.summarise(exp, trace)
+    return RunResult(method, world.name, trace, folder, figures)
+
+
+def run(exp: Experiment, out: Path, methods: list[str], worlds: list[World],
+        quiet: bool = False) -> list[RunResult]:
+    out.mkdir(parents=True, exist_ok=True)
+    results = [run_one(exp, m, w, out, quiet) for w in worlds for m in methods]
+    summary = {"experiment": exp.name, "duration_s": exp.duration, "seed": exp.seed,
+               "window_s": exp.window, "runs": {f"{r.method}/{r.world}": r.figures
+                                                for r in results}}
+    for r in results:  # the bag must read back as a run: the report's own metrics of it
+        metrics = run_metrics(load_run(BagReader(r.bag), f"{r.method}_{r.world}", exp.tracked),
+                              exp.window, None)
+        summary["runs"][f"{r.method}/{r.world}"]["report_final_rmse_mm"] = \
+            metrics["final_rmse_mm"]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    (out / "summary.md").write_text(outcomes.markdown(summary))
+    return results
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="fwgp_experiment", description=__doc__.split("\n\n")[0])
+    parser.add_argument("experiments", nargs="*",
+                        help=f"names in {EXPERIMENT_DIR} or paths to configs")
+    parser.add_argument("--all", action="store_true", help="every experiment in the folder")
+    parser.add_argument("--method", action="append", choices=sorted(METHODS),
+                        help="only this method (repeatable; default: the config's)")
+    parser.add_argument("--world", action="append",
+                        help="only this world (repeatable; default: the config's)")
+    parser.add_argument("--duration", type=float, help="override the duration [s]")
+    parser.add_argument("--seed", type=int, help="override the seed")
+    parser.add_argument("-o", "--output", type=Path, default=Path("fwgp_experiments"),
+                        help="results folder; one subfolder per experiment")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser.parse_args(argv)
+
+
+def resolve_path(name: str) -> Path:
+    path = Path(name)
+    if path.suffix in (".yaml", ".yml") and path.exists():
+        return path
+    candidate = EXPERIMENT_DIR / f"{name}.yaml"
+    if candidate.exists():
+        return candidate
+    known = sorted(p.stem for p in EXPERIMENT_DIR.glob("*.yaml") if p.stem != "worlds")
+    raise ExperimentError(f"unknown experiment {name!r}, expected one of {known} or a path")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    names = args.experiments
+    if args.all:
+        names = sorted(p.stem for p in EXPERIMENT_DIR.glob("*.yaml") if p.stem != "worlds")
+    try:
+        if not names:
+            raise ExperimentError("name an experiment, or --all")
+        experiments = [load_experiment(resolve_path(n)) for n in names]
+        for exp in experiments:
+            if args.duration is not None:
+                if not args.duration > 0:
+                    raise ExperimentError(f"--duration must be > 0, got {args.duration}")
+                exp.duration = args.duration
+                exp.rmse_at = [t for t in exp.rmse_at if t <= args.duration]
+            if args.seed is not None:
+                exp.seed = args.seed
+            if args.world:
+                known = {w.name: w for w in exp.worlds}
+                if bad := [w for w in args.world if w not in known]:
+                    raise ExperimentError(f"{exp.name}: world(s) {bad} not in its config "
+                                          f"{sorted(known)}")
+                exp.worlds = [known[w] for w in args.world]
+            if args.method:
+                exp.methods = list(args.method)
+    except ExperimentError as exc:
+        print(f"fwgp_experiment: {exc}", file=sys.stderr)
+        return 2
+    for exp in experiments:
+        results = run(replace(exp), args.output / exp.name, exp.methods, exp.worlds, args.quiet)
+        for r in results:
+            print(outcomes.one_line(r.method, r.world, r.figures))
+        print(f"fwgp_experiment: {exp.name}: bags and summary.md in {args.output / exp.name}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
