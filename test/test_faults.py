@@ -1,0 +1,254 @@
+"""Process faults (issue 8): each node of the figure-eight pipeline is SIGKILLed mid-run and,
+where the issue says so, restarted with the arguments the pipeline gave it. Every test checks
+that the arm never exceeds its torque or joint limits, that no surviving node dies or logs a
+traceback, and measures how long tracking takes to recover (printed; README "Fault matrix").
+
+The pipeline runs in lockstep (simulated time: CPU-independent) except where the fault is
+about wall-clock watchdogs. The learner starts from a model learned headless for 20 s, so the
+arm tracks within millimetres before the fault and "recovered" has a meaning: the error of the
+end-effector against the desired path stays below RECOVERED for the rest of the run.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from fwgp_ros.bag.reader import BagReader
+from fwgp_ros.bringup import NodeSpec, Pipeline, load_pipeline
+from fwgp_ros.kinematics.wam_dh import (
+    JOINT_LOWER,
+    JOINT_UPPER,
+    THETA_REST,
+    forward_kinematics,
+    position_jacobian,
+)
+from fwgp_ros.metrics import tracking_errors
+from fwgp_ros.models.kernels import SquaredExponential
+from fwgp_ros.models.model_io import load_model, save_model
+from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.ros.array_blocks import unpack
+from fwgp_ros.ros.messages import from_stamp
+from fwgp_ros.trajectories.commander import ShapeDefaults, TrajectoryCommander
+from sim_bridge.mjcf import TORQUE_LIMITS
+
+ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+MODELS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STOP_COMPLIANCE = 0.03  # rad a joint may sink into its soft stop (as in test_pipeline.py)
+RECOVERED = 0.02  # m: tracking has recovered once the error stays below this
+SETTLE = 3.0  # s of sim time before a fault: the 1 s blend onto the eight, then tracking
+WALL_LIMIT = 120.0  # s: no phase of a test may take longer than this
+
+
+@pytest.fixture(scope="module")
+def trained_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A model of the postures along the eight the pipeline's commander draws from the rest
+    posture, learned with the learner's defaults from 20 s of damped least-squares IK on the
+    DH kinematics: made from the core modules alone, so it is the same in every run."""
+    core = TrajectoryCommander(forward_kinematics(THETA_REST), ShapeDefaults())
+    core.command("{shape: figure_eight}", 0.0)
+    gp = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7), noise_var=1e-4, eps_tol=1e-2,
+                        max_size=25)
+    q = THETA_REST.copy()
+    for k in range(10_000):
+        x_d = core.position(0.002 * k)
+        for _ in range(2):
+            jac = position_jacobian(q)
+            pinv = jac.T @ np.linalg.inv(jac @ jac.T + 1e-4 * np.eye(3))
+            q = q + pinv @ (x_d - forward_kinematics(q))
+            q = q + 0.01 * (np.eye(7) - pinv @ jac) @ (THETA_REST - q)
+        gp.update(q, forward_kinematics(q))
+    path = tmp_path_factory.mktemp("model") / "eight.npz"
+    save_model(gp, path)
+    return path
+
+
+class Watch:
+    """What the test sees of the running pipeline, by sim (stamp) time."""
+
+    def __init__(self, probe) -> None:  # type: ignore[no-untyped-def]
+        self.probe = probe
+        self.desired: list[tuple[float, ...]] = []
+        self.actual: list[tuple[float, ...]] = []
+        self.q: list[list[float]] = []
+        self.effort: list[list[float]] = []
+        self.state_t: list[float] = []
+        self.commands: list[tuple[float, list[float]]] = []  # (latest state stamp, torques)
+        self.targets: list[float] = []  # joint_command stamps
+        self.model_stamps: list[float] = []
+        self.diag: dict[str, list[dict[str, str]]] = {}
+        node = probe.node
+        node.create_subscription(PointStamped, "task_space/desired",
+                                 lambda m: self.desired.append(_row(m)), ALL)
+        node.create_subscription(PointStamped, "task_space/end_effector",
+                                 lambda m: self.actual.append(_row(m)), ALL)
+        node.create_subscription(JointState, "joint_states", self.on_state, ALL)
+        node.create_subscription(Float64MultiArray, "effort_controller/commands",
+                                 lambda m: self.commands.append((self.sim_time(), list(m.data))),
+                                 ALL)
+        node.create_subscription(JointState, "joint_command",
+                                 lambda m: self.targets.append(from_stamp(m.header.stamp)), ALL)
+        node.create_subscription(Float64MultiArray, "fwgp/model", self.on_model, MODELS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diag, 100)
+
+    def on_state(self, msg: JointState) -> None:
+        self.state_t.append(from_stamp(msg.header.stamp))
+        self.q.append(list(msg.position))
+        self.effort.append(list(msg.effort))
+
+    def on_model(self, msg: Float64MultiArray) -> None:
+        self.model_stamps.append(float(unpack(msg)["stamp"][0, 0]))
+
+    def on_diag(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            name = status.name.split(":")[0].split("/")[-1]
+            self.diag.setdefault(name, []).append({kv.key: kv.value for kv in status.values})
+
+    def sim_time(self) -> float:
+        return self.state_t[-1] if self.state_t else 0.0
+
+    def run_until(self, pipeline: Pipeline, sim_time: float, killed: tuple[str, ...] = (),
+                  extra: tuple[subprocess.Popen[str], ...] = ()) -> None:
+        """Spin until the sim's stamps reach ``sim_time``; fail if a node we did not kill dies."""
+        def died() -> dict[str, int | None]:
+            gone: dict[str, int | None] = {
+                n: c for n, c in pipeline.exited().items() if n not in killed}
+            gone.update({f"replacement {p.args}": p.poll() for p in extra if p.poll() is not None})
+            return gone
+
+        reached = self.probe.spin_until(lambda: self.sim_time() >= sim_time or bool(died()),
+                                        WALL_LIMIT)
+        assert not died(), f"nodes died: {died()}"
+        assert reached, f"reached only {self.sim_time():.3f} s of {sim_time:.3f} s"
+
+    def spin_until(self, done: Callable[[], bool], what: str) -> None:
+        assert self.probe.spin_until(done, WALL_LIMIT), f"timed out waiting for {what}"
+
+    def errors(self) -> tuple[np.ndarray, np.ndarray]:
+        d, a = np.array(self.desired), np.array(self.actual)
+        return tracking_errors(d[:, 0], d[:, 1:], a[:, 0], a[:, 1:])
+
+    def max_error(self, start: float, end: float = np.inf) -> float:
+        t, err = self.errors()
+        window = err[(t >= start) & (t < end)]
+        return float(window.max()) if window.size else float("nan")
+
+    def recovery(self, since: float, hold: float = 0.5) -> float:
+        """Sim seconds after ``since`` until the error stays below RECOVERED to the end of the
+        run; asserts that it then stayed there for at least ``hold`` s."""
+        t, err = self.errors()
+        after = t >= since
+        t, err = t[after], err[after]
+        assert t.size, "no tracking samples after the fault"
+        bad = np.flatnonzero(err >= RECOVERED)
+        recovered_at = since if bad.size == 0 else t[bad[-1]] + 0.002
+        assert t[-1] - recovered_at >= hold, (
+            f"not recovered: error {1e3 * err[-1]:.1f} mm at the end, "
+            f"{1e3 * err.max():.1f} mm at worst after the fault")
+        return recovered_at - since
+
+    def assert_safe(self) -> None:
+        """Torques and joints inside the arm's limits over the whole run."""
+        limits = np.array(TORQUE_LIMITS) + 1e-9
+        assert np.all(np.abs(np.array(self.effort)) <= limits), "applied torque over a limit"
+        commanded = np.array([c for _, c in self.commands])
+        assert np.all(np.abs(commanded) <= limits), "commanded torque over a limit"
+        q = np.array(self.q)
+        beyond = np.maximum(JOINT_LOWER - q, q - JOINT_UPPER).max()
+        assert beyond <= STOP_COMPLIANCE, f"a joint went {beyond:.4f} rad through its limit"
+
+    def moved(self, start: float, end: float = np.inf) -> float:
+        """Largest end-effector displacement [m] from its position at ``start``."""
+        a = np.array(self.actual)
+        window = a[(a[:, 0] >= start) & (a[:, 0] < end), 1:]
+        return float(np.linalg.norm(window - window[0], axis=1).max())
+
+
+def _row(msg: PointStamped) -> tuple[float, ...]:
+    return from_stamp(msg.header.stamp), msg.point.x, msg.point.y, msg.point.z
+
+
+@contextmanager
+def running_pipeline(
+    ros_env: dict[str, str], tmp_path: Path, trained_model: Path, lockstep: bool = True,
+    overrides: dict[str, list[str]] | None = None,
+) -> Iterator[tuple[Pipeline, dict[str, NodeSpec], Path]]:
+    """The figure-eight pipeline, learner from ``trained_model``, node output to a log."""
+    extra = {"mcap_recorder": [f"output:={tmp_path / 'bag'}"],
+             "forward_model_learner": [f"initial_model:={trained_model}"]}
+    for node, args in (overrides or {}).items():
+        extra[node] = extra.get(node, []) + args
+    specs = load_pipeline("figure_eight", lockstep=lockstep, overrides=extra)
+    log = tmp_path / "pipeline.log"
+    with log.open("w") as out, Pipeline(specs, env=ros_env, out=out) as pipeline:
+        yield pipeline, {s.executable: s for s in specs}, log
+
+
+def restart(spawn, spec: NodeSpec, *extra: str) -> subprocess.Popen[str]:  # type: ignore[no-untyped-def]
+    """The replacement of a killed node: the pipeline's own arguments (plus ``extra``)."""
+    argv = spec.argv()
+    assert argv[0] == sys.executable
+    return spawn(*argv[1:], *extra)
+
+
+def kill(pipeline: Pipeline, name: str) -> None:
+    proc = pipeline.procs[name]
+    proc.send_signal(signal.SIGKILL)
+    assert proc.wait(timeout=5) == -signal.SIGKILL
+
+
+def assert_clean_logs(log: Path, *procs: subprocess.Popen[str]) -> None:
+    for text in (log.read_text(), *(p.log.read_text() for p in procs)):  # type: ignore[attr-defined]
+        assert "Traceback" not in text
+
+
+def first_after(stamps: list[float], t: float) -> float:
+    later = [s for s in stamps if s > t]
+    assert later, f"nothing after t = {t:.3f} s"
+    return later[0]
+
+
+def test_killed_ik_makes_the_controller_hold_and_a_restarted_one_tracks_again(
+    probe, spawn, ros_env, tmp_path, trained_model
+) -> None:
+    watch = Watch(probe)
+    with running_pipeline(ros_env, tmp_path, trained_model) as (pipeline, specs, log):
+        watch.run_until(pipeline, SETTLE)
+        before = watch.max_error(SETTLE - 1.0, SETTLE)
+        kill(pipeline, "ik_optimizer")
+        killed = watch.sim_time()
+        watch.run_until(pipeline, killed + 0.5, killed=("ik_optimizer",))
+        held = watch.moved(killed + 0.2)
+        replacement = restart(spawn, specs["ik_optimizer"])
+        started = time.monotonic()
+        watch.spin_until(lambda: bool(watch.targets) and watch.targets[-1] > killed + 0.5,
+                         "the restarted IK's first joint_command")
+        wall_start = time.monotonic() - started
+        resumed = first_after(watch.targets, killed + 0.5)
+        watch.run_until(pipeline, resumed + 2.0, killed=("ik_optimizer",), extra=(replacement,))
+        recovery = watch.recovery(resumed)
+        watch.assert_safe()
+        assert_clean_logs(log, replacement)
+    text = log.read_text()
+    assert "joint_command stale: holding the current posture" in text
+    print(f"\nIK killed at {killed:.3f} s (error before {1e3 * before:.1f} mm): held within "
+          f"{1e3 * held:.2f} mm from 0.2 s after; restarted IK commanding after {wall_start:.1f} s"
+          f" wall; tracking within {1e3 * RECOVERED:.0f} mm {recovery:.3f} s (sim) after it "
+          f"resumed; worst error after the kill {1e3 * watch.max_error(killed):.1f} mm")
+    assert before < RECOVERED
+    assert held < 1e-3
