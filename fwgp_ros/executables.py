@@ -16,6 +16,7 @@ EXECUTABLES: dict[str, str] = {
     "bag_recover": "fwgp_ros.bag.recovery",
     "fwgp_learn_offline": "fwgp_ros.experiments.learn_offline",
     "fwgp_report": "fwgp_ros.experiments.report",
+    "fwgp_experiment": "fwgp_ros.experiments.experiment",
 }
 
 

@@ -90,7 +90,6 @@ def load_worlds(path: Path) -> dict[str, World]:
 def _node_params(files: dict[str, dict[str, Any]], name: str) -> dict[str, Any]:
     """Validated like the node validates them (the node module declares them)."""
     from fwgp_ros.executables import EXECUTABLES
-
     from fwgp_ros.ros.periodic import LOOP_PARAMS
 
     module = __import__(EXECUTABLES[name], fromlist=["PARAMS"])
@@ -165,7 +164,7 @@ def check(exp: Experiment, path: Path) -> None:
 
 def build_method(exp: Experiment, method: str) -> IKMethod:
     """The method's core objects, built from its node's parameters as the node builds them."""
-    p = exp.params[METHODS[method]]
+    p = {**exp.params[METHODS[method]], "seed": exp.seed}  # the run's seed seeds everything
     lower = JOINT_LOWER + p["limit_margin"]
     upper = JOINT_UPPER - p["limit_margin"]
     period = 1.0 / exp.params["wam_sim"]["rate_hz"]

@@ -66,6 +66,7 @@ class TorqueControllerNode(PeriodicNode):
         self.command_received = -np.inf
         self.commanded_stamp: float | None = None
         self.hold_posture: np.ndarray | None = None
+        self.last_torque: Float64MultiArray | None = None
         self.latencies: list[float] = []  # state stamp → its torque published [s]
         self.counts = {"holds": 0, "state_stale_periods": 0, "saturated_periods": 0,
                        "bad_states": 0, "bad_commands": 0, "limited_commands": 0}
@@ -83,6 +84,9 @@ class TorqueControllerNode(PeriodicNode):
             self.reject("bad_states", "joint_states", exc)
             return
         stamp = from_stamp(msg.header.stamp)
+        if (self.lockstep and stamp == self.state_stamp and self.commanded_stamp == stamp
+                and self.last_torque is not None):
+            self.pub.publish(self.last_torque)  # the simulator still waits: ours was lost
         if self.state_stamp is not None and stamp <= self.state_stamp:
             return  # an old or repeated state carries nothing new
         self.q, self.qd, self.state_stamp = q, qd, stamp
@@ -153,7 +157,8 @@ class TorqueControllerNode(PeriodicNode):
         tau, saturated = self.law.torque(self.q, self.qd, q_des, qd_des, qdd_des)
         if saturated:
             self.counts["saturated_periods"] += 1
-        self.pub.publish(Float64MultiArray(data=tau.tolist()))
+        self.last_torque = Float64MultiArray(data=tau.tolist())
+        self.pub.publish(self.last_torque)
         self.commanded_stamp = self.state_stamp
         self.latencies.append(self.now() - self.state_stamp)
 

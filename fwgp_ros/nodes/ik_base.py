@@ -80,6 +80,7 @@ class IkNode(PeriodicNode):
         self.used_desired = -np.inf
         self.solve_times: list[float] = []
         self.synced = False  # lockstep: a tick has had all its inputs (then waits may time out)
+        self.last_command: JointState | None = None
         self.counts = {"solves": 0, "bad_desired": 0, "bad_states": 0, "hold_ticks": 0}
         self.pub = self.create_publisher(JointState, "joint_command", qos.COMMAND)
         self.subscribe(JointState, "joint_states", self.on_state, self.state_qos())
@@ -127,6 +128,8 @@ class IkNode(PeriodicNode):
             self.reject("bad_states", "joint_states", exc)
             return
         stamp = from_stamp(msg.header.stamp)
+        if stamp == self.state_stamp and self.lockstep and self.last_command is not None:
+            self.pub.publish(self.last_command)  # the simulator still waits: ours was lost
         if stamp <= self.state_stamp:
             return
         self.q, self.state_stamp = q, stamp
@@ -183,7 +186,8 @@ class IkNode(PeriodicNode):
             self.solve_times.append(time.perf_counter() - started)
             self.counts["solves"] += 1
             stamp = self.desired_stamp
-        self.pub.publish(joint_state(to_stamp(stamp), JOINT_NAMES, target))
+        self.last_command = joint_state(to_stamp(stamp), JOINT_NAMES, target)
+        self.pub.publish(self.last_command)
         self.solved_stamp, self.used_desired = self.state_stamp, self.desired_stamp
 
     def node_diagnostics(

@@ -8,7 +8,10 @@ services and parameter requests every ``SERVICE_PERIOD``. ``loop: executor`` ser
 through ``spin_once`` while waiting (the comparison in bench/bench_pipeline.py).
 ``lockstep``: tick once per trigger (a new input sample the node calls :meth:`trigger` for),
 optionally giving up after ``trigger_timeout`` wall seconds, so results do not depend on the
-machine's speed. Either way the loop's rate, period jitter and deadline misses go to
+machine's speed. With ``loop: drain`` the lockstep loop waits on one wait set over all the
+node's subscriptions (rclpy's own ``WaitSet``, as the executor uses it) and takes every
+message itself, including the ``/clock`` of the node's time source; ``loop: executor`` waits
+in ``spin_once``. Either way the loop's rate, period jitter and deadline misses go to
 ``/diagnostics`` with the node's own figures.
 """
 
@@ -17,11 +20,14 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
+from contextlib import ExitStack
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.callback_groups import CallbackGroup
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
@@ -108,7 +114,7 @@ class PeriodicNode(LoopingNode):
         self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile
     ) -> Subscription:
         """A subscription that the realtime drain loop empties itself, or a normal one."""
-        if self.lockstep or not self.drain_loop:
+        if not self.drain_loop:
             return self.create_subscription(msg_type, topic, callback, qos)
         sub = self.create_subscription(msg_type, topic, _never, qos,
                                        callback_group=self._drained_group)
@@ -165,9 +171,13 @@ class PeriodicNode(LoopingNode):
             self._maybe_publish_diagnostics(dropped)
 
     def _wait_for_trigger(self, executor: SingleThreadedExecutor, stop: threading.Event) -> bool:
-        """Serve callbacks until triggered (True) or the trigger timeout / a stop (False)."""
+        """Serve callbacks until triggered (True, also after the trigger timeout) or a stop
+        (False)."""
         give_up = None if self.trigger_timeout is None else time.monotonic() + self.trigger_timeout
-        executor.spin_once(timeout_sec=0.0)
+        if self.drain_loop:
+            self._take_everything()
+        else:
+            executor.spin_once(timeout_sec=0.0)
         while not self._triggered:
             if stop.is_set():
                 return False
@@ -177,9 +187,43 @@ class PeriodicNode(LoopingNode):
                 return True
             self._maybe_publish_diagnostics(0)
             limit = self._diag_due if give_up is None else min(give_up, self._diag_due)
-            executor.spin_once(timeout_sec=max(0.0, min(limit - now, 0.05)))
+            timeout = max(0.0, min(limit - now, 0.05))
+            if not self.drain_loop:
+                executor.spin_once(timeout_sec=timeout)
+                continue
+            if now >= self._serve_due:  # services and parameters
+                self._serve_due = now + SERVICE_PERIOD
+                executor.spin_once(timeout_sec=0.0)
+            self._wait_for_messages(min(timeout, max(0.0, self._serve_due - now)))
+            self._take_everything()
         self._triggered = False
         return True
+
+    def _wait_for_messages(self, timeout: float) -> None:
+        """Block until any subscription of the node has a message, or ``timeout`` s."""
+        with ExitStack() as stack:
+            handles = []
+            for sub in list(self.subscriptions):
+                try:
+                    stack.enter_context(sub.handle)
+                except InvalidHandle:  # destroyed meanwhile
+                    continue
+                handles.append(sub.handle)
+            stack.enter_context(self.context.handle)
+            wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, 0, self.context.handle)
+            wait_set.clear_entities()
+            for handle in handles:
+                wait_set.add_subscription(handle)
+            wait_set.wait(round(timeout * 1e9))
+
+    def _take_everything(self) -> None:
+        """Lockstep drain loop: every queued message of every subscription to its callback."""
+        own = {id(sub): callback for sub, callback in self._drained}
+        for sub in list(self.subscriptions):
+            try:
+                drain(sub, own.get(id(sub), sub.callback))
+            except InvalidHandle:
+                continue
 
     def _maybe_publish_diagnostics(self, dropped: int) -> None:
         now = time.monotonic()

@@ -1,0 +1,115 @@
+"""The headless runner: deterministic, its bags read back, bad configs refused before a run,
+and the paper's ordering of the methods holds on a shortened experiment A."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fwgp_ros.experiments import experiment
+from fwgp_ros.experiments.experiment import (
+    EXPERIMENT_DIR,
+    ExperimentError,
+    build_loop,
+    build_method,
+    load_experiment,
+)
+
+# Measured over seeds 0-5, ideal world, last cycle of the 30 s run (README, "Experiments").
+FWGP_OVER_ANALYTIC_BOUND = 0.020  # m
+
+
+def short(name: str, duration: float) -> experiment.Experiment:
+    exp = load_experiment(EXPERIMENT_DIR / f"{name}.yaml")
+    return replace(exp, duration=duration, rmse_at=[t for t in exp.rmse_at if t <= duration])
+
+
+def test_a_run_repeats_exactly_for_a_seed_and_differs_for_another() -> None:
+    exp = short("figure_eight", 3.0)
+    realistic = next(w for w in exp.worlds if w.name == "realistic")
+
+    def trace(seed: int) -> np.ndarray:
+        e = replace(exp, seed=seed)
+        return build_loop(e, build_method(e, "fwgp"), realistic).run(e.duration, e.commands).q
+
+    first, again, other = trace(1), trace(1), trace(2)
+    assert np.array_equal(first, again)
+    assert not np.array_equal(first, other)
+
+
+def test_the_bag_of_a_run_is_what_the_report_reads(tmp_path: Path) -> None:
+    code = experiment.main(["ball_slow", "--duration", "2", "--world", "realistic", "--quiet",
+                            "-o", str(tmp_path)])
+    assert code == 0
+    out = tmp_path / "ball_slow"
+    summary = (out / "summary.md").read_text()
+    assert "fwgp/realistic" in summary and "ball" in summary
+    from fwgp_ros.experiments.report import main as report
+
+    assert report([str(out / "fwgp_realistic"), "-o", str(tmp_path / "report"),
+                   "--tracked", "ball", "--window", "1"]) == 0
+    assert (tmp_path / "report" / "report.md").exists()
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["no_such_experiment"], "unknown experiment"),
+    (["figure_eight", "--world", "moon"], "world(s) ['moon']"),
+    (["figure_eight", "--duration", "-1"], "--duration must be > 0"),
+    ([], "name an experiment"),
+])
+def test_bad_arguments_are_refused_before_anything_runs(argv, message, capsys,  # type: ignore[no-untyped-def]
+                                                        tmp_path: Path) -> None:
+    assert experiment.main([*argv, "-o", str(tmp_path)]) == 2
+    assert message in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ("methods: [fwgp, rrt]", "unknown method(s) ['rrt']"),
+    ("commands: [[0.0, '{shape: spiral}']]", "unknown shape"),
+    ("duration: 0", "'duration' must be a number > 0"),
+    ("worlds: [moon]", "unknown world 'moon'"),
+    ("tracked: ball", "tracked 'ball' with model 'end_effector'"),
+    ("colour: red", "unknown key(s) ['colour']"),
+])
+def test_a_bad_config_names_its_problem(change: str, message: str, tmp_path: Path) -> None:
+    text = (EXPERIMENT_DIR / "figure_eight.yaml").read_text()
+    key = change.split(":")[0]
+    lines = [line for line in text.splitlines() if not line.startswith(f"{key}:")]
+    if key == "commands":
+        lines = [line for line in lines if not line.startswith("  - [")]
+    config = tmp_path / "bad.yaml"
+    config.write_text("\n".join(lines).replace("params: ..", f"params: {EXPERIMENT_DIR}/..")
+                      .replace("figure_eight.yaml  #", "figure_eight.yaml\n#")
+                      + f"\nworlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\n{change}\n")
+    with pytest.raises(ExperimentError, match=message.replace("(", r"\(").replace(")", r"\)")
+                       .replace("[", r"\[").replace("]", r"\]")):
+        load_experiment(config)
+
+
+def test_bad_node_parameters_are_refused_like_the_node_refuses_them(tmp_path: Path) -> None:
+    params = tmp_path / "params.yaml"
+    params.write_text("/**/ik_optimizer:\n  ros__parameters:\n    max_evals: -3\n")
+    config = tmp_path / "exp.yaml"
+    config.write_text(f"params: {params}\nworlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\n"
+                      "duration: 1.0\n")
+    with pytest.raises(ExperimentError, match="ik_optimizer: parameter 'max_evals' = -3"):
+        load_experiment(config)
+
+
+def test_fwgp_beats_lwpr_and_stays_near_the_analytic_baseline() -> None:
+    """Shortened experiment A (30 s of the eight, ideal world): the paper's ordering."""
+    exp = short("figure_eight", 30.0)
+    ideal = next(w for w in exp.worlds if w.name == "ideal")
+    last = {}
+    for method in ("fwgp", "lwpr", "analytic"):
+        trace = build_loop(exp, build_method(exp, method), ideal).run(exp.duration, exp.commands)
+        assert not trace.diverged, f"{method}: {trace.diverged}"
+        f = experiment.outcomes.summarise(exp, trace)
+        last[method] = f["final_rmse_mm"] / 1e3
+    print({k: f"{1e3 * v:.2f} mm" for k, v in last.items()})
+    assert last["fwgp"] < last["lwpr"]
+    assert last["fwgp"] - last["analytic"] < FWGP_OVER_ANALYTIC_BOUND
