@@ -50,7 +50,8 @@ ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 MODELS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STOP_COMPLIANCE = 0.03  # rad a joint may sink into its soft stop (as in test_pipeline.py)
-RECOVERED = 0.02  # m: tracking has recovered once the error stays below this
+RECOVERED = 0.03  # m: tracking has recovered once the error stays below this (the
+# issue's tracking bound, as in test_pipeline.py; before a fault it is 5–25 mm here)
 SETTLE = 3.0  # s of sim time before a fault: the 1 s blend onto the eight, then tracking
 WALL_LIMIT = 120.0  # s: no phase of a test may take longer than this
 
@@ -88,7 +89,7 @@ class Watch:
         self.q: list[list[float]] = []
         self.effort: list[list[float]] = []
         self.state_t: list[float] = []
-        self.commands: list[tuple[float, list[float]]] = []  # (latest state stamp, torques)
+        self.commands: list[tuple[float, list[float]]] = []  # (wall time, torques)
         self.targets: list[float] = []  # joint_command stamps
         self.model_stamps: list[float] = []
         self.diag: dict[str, list[dict[str, str]]] = {}
@@ -99,7 +100,7 @@ class Watch:
                                  lambda m: self.actual.append(_row(m)), ALL)
         node.create_subscription(JointState, "joint_states", self.on_state, ALL)
         node.create_subscription(Float64MultiArray, "effort_controller/commands",
-                                 lambda m: self.commands.append((self.sim_time(), list(m.data))),
+                                 lambda m: self.commands.append((time.monotonic(), list(m.data))),
                                  ALL)
         node.create_subscription(JointState, "joint_command",
                                  lambda m: self.targets.append(from_stamp(m.header.stamp)), ALL)
@@ -117,7 +118,9 @@ class Watch:
     def on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             name = status.name.split(":")[0].split("/")[-1]
-            self.diag.setdefault(name, []).append({kv.key: kv.value for kv in status.values})
+            values = {kv.key: kv.value for kv in status.values}
+            values["message"] = status.message
+            self.diag.setdefault(name, []).append(values)
 
     def sim_time(self) -> float:
         return self.state_t[-1] if self.state_t else 0.0
@@ -252,3 +255,209 @@ def test_killed_ik_makes_the_controller_hold_and_a_restarted_one_tracks_again(
           f"resumed; worst error after the kill {1e3 * watch.max_error(killed):.1f} mm")
     assert before < RECOVERED
     assert held < 1e-3
+
+
+def test_killed_learner_leaves_the_ik_its_last_model_and_a_restarted_one_resumes(
+    probe, spawn, ros_env, tmp_path, trained_model
+) -> None:
+    autosaved = tmp_path / "autosave.npz"
+    learner = [f"model_file:={autosaved}", "autosave_period:=0.5"]
+    watch = Watch(probe)
+    with running_pipeline(ros_env, tmp_path, trained_model,
+                          overrides={"forward_model_learner": learner}) as (pipeline, specs, log):
+        watch.run_until(pipeline, SETTLE)
+        watch.spin_until(autosaved.exists, "the first autosave")
+        kill(pipeline, "forward_model_learner")
+        killed = watch.sim_time()
+        last_model = max(watch.model_stamps)
+        seen_before = int(watch.diag["forward_model_learner"][-1]["samples_seen"])
+        n_diag = len(watch.diag["forward_model_learner"])
+        saved = load_model(autosaved, 7, 3)
+        watch.run_until(pipeline, killed + 1.0, killed=("forward_model_learner",))
+        without_learner = watch.max_error(killed, killed + 1.0)
+        replacement = restart(spawn, specs["forward_model_learner"],
+                              "-p", f"initial_model:={autosaved}")
+        n_models = len(watch.model_stamps)
+        watch.spin_until(lambda: any(s > killed + 1.0 for s in watch.model_stamps[n_models:]),
+                         "a model from the restarted learner")
+        resumed = first_after(watch.model_stamps[n_models:], killed + 1.0)
+        watch.run_until(pipeline, resumed + 1.0, killed=("forward_model_learner",),
+                        extra=(replacement,))
+        watch.spin_until(lambda: len(watch.diag["forward_model_learner"]) > n_diag,
+                         "diagnostics of the restarted learner")
+        seen_after = int(watch.diag["forward_model_learner"][-1]["samples_seen"])
+        worst = watch.max_error(killed)
+        watch.assert_safe()
+        assert_clean_logs(log, replacement)
+    assert f"starting from {autosaved} ({saved.size} bases)" in replacement.log.read_text()
+    print(f"\nlearner killed at {killed:.3f} s: the IK used the model of {last_model:.3f} s; "
+          f"worst error over 1 s without a learner {1e3 * without_learner:.1f} mm; the autosave "
+          f"held {saved.n_seen} of {seen_before} samples seen at the kill; the restarted learner "
+          f"published a new model stamped {resumed - killed:.3f} s after the kill, "
+          f"{resumed - (killed + 1.0):.3f} s after it got samples again, and had seen "
+          f"{seen_after} samples; worst error after the kill {1e3 * worst:.1f} mm")
+    assert without_learner < RECOVERED  # the IK kept tracking with the last model
+    assert worst < RECOVERED
+    assert saved.n_seen > load_model(trained_model, 7, 3).n_seen  # it saved what it learned
+    assert seen_after > saved.n_seen  # it resumed from the autosave, not from scratch
+
+
+def test_killed_commander_makes_the_ik_hold_and_a_restarted_one_moves_on(
+    probe, spawn, ros_env, tmp_path, trained_model
+) -> None:
+    # Without desired points every lockstep step waits the IK's lockstep_timeout (measured
+    # 0.12 s wall per step), so the IK's desired_timeout is 0.1 s here instead of 0.5 s.
+    watch = Watch(probe)
+    with running_pipeline(ros_env, tmp_path, trained_model,
+                          overrides={"ik_optimizer": ["desired_timeout:=0.1"]}) as (
+            pipeline, specs, log):
+        watch.run_until(pipeline, SETTLE)
+        kill(pipeline, "trajectory_commander")
+        killed = watch.sim_time()
+        last_desired = watch.desired[-1][0]
+        n_diag = len(watch.diag["ik_optimizer"])
+        wall = time.monotonic()
+        watch.run_until(pipeline, killed + 0.3, killed=("trajectory_commander",))
+        wall = time.monotonic() - wall
+        held = watch.moved(killed + 0.25)
+        watch.spin_until(lambda: len(watch.diag["ik_optimizer"]) > n_diag + 1,
+                         "diagnostics of the IK")
+        ik_problem = watch.diag["ik_optimizer"][-1]["message"]
+        replacement = restart(spawn, specs["trajectory_commander"])
+        watch.spin_until(lambda: watch.desired[-1][0] > last_desired + 0.01,
+                         "the restarted commander's desired points")
+        resumed = first_after([d[0] for d in watch.desired], last_desired + 0.01)
+        watch.run_until(pipeline, resumed + 2.0, killed=("trajectory_commander",),
+                        extra=(replacement,))
+        recovery = watch.recovery(resumed)
+        moving = watch.moved(resumed + 1.0)
+        watch.assert_safe()
+        assert_clean_logs(log, replacement)
+    print(f"\ncommander killed at {killed:.3f} s: 0.3 s (sim) took {wall:.1f} s wall; the arm "
+          f"moved at most {1e3 * held:.2f} mm from 0.25 s after; IK: {ik_problem!r}; the "
+          f"restarted commander's stream began at {resumed:.3f} s; tracking within "
+          f"{1e3 * RECOVERED:.0f} mm {recovery:.3f} s after it; "
+          f"worst error after it {1e3 * watch.max_error(resumed):.1f} mm")
+    assert held < 1e-3
+    assert "no recent task_space/desired: holding" in ik_problem
+    assert moving > 0.01  # the restarted commander's eight moves the arm again
+
+
+def test_killed_controller_leaves_the_arm_to_the_sims_hold_and_a_restarted_one_takes_over(
+    probe, spawn, ros_env, tmp_path, trained_model
+) -> None:
+    # Without a controller every lockstep step waits lockstep_timeout (wall) for its torque;
+    # 0.02 s instead of 0.5 s lets the hold be watched for 0.8 s in seconds, not minutes.
+    watch = Watch(probe)
+    with running_pipeline(ros_env, tmp_path, trained_model,
+                          overrides={"wam_sim": ["lockstep_timeout:=0.02",
+                                                 "diagnostics_period:=0.5"]}) as (
+            pipeline, specs, log):
+        watch.run_until(pipeline, SETTLE)
+        kill(pipeline, "torque_controller")
+        killed = watch.sim_time()
+        n_diag = len(watch.diag["wam_sim"])
+        wall = time.monotonic()
+        watch.run_until(pipeline, killed + 0.8, killed=("torque_controller",))
+        wall = time.monotonic() - wall
+        held = watch.moved(killed + 0.6)
+        watch.spin_until(lambda: len(watch.diag["wam_sim"]) > n_diag + 1, "diagnostics of the sim")
+        sim_problem = watch.diag["wam_sim"][-1]["message"]
+        n_commands = len(watch.commands)
+        replacement = restart(spawn, specs["torque_controller"])
+        watch.spin_until(lambda: len(watch.commands) > n_commands,
+                         "the restarted controller's first torque")
+        resumed = watch.sim_time()
+        watch.run_until(pipeline, resumed + 2.0, killed=("torque_controller",),
+                        extra=(replacement,))
+        recovery = watch.recovery(resumed)
+        watch.assert_safe()
+        assert_clean_logs(log, replacement)
+    print(f"\ncontroller killed at {killed:.3f} s: 0.8 s (sim) took {wall:.1f} s wall; the arm "
+          f"moved at most {1e3 * held:.2f} mm from 0.6 s after; sim: {sim_problem!r}; the "
+          f"restarted controller commanded from {resumed:.3f} s; tracking within "
+          f"{1e3 * RECOVERED:.0f} mm {recovery:.3f} s after it; "
+          f"worst error after it {1e3 * watch.max_error(resumed):.1f} mm")
+    assert "no recent effort command: holding" in sim_problem
+    assert held < 1e-3
+
+
+def bag_joint_stamps(folder: Path) -> list[float]:
+    return [from_stamp(deserialize_message(m.data, JointState).header.stamp)
+            for m in BagReader(folder).messages(["/joint_states"])]
+
+
+def test_killed_recorder_leaves_a_bag_that_recovers_up_to_the_kill(
+    probe, spawn, ros_env, tmp_path, trained_model
+) -> None:
+    watch = Watch(probe)
+    with running_pipeline(ros_env, tmp_path, trained_model) as (pipeline, specs, log):
+        watch.run_until(pipeline, SETTLE)
+        kill(pipeline, "mcap_recorder")
+        killed = watch.sim_time()
+        watch.run_until(pipeline, killed + 0.5, killed=("mcap_recorder",))
+        second = tmp_path / "bag_after"
+        replacement = restart(spawn, specs["mcap_recorder"], "-p", f"output:={second}")
+        restarted = watch.sim_time()
+        watch.run_until(pipeline, restarted + 1.5, killed=("mcap_recorder",),
+                        extra=(replacement,))
+        worst = watch.max_error(SETTLE - 1.0)
+        watch.assert_safe()
+        assert_clean_logs(log, replacement)
+        replacement.send_signal(signal.SIGTERM)
+        assert replacement.wait(timeout=10) == 0
+    done = subprocess.run([sys.executable, "-m", "fwgp_ros.bag.recovery", str(tmp_path / "bag")],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    recorded = bag_joint_stamps(tmp_path / "bag")
+    seen = [t for t in watch.state_t if recorded[0] <= t <= recorded[-1]]
+    after = bag_joint_stamps(second)
+    print(f"\nrecorder killed at {killed:.3f} s: bag_recover: {done.stdout.strip()}; the bag "
+          f"holds joint_states {recorded[0]:.3f}–{recorded[-1]:.3f} s, "
+          f"{killed - recorded[-1]:.3f} s (sim) lost before the kill; the restarted recorder "
+          f"from {after[0]:.3f} s, {after[0] - restarted:.3f} s after its start; worst tracking "
+          f"error {1e3 * worst:.1f} mm")
+    # Every state from the recorder's discovery of the topic to its last complete chunk, none
+    # missing (the probe saw the same stream; the recorder joins some 0.2 s into the run).
+    assert sorted(set(recorded)) == sorted(set(seen))
+    assert killed - recorded[-1] < 0.5
+    assert worst < RECOVERED  # the loop never noticed
+    assert after and after[0] > killed
+
+
+def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again(
+    probe, spawn, ros_env, tmp_path, trained_model
+) -> None:
+    """Realtime: the controller's state watchdog is about wall time; a lockstep simulator
+    would restart its clock at 0, which the other nodes ignore as old stamps."""
+    watch = Watch(probe)
+    with running_pipeline(ros_env, tmp_path, trained_model, lockstep=False) as (
+            pipeline, specs, log):
+        watch.spin_until(lambda: bool(watch.state_t), "the first state")
+        start = watch.state_t[0]
+        watch.run_until(pipeline, start + SETTLE + 1.0)
+        before = watch.max_error(watch.sim_time() - 1.0)
+        kill(pipeline, "wam_sim")
+        killed_wall = time.monotonic()
+        killed = watch.sim_time()
+        probe.spin_for(1.0)
+        assert not {n for n in pipeline.exited() if n != "wam_sim"}, pipeline.exited()
+        during = [c for t, c in watch.commands if t > killed_wall + 0.2]
+        replacement = restart(spawn, specs["wam_sim"])
+        watch.spin_until(lambda: watch.sim_time() > killed + 0.5, "the restarted sim's state")
+        resumed = watch.sim_time()
+        n_commands = len(watch.commands)
+        watch.run_until(pipeline, resumed + 3.0, killed=("wam_sim",), extra=(replacement,))
+        recovery = watch.recovery(resumed)
+        watch.assert_safe()
+        assert_clean_logs(log, replacement)
+        commanded_again = len(watch.commands) - n_commands
+    text = log.read_text()
+    print(f"\nsim killed (realtime; error before {1e3 * before:.1f} mm): {len(during)} torques "
+          f"sent from 0.2 s after the kill; the restarted sim's state {resumed - killed:.2f} s "
+          f"after the last; {commanded_again} torques in its first 3 s; tracking within "
+          f"{1e3 * RECOVERED:.0f} mm {recovery:.3f} s after it came back; worst error after it "
+          f"{1e3 * watch.max_error(resumed):.1f} mm")
+    assert "joint_states stale: not commanding" in text
+    assert not during, "the controller kept commanding a dead simulator"
+    assert commanded_again > 500
