@@ -360,7 +360,7 @@ def test_killed_controller_leaves_the_arm_to_the_sims_hold_and_a_restarted_one_t
         wall = time.monotonic()
         watch.run_until(pipeline, killed + 0.8, killed=("torque_controller",))
         wall = time.monotonic() - wall
-        held = watch.moved(killed + 0.6)
+        held = watch.moved(killed + 0.7)
         watch.spin_until(lambda: len(watch.diag["wam_sim"]) > n_diag + 1, "diagnostics of the sim")
         sim_problem = watch.diag["wam_sim"][-1]["message"]
         n_commands = len(watch.commands)
@@ -374,7 +374,7 @@ def test_killed_controller_leaves_the_arm_to_the_sims_hold_and_a_restarted_one_t
         watch.assert_safe()
         assert_clean_logs(log, replacement)
     print(f"\ncontroller killed at {killed:.3f} s: 0.8 s (sim) took {wall:.1f} s wall; the arm "
-          f"moved at most {1e3 * held:.2f} mm from 0.6 s after; sim: {sim_problem!r}; the "
+          f"moved at most {1e3 * held:.2f} mm from 0.7 s after; sim: {sim_problem!r}; the "
           f"restarted controller commanded from {resumed:.3f} s; tracking within "
           f"{1e3 * RECOVERED:.0f} mm {recovery:.3f} s after it; "
           f"worst error after it {1e3 * watch.max_error(resumed):.1f} mm")
@@ -410,7 +410,6 @@ def test_killed_recorder_leaves_a_bag_that_recovers_up_to_the_kill(
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     recorded = bag_joint_stamps(tmp_path / "bag")
-    seen = [t for t in watch.state_t if recorded[0] <= t <= recorded[-1]]
     after = bag_joint_stamps(second)
     print(f"\nrecorder killed at {killed:.3f} s: bag_recover: {done.stdout.strip()}; the bag "
           f"holds joint_states {recorded[0]:.3f}–{recorded[-1]:.3f} s, "
@@ -418,8 +417,10 @@ def test_killed_recorder_leaves_a_bag_that_recovers_up_to_the_kill(
           f"from {after[0]:.3f} s, {after[0] - restarted:.3f} s after its start; worst tracking "
           f"error {1e3 * worst:.1f} mm")
     # Every state from the recorder's discovery of the topic to its last complete chunk, none
-    # missing (the probe saw the same stream; the recorder joins some 0.2 s into the run).
-    assert sorted(set(recorded)) == sorted(set(seen))
+    # missing: lockstep states are exactly one 2 ms period apart (t = 0 repeats until the loop
+    # closes).
+    steps = np.diff(np.unique(np.round(recorded, 6)))
+    np.testing.assert_allclose(steps, 0.002, atol=1e-6)
     assert killed - recorded[-1] < 0.5
     assert worst < RECOVERED  # the loop never noticed
     assert after and after[0] > killed

@@ -1,0 +1,309 @@
+"""Message faults (issue 8) against every subscriber of the loop, each node a process: NaN/Inf,
+empty, too short, unknown or reordered joint names, stamps duplicated, out of order or far off,
+malformed and unknown commands, targets 10 m away, models with a bad layout. Each node must stay
+alive, say what it ignored and why (its log, its /diagnostics counters) and keep its output
+safe. Already covered elsewhere and not repeated here: the simulator's bad effort commands
+(test_sim_node.py), a truncated model message at the IK (test_ik_nodes.py), the commander core's
+command validation (test_trajectories.py) and the model layout checks (test_plumbing.py).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+
+from fwgp_ros.executables import EXECUTABLES
+from fwgp_ros.kinematics.wam_dh import (
+    JOINT_LOWER,
+    JOINT_NAMES,
+    JOINT_UPPER,
+    THETA_REST,
+    forward_kinematics,
+)
+from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.ros.messages import joint_state, point_stamped, to_stamp
+from fwgp_ros.ros.model_msg import model_to_msg
+from sim_bridge.mjcf import TORQUE_LIMITS
+
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+PERIOD = 0.004  # s of stamp time between the probe's samples
+SETTLE = 0.02  # s after each bad message: a realtime node takes its depth-1 streams each 2 ms
+NAN, INF = float("nan"), float("inf")
+
+
+def bad_states(t: float) -> list[tuple[str, JointState]]:
+    """(what, message) for every malformed joint_states; stamps near ``t``."""
+    q = THETA_REST.copy()
+    names = list(JOINT_NAMES)
+    cases = [
+        ("NaN position", joint_state(to_stamp(t), names, np.where(np.arange(7) == 3, NAN, q))),
+        ("Inf velocity", joint_state(to_stamp(t), names, q, np.full(7, INF))),
+        ("empty", JointState()),
+        ("too short", joint_state(to_stamp(t), names, q[:6])),
+        ("too long", joint_state(to_stamp(t), names, np.append(q, 0.0))),
+        ("unknown names", joint_state(to_stamp(t), [f"j{i}" for i in range(7)], q)),
+        ("repeated names", joint_state(to_stamp(t), names[:6] + names[:1], q)),
+    ]
+    return cases
+
+
+def diag_counts(diags: list[DiagnosticArray], node: str) -> dict[str, str]:
+    for msg in reversed(diags):
+        for status in msg.status:
+            if node in status.name:
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
+def wait_for_counts(probe, diags: list[DiagnosticArray], node: str,  # type: ignore[no-untyped-def]
+                    want: dict[str, int]) -> dict[str, str]:
+    def done() -> bool:
+        counts = diag_counts(diags, node)
+        return all(int(counts.get(k, -1)) >= v for k, v in want.items())
+
+    probe.spin_until(done, 10)
+    counts = diag_counts(diags, node)
+    assert done(), f"{node} counted {counts}, expected at least {want}"
+    return counts
+
+
+def test_controller_ignores_bad_states_and_commands_and_its_torques_stay_bounded(
+    probe, spawn
+) -> None:
+    proc = spawn("-m", EXECUTABLES["torque_controller"], "--ros-args",
+                 "-p", "diagnostics_period:=0.3")
+    node = probe.node
+    states = node.create_publisher(JointState, "joint_states", 10)
+    commands = node.create_publisher(JointState, "joint_command", 10)
+    torques: list[list[float]] = []
+    diags: list[DiagnosticArray] = []
+    node.create_subscription(Float64MultiArray, "effort_controller/commands",
+                             lambda m: torques.append(list(m.data)), RELIABLE)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    assert probe.spin_until(lambda: node.count_subscribers("joint_states") > 0, 20)
+    reordered = list(reversed(JOINT_NAMES))
+    t = 1.0
+
+    def good(k: int) -> None:
+        stamp = to_stamp(t + k * PERIOD)
+        states.publish(joint_state(stamp, JOINT_NAMES, THETA_REST, np.zeros(7)))
+        commands.publish(joint_state(stamp, JOINT_NAMES, THETA_REST))
+
+    for k in range(100):
+        good(k)
+        probe.spin_for(PERIOD)
+    assert torques, proc.log.read_text()
+    n_good = len(torques)
+    k = 100
+    for _what, msg in bad_states(t + k * PERIOD):
+        states.publish(msg)
+        commands.publish(msg)
+        probe.spin_for(SETTLE)
+        good(k)
+        k += 1
+        probe.spin_for(PERIOD)
+    # (A command's velocity is not read: the Inf-velocity one is a good command.)
+    # Reordered names are read by name: the same posture, so the same (gravity) torque.
+    states.publish(joint_state(to_stamp(t + k * PERIOD), reordered, THETA_REST[::-1],
+                               np.zeros(7)))
+    # Targets far outside the joint limits, and a step no joint can make in one period.
+    for target in (np.full(7, 10.0), JOINT_UPPER, JOINT_LOWER):
+        k += 1
+        stamp = to_stamp(t + k * PERIOD)
+        states.publish(joint_state(stamp, JOINT_NAMES, THETA_REST, np.zeros(7)))
+        commands.publish(joint_state(stamp, JOINT_NAMES, target))
+        probe.spin_for(SETTLE)
+    # Duplicated and old stamps carry nothing new and change nothing.
+    for old in (k, k, k - 50):
+        states.publish(joint_state(to_stamp(t + old * PERIOD), JOINT_NAMES, THETA_REST + 0.3,
+                                   np.zeros(7)))
+        probe.spin_for(SETTLE)
+    for _ in range(50):
+        k += 1
+        good(k)
+        probe.spin_for(PERIOD)
+    counts = wait_for_counts(probe, diags, "torque_controller",
+                             {"bad_states": 7, "bad_commands": 6, "limited_commands": 3})
+    assert proc.poll() is None, proc.log.read_text()
+    tau = np.array(torques)
+    assert np.all(np.isfinite(tau))
+    assert np.all(np.abs(tau) <= np.array(TORQUE_LIMITS) + 1e-9)
+    # Back on good inputs at the rest posture, the torque is the good one again (up to the
+    # reference filters still settling from the limited steps).
+    np.testing.assert_allclose(tau[-1], tau[n_good - 1], atol=0.05)
+    log = proc.log.read_text()  # reject() logs once a second: the first of each second
+    assert "ignored joint_states" in log and "limited" in log and "Traceback" not in log
+    print(f"\ncontroller: {counts['bad_states']} bad states, {counts['bad_commands']} bad "
+          f"commands, {counts['limited_commands']} limited commands; |tau| max "
+          f"{np.abs(tau).max(axis=0).round(2).tolist()}")
+
+
+def test_commander_rejects_every_malformed_command_with_a_reason_and_keeps_moving(
+    probe, spawn
+) -> None:
+    proc = spawn("-m", EXECUTABLES["trajectory_commander"], "--ros-args",
+                 "-p", "start_at_measured:=false", "-p", 'initial_command:="{shape: circle}"')
+    node = probe.node
+    status: list[dict] = []  # type: ignore[type-arg]
+    desired: list[PointStamped] = []
+    node.create_subscription(String, "trajectory/status",
+                             lambda m: status.append(json.loads(m.data)), LATCHED)
+    node.create_subscription(PointStamped, "task_space/desired", desired.append, RELIABLE)
+    pub = node.create_publisher(String, "trajectory/command", 10)
+    assert probe.spin_until(lambda: node.count_subscribers("trajectory/command") > 0, 20)
+    assert probe.spin_until(lambda: bool(status) and status[-1]["state"] == "accepted", 10)
+    bad = [
+        ("{shape: [", "YAML"),
+        ('{"shape": "circle", "radius": ', "JSON"),
+        ("", "empty"),
+        ("[1, 2, 3]", "not a mapping"),
+        ("42", "a number"),
+        ("{shape: spiral}", "unknown shape"),
+        ("{radius: 0.2}", "no shape"),
+        ("{shape: circle, radius: .nan}", "NaN"),
+        ("{shape: circle, radius: .inf}", "Inf"),
+        ("{shape: circle, wobble: 3}", "unknown key"),
+        ("{shape: point, target: [10.0, 0.0, 0.0]}", "10 m away"),
+        ("{shape: point, target: [0.5, 0.1]}", "too short"),
+        ("{shape: circle, center: [0.5, 0.0, 0.1, 7.0]}", "too long"),
+        ("{shape: circle, radius: 9.5}", "outside the workspace"),
+        ("x" * 100_000, "100 kB of junk"),
+    ]
+    for text, what in bad:
+        n = len(status)
+        pub.publish(String(data=text))
+        assert probe.spin_until(lambda n=n: len(status) > n, 5), f"no status for {what}"
+        assert status[-1]["state"] == "rejected", (what, status[-1])
+        assert status[-1]["reason"], what
+        assert status[-1]["active"]["shape"] == "circle", what
+    assert proc.poll() is None, proc.log.read_text()
+    n = len(desired)
+    assert probe.spin_until(lambda: len(desired) > n + 100, 10)
+    xyz = np.array([[m.point.x, m.point.y, m.point.z] for m in desired[-100:]])
+    assert np.all(np.isfinite(xyz)) and np.ptp(xyz, axis=0).max() > 1e-3  # the circle goes on
+    log = proc.log.read_text()
+    assert log.count("rejected trajectory command") >= len(bad)
+    assert "Traceback" not in log
+
+
+def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits(
+    probe, spawn
+) -> None:
+    gp = SparseOnlineGP(7, 3, max_size=None)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        theta = THETA_REST + rng.uniform(-0.15, 0.15, 7)
+        gp.update(theta, forward_kinematics(theta))
+    node = probe.node
+    models = node.create_publisher(Float64MultiArray, "fwgp/model", LATCHED)
+    models.publish(model_to_msg(gp))
+    proc = spawn("-m", EXECUTABLES["ik_optimizer"], "--ros-args", "-p", "diagnostics_period:=0.3")
+    states = node.create_publisher(JointState, "joint_states", 10)
+    desired = node.create_publisher(PointStamped, "task_space/desired", 10)
+    targets: list[JointState] = []
+    diags: list[DiagnosticArray] = []
+    node.create_subscription(JointState, "joint_command", targets.append, RELIABLE)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    assert probe.spin_until(lambda: node.count_subscribers("fwgp/model") > 0, 20)
+    probe.spin_for(1.0)  # the latched model reaches the late-joining IK
+    x_rest = forward_kinematics(THETA_REST)
+    t = 1.0
+
+    def bad_models() -> list[Float64MultiArray]:
+        nan = model_to_msg(gp)
+        nan.data[0] = NAN
+        wrong_dim = model_to_msg(SparseOnlineGP(5, 3))
+        unlabelled = model_to_msg(gp)
+        unlabelled.layout.dim[0].label = ""
+        lying = model_to_msg(gp)
+        lying.layout.dim.append(MultiArrayDimension(label="extra", size=10**6, stride=10**6))
+        return [Float64MultiArray(), nan, wrong_dim, unlabelled, lying]
+
+    for msg in bad_models():
+        models.publish(msg)
+        probe.spin_for(0.1)  # latched, depth 1: one at a time
+    k = 0
+    for _what, msg in bad_states(t):
+        states.publish(msg)  # (positions only are read: Inf velocity is fine)
+        probe.spin_for(SETTLE)
+    far = x_rest + np.array([10.0, 0.0, 0.0])
+    points = [np.full(3, NAN), np.array([INF, 0.0, 0.0]), far]
+    for _ in range(300):
+        k += 1
+        stamp = to_stamp(t + k * PERIOD)
+        q = np.array(targets[-1].position) if targets else THETA_REST
+        states.publish(joint_state(stamp, JOINT_NAMES, q))
+        x = points[k % 3] if k < 30 else far  # then a target 10 m away, for a while
+        desired.publish(point_stamped(stamp, "wam_base", x))
+        probe.spin_for(PERIOD)
+    counts = wait_for_counts(probe, diags, "ik_optimizer",
+                             {"bad_states": 6, "bad_desired": 10, "bad_models": 5})
+    assert proc.poll() is None, proc.log.read_text()
+    assert targets
+    q = np.array([m.position for m in targets])
+    assert np.all(np.isfinite(q))
+    assert np.all((q >= JOINT_LOWER) & (q <= JOINT_UPPER))
+    assert int(counts["basis_size"]) == gp.size  # the good model stayed in force
+    # reject() logs at most once a second from its one call site, whatever the topic: the
+    # log names the first ignored input of each second, the counters hold every one.
+    log = proc.log.read_text()
+    assert "ignored " in log and "Traceback" not in log
+    print(f"\nIK: {counts['bad_states']} bad states, {counts['bad_desired']} bad desired, "
+          f"{counts['bad_models']} bad models ignored; 10 m target: flange "
+          f"{np.round(forward_kinematics(q[-1]), 3).tolist()} m, joints inside the limits")
+
+
+def test_learner_ignores_bad_samples_pairs_only_equal_stamps_and_publishes_finite_models(
+    probe, spawn
+) -> None:
+    proc = spawn("-m", EXECUTABLES["forward_model_learner"], "--ros-args",
+                 "-p", "diagnostics_period:=0.3", "-p", "model_publish_period:=0.0")
+    node = probe.node
+    states = node.create_publisher(JointState, "joint_states", 50)
+    points = node.create_publisher(PointStamped, "task_space/measured", 50)
+    models: list[Float64MultiArray] = []
+    diags: list[DiagnosticArray] = []
+    node.create_subscription(Float64MultiArray, "fwgp/model", models.append, LATCHED)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    assert probe.spin_until(lambda: node.count_subscribers("joint_states") > 0, 20)
+    probe.spin_for(0.5)
+    t = 1.0
+    beyond = THETA_REST.copy()
+    beyond[3] = JOINT_UPPER[3] + 0.5
+    for _what, msg in [*bad_states(t), ("beyond the limits",
+                                         joint_state(to_stamp(t), JOINT_NAMES, beyond))]:
+        states.publish(msg)  # (the learner reads positions only: Inf velocity is fine)
+    for x in (np.full(3, NAN), np.array([0.0, INF, 0.0])):
+        points.publish(point_stamped(to_stamp(t), "wam_base", x))
+    rng = np.random.default_rng(1)
+    sent = 0
+    for k in range(1, 101):
+        stamp = to_stamp(t + k * PERIOD)
+        theta = THETA_REST + rng.uniform(-0.1, 0.1, 7)
+        states.publish(joint_state(stamp, JOINT_NAMES[::-1], theta[::-1]))  # reordered names
+        points.publish(point_stamped(stamp, "wam_base", forward_kinematics(theta)))
+        sent += 1
+        if k % 10 == 0:  # a duplicate, an old stamp, a far jump ahead, all in one stream
+            states.publish(joint_state(stamp, JOINT_NAMES, theta))
+            old = to_stamp(t + (k - 5) * PERIOD)
+            points.publish(point_stamped(old, "wam_base", forward_kinematics(theta)))
+        probe.spin_for(PERIOD)
+    counts = wait_for_counts(probe, diags, "forward_model_learner",
+                             {"bad_states": 7, "bad_points": 2, "updates": sent - 5})
+    assert proc.poll() is None, proc.log.read_text()
+    dropped = {k: int(v) for k, v in counts.items() if k.startswith("pairs_dropped")}
+    assert sum(dropped.values()) >= 10
+    assert int(counts["updates"]) <= sent
+    assert models and all(np.all(np.isfinite(m.data)) for m in models)
+    log = proc.log.read_text()
+    assert "ignored joint_states" in log and "Traceback" not in log
+    print(f"\nlearner: {counts['bad_states']} bad states, {counts['bad_points']} bad points, "
+          f"{counts['updates']} updates of {sent} good pairs, dropped {dropped}")
