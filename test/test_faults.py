@@ -267,6 +267,7 @@ def test_killed_learner_leaves_the_ik_its_last_model_and_a_restarted_one_resumes
                           overrides={"forward_model_learner": learner}) as (pipeline, specs, log):
         watch.run_until(pipeline, SETTLE)
         watch.spin_until(autosaved.exists, "the first autosave")
+        watch.spin_until(lambda: "forward_model_learner" in watch.diag, "learner diagnostics")
         kill(pipeline, "forward_model_learner")
         killed = watch.sim_time()
         last_model = max(watch.model_stamps)
@@ -315,12 +316,12 @@ def test_killed_commander_makes_the_ik_hold_and_a_restarted_one_moves_on(
         kill(pipeline, "trajectory_commander")
         killed = watch.sim_time()
         last_desired = watch.desired[-1][0]
-        n_diag = len(watch.diag["ik_optimizer"])
+        n_diag = len(watch.diag.get("ik_optimizer", []))
         wall = time.monotonic()
         watch.run_until(pipeline, killed + 0.3, killed=("trajectory_commander",))
         wall = time.monotonic() - wall
         held = watch.moved(killed + 0.25)
-        watch.spin_until(lambda: len(watch.diag["ik_optimizer"]) > n_diag + 1,
+        watch.spin_until(lambda: len(watch.diag.get("ik_optimizer", [])) > n_diag + 1,
                          "diagnostics of the IK")
         ik_problem = watch.diag["ik_optimizer"][-1]["message"]
         replacement = restart(spawn, specs["trajectory_commander"])
@@ -356,12 +357,13 @@ def test_killed_controller_leaves_the_arm_to_the_sims_hold_and_a_restarted_one_t
         watch.run_until(pipeline, SETTLE)
         kill(pipeline, "torque_controller")
         killed = watch.sim_time()
-        n_diag = len(watch.diag["wam_sim"])
+        n_diag = len(watch.diag.get("wam_sim", []))
         wall = time.monotonic()
         watch.run_until(pipeline, killed + 0.8, killed=("torque_controller",))
         wall = time.monotonic() - wall
         held = watch.moved(killed + 0.7)
-        watch.spin_until(lambda: len(watch.diag["wam_sim"]) > n_diag + 1, "diagnostics of the sim")
+        watch.spin_until(lambda: len(watch.diag.get("wam_sim", [])) > n_diag + 1,
+                         "diagnostics of the sim")
         sim_problem = watch.diag["wam_sim"][-1]["message"]
         n_commands = len(watch.commands)
         replacement = restart(spawn, specs["torque_controller"])
