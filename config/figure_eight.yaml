@@ -27,8 +27,8 @@
 /**/ik_optimizer:
   ros__parameters:
     regularization: 1.0e-5
-    max_evals: 20
-    variance_penalty: 1.0e-3
+    max_evals: 10  # 16 seeds headless: median 4.7, worst 9.8 mm after 30 s (20 evals, 1e-3: 27.7)
+    variance_penalty: 1.0e-4
 /**/torque_controller:
   ros__parameters:
     kp: [900.0, 900.0, 900.0, 900.0, 900.0, 900.0, 900.0]

@@ -28,9 +28,9 @@ class FwgpIK:
         self,
         gp: SparseOnlineGP,
         ik: RateLimitedIK,
-        variance_penalty: float = 1e-3,
-        publish_period: float = 0.02,
-        model_delay: float = 0.03,
+        variance_penalty: float,
+        publish_period: float,
+        model_delay: float,
     ) -> None:
         self.gp = gp
         self.ik = ik

@@ -25,9 +25,9 @@ from fwgp_ros.ros.runner import run_node
 
 PARAMS = (
     Param("regularization", 1e-5, "λ of the rest-posture term", (non_negative,)),
-    Param("variance_penalty", 1e-3, "β of the GP-variance term (0: the paper's F exactly)",
+    Param("variance_penalty", 1e-4, "β of the GP-variance term (0: the paper's F exactly)",
           (non_negative,)),
-    Param("max_evals", 20, "evaluation budget of one inversion", (positive,)),
+    Param("max_evals", 10, "evaluation budget of one inversion", (positive,)),
     Param("tolerance", 5e-5, "residual [m] at which an inversion stops", (positive,)),
     Param("restart_residual", 0.01, "m: a stuck inversion this far off restarts perturbed",
           (non_negative,)),
