@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from fwgp_ros.timing import restarted
+
 Stamp = tuple[int, int]  # (sec, nanosec), compared exactly
 
 
@@ -23,6 +25,7 @@ class StampPairer:
         self._pending: OrderedDict[Stamp, tuple[int, np.ndarray]] = OrderedDict()
         self.last_paired: Stamp | None = None
         self.dropped = {"unmatched": 0, "out_of_order": 0, "duplicate": 0}
+        self.restarts = 0
 
     def add_joints(self, stamp: Stamp, joints: np.ndarray) -> tuple[Any, ...] | None:
         return self._add(stamp, 0, joints)
@@ -31,6 +34,10 @@ class StampPairer:
         return self._add(stamp, 1, point)
 
     def _add(self, stamp: Stamp, side: int, value: np.ndarray) -> tuple[Any, ...] | None:
+        if self.last_paired is not None and restarted(_seconds(stamp), _seconds(self.last_paired)):
+            self._pending.clear()  # the source restarted: start over
+            self.last_paired = None
+            self.restarts += 1
         if self.last_paired is not None and stamp <= self.last_paired:
             self.dropped["out_of_order"] += 1
             return None
@@ -51,3 +58,7 @@ class StampPairer:
         self.last_paired = stamp
         joints, point = (value, waiting[1]) if side == 0 else (waiting[1], value)
         return stamp, joints, point
+
+
+def _seconds(stamp: Stamp) -> float:
+    return stamp[0] + 1e-9 * stamp[1]

@@ -95,3 +95,12 @@ class LoopStats:
         self._start_window()
         self._last_tick = last
         return figures
+
+
+RESTART_JUMP = 1.0  # s
+
+
+def restarted(stamp: float, newest: float) -> bool:
+    """A stamp this far behind the newest one: its source restarted (or the newest one was
+    bogus, far in the future). Start over from it, rather than drop every later message."""
+    return stamp < newest - RESTART_JUMP

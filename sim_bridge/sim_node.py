@@ -130,6 +130,7 @@ class WamSimNode(PeriodicNode):
         self.command = tau
         self.command_time = self.sim.time
         self.loop_closed = True
+        self.trigger_timeout = self.p["lockstep_timeout"]
         self.trigger()
 
     def on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -172,6 +173,12 @@ class WamSimNode(PeriodicNode):
         self.sim_time_at_diag = self.sim.time
         if self.lockstep:
             self.publish_state()
+
+    def on_trigger_timeout(self) -> None:
+        if self.loop_closed and self.trigger_timeout != self.period:
+            self.get_logger().warning("lockstep: no effort command within lockstep_timeout; "
+                                      "stepping every period (wall) until one comes")
+            self.trigger_timeout = self.period  # a dead controller must not stall the world
 
     def on_dropped_periods(self, total: int) -> None:
         self.epoch = time.time() - self.sim.time  # skipped periods: re-anchor the stamps

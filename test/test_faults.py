@@ -306,11 +306,10 @@ def test_killed_learner_leaves_the_ik_its_last_model_and_a_restarted_one_resumes
 def test_killed_commander_makes_the_ik_hold_and_a_restarted_one_moves_on(
     probe, spawn, ros_env, tmp_path, trained_model
 ) -> None:
-    # Without desired points every lockstep step waits the IK's lockstep_timeout (measured
-    # 0.12 s wall per step), so the IK's desired_timeout is 0.1 s here instead of 0.5 s.
+    # After one expired wait for a desired point the lockstep IK stops waiting for one, so a
+    # dead commander does not stall the loop (the defaults, as the pipeline runs them).
     watch = Watch(probe)
-    with running_pipeline(ros_env, tmp_path, trained_model,
-                          overrides={"ik_optimizer": ["desired_timeout:=0.1"]}) as (
+    with running_pipeline(ros_env, tmp_path, trained_model) as (
             pipeline, specs, log):
         watch.run_until(pipeline, SETTLE)
         kill(pipeline, "trajectory_commander")
@@ -318,9 +317,9 @@ def test_killed_commander_makes_the_ik_hold_and_a_restarted_one_moves_on(
         last_desired = watch.desired[-1][0]
         n_diag = len(watch.diag.get("ik_optimizer", []))
         wall = time.monotonic()
-        watch.run_until(pipeline, killed + 0.3, killed=("trajectory_commander",))
+        watch.run_until(pipeline, killed + 1.0, killed=("trajectory_commander",))
         wall = time.monotonic() - wall
-        held = watch.moved(killed + 0.25)
+        held = watch.moved(killed + 0.75)  # desired_timeout 0.5 s: then the IK holds
         watch.spin_until(lambda: len(watch.diag.get("ik_optimizer", [])) > n_diag + 1,
                          "diagnostics of the IK")
         ik_problem = watch.diag["ik_optimizer"][-1]["message"]
@@ -334,8 +333,8 @@ def test_killed_commander_makes_the_ik_hold_and_a_restarted_one_moves_on(
         moving = watch.moved(resumed + 1.0)
         watch.assert_safe()
         assert_clean_logs(log, replacement)
-    print(f"\ncommander killed at {killed:.3f} s: 0.3 s (sim) took {wall:.1f} s wall; the arm "
-          f"moved at most {1e3 * held:.2f} mm from 0.25 s after; IK: {ik_problem!r}; the "
+    print(f"\ncommander killed at {killed:.3f} s: 1 s (sim) took {wall:.1f} s wall; the arm "
+          f"moved at most {1e3 * held:.2f} mm from 0.75 s after; IK: {ik_problem!r}; the "
           f"restarted commander's stream began at {resumed:.3f} s; tracking within "
           f"{1e3 * RECOVERED:.0f} mm {recovery:.3f} s after it; "
           f"worst error after it {1e3 * watch.max_error(resumed):.1f} mm")
@@ -347,12 +346,11 @@ def test_killed_commander_makes_the_ik_hold_and_a_restarted_one_moves_on(
 def test_killed_controller_leaves_the_arm_to_the_sims_hold_and_a_restarted_one_takes_over(
     probe, spawn, ros_env, tmp_path, trained_model
 ) -> None:
-    # Without a controller every lockstep step waits lockstep_timeout (wall) for its torque;
-    # 0.02 s instead of 0.5 s lets the hold be watched for 0.8 s in seconds, not minutes.
+    # After one expired wait for a torque the lockstep sim steps every period (wall) until a
+    # command comes, so a dead controller does not stall the world (the defaults).
     watch = Watch(probe)
     with running_pipeline(ros_env, tmp_path, trained_model,
-                          overrides={"wam_sim": ["lockstep_timeout:=0.02",
-                                                 "diagnostics_period:=0.5"]}) as (
+                          overrides={"wam_sim": ["diagnostics_period:=0.5"]}) as (
             pipeline, specs, log):
         watch.run_until(pipeline, SETTLE)
         kill(pipeline, "torque_controller")

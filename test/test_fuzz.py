@@ -130,8 +130,22 @@ def test_controller_ignores_bad_states_and_commands_and_its_torques_stay_bounded
         k += 1
         good(k)
         probe.spin_for(PERIOD)
+    # One state and command stamped 1000 s ahead: the normal ones after it must still count
+    # (a stamp far behind the newest means a restarted source, not an old message).
+    k += 1
+    far_ahead = to_stamp(t + k * PERIOD + 1000.0)
+    states.publish(joint_state(far_ahead, JOINT_NAMES, THETA_REST, np.zeros(7)))
+    commands.publish(joint_state(far_ahead, JOINT_NAMES, THETA_REST))
+    probe.spin_for(SETTLE)
+    n_before = len(torques)
+    for _ in range(50):
+        k += 1
+        good(k)
+        probe.spin_for(PERIOD)
+    assert len(torques) >= n_before + 25, "normal states after a far-ahead stamp were dropped"
     counts = wait_for_counts(probe, diags, "torque_controller",
-                             {"bad_states": 7, "bad_commands": 6, "limited_commands": 3})
+                             {"bad_states": 7, "bad_commands": 6, "limited_commands": 3,
+                              "stamp_restarts": 1})
     assert proc.poll() is None, proc.log.read_text()
     tau = np.array(torques)
     assert np.all(np.isfinite(tau))

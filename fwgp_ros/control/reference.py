@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from fwgp_ros.timing import restarted
+
 FloatArray = NDArray[np.float64]
 
 
@@ -33,7 +35,10 @@ class JointReference:
         self.accel = np.zeros(0)
 
     def add(self, stamp: float, target: FloatArray) -> bool:
-        """Take a new target; return False (ignored) if it is not newer than the last one."""
+        """Take a new target; return False (ignored) if it is not newer than the last one
+        (unless far older: its source restarted, and the estimate starts over)."""
+        if self.stamp is not None and restarted(stamp, self.stamp):
+            self.reset()
         if self.stamp is not None and stamp <= self.stamp:
             return False
         if self.stamp is None or stamp - self.stamp > self.max_gap:

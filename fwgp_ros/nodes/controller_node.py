@@ -27,6 +27,7 @@ from fwgp_ros.ros.params import (
 )
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
+from fwgp_ros.timing import restarted
 from sim_bridge.mjcf import TORQUE_LIMITS
 from sim_bridge.wam import model_path
 
@@ -69,7 +70,8 @@ class TorqueControllerNode(PeriodicNode):
         self.last_torque: Float64MultiArray | None = None
         self.latencies: list[float] = []  # state stamp → its torque published [s]
         self.counts = {"holds": 0, "state_stale_periods": 0, "saturated_periods": 0,
-                       "bad_states": 0, "bad_commands": 0, "limited_commands": 0}
+                       "bad_states": 0, "bad_commands": 0, "limited_commands": 0,
+                       "stamp_restarts": 0}
         self.pub = self.create_publisher(Float64MultiArray, "effort_controller/commands",
                                          qos.COMMAND)
         self.subscribe(JointState, "joint_states", self.on_state,
@@ -87,6 +89,11 @@ class TorqueControllerNode(PeriodicNode):
         if (self.lockstep and stamp == self.state_stamp and self.commanded_stamp == stamp
                 and self.last_torque is not None):
             self.pub.publish(self.last_torque)  # the simulator still waits: ours was lost
+        if self.state_stamp is not None and restarted(stamp, self.state_stamp):
+            self.counts["stamp_restarts"] += 1
+            self.get_logger().warning(f"joint_states stamped {stamp:.3f} s, far before the "
+                                      "newest: the simulator restarted; starting over")
+            self.state_stamp = self.commanded_stamp = None
         if self.state_stamp is not None and stamp <= self.state_stamp:
             return  # an old or repeated state carries nothing new
         self.q, self.qd, self.state_stamp = q, qd, stamp

@@ -39,6 +39,7 @@ from fwgp_ros.ros.params import (
     positive,
 )
 from fwgp_ros.ros.periodic import PeriodicNode
+from fwgp_ros.timing import restarted
 
 FloatArray = NDArray[np.float64]
 
@@ -81,7 +82,9 @@ class IkNode(PeriodicNode):
         self.solve_times: list[float] = []
         self.synced = False  # lockstep: a tick has had all its inputs (then waits may time out)
         self.last_command: JointState | None = None
-        self.counts = {"solves": 0, "bad_desired": 0, "bad_states": 0, "hold_ticks": 0}
+        self.wait_for_desired = True  # lockstep; off after a wait for it timed out
+        self.counts = {"solves": 0, "bad_desired": 0, "bad_states": 0, "hold_ticks": 0,
+                       "stamp_restarts": 0}
         self.pub = self.create_publisher(JointState, "joint_command", qos.COMMAND)
         self.subscribe(JointState, "joint_states", self.on_state, self.state_qos())
         self.subscribe(PointStamped, "task_space/desired", self.on_desired,
@@ -130,6 +133,9 @@ class IkNode(PeriodicNode):
         stamp = from_stamp(msg.header.stamp)
         if stamp == self.state_stamp and self.lockstep and self.last_command is not None:
             self.pub.publish(self.last_command)  # the simulator still waits: ours was lost
+        if restarted(stamp, self.state_stamp):
+            self.stamps_restarted("joint_states", stamp, self.state_stamp)
+            self.state_stamp = self.solved_stamp = -np.inf
         if stamp <= self.state_stamp:
             return
         self.q, self.state_stamp = q, stamp
@@ -142,11 +148,20 @@ class IkNode(PeriodicNode):
             self.reject("bad_desired", "task_space/desired", "NaN or Inf")
             return
         stamp = from_stamp(msg.header.stamp)
+        if restarted(stamp, self.desired_stamp):
+            self.stamps_restarted("task_space/desired", stamp, self.desired_stamp)
+            self.desired_stamp = self.used_desired = -np.inf
         if stamp <= self.desired_stamp:
             return
         self.desired, self.desired_stamp = x, stamp
         self.desired_received = self.now()
+        self.wait_for_desired = True
         self.maybe_trigger()
+
+    def stamps_restarted(self, topic: str, stamp: float, newest: float) -> None:
+        self.counts["stamp_restarts"] += 1
+        self.get_logger().warning(f"{topic} stamped {stamp:.3f} s, {newest - stamp:.1f} s "
+                                  "before the newest: its source restarted; starting over")
 
     def maybe_trigger(self) -> None:
         if self.ready():
@@ -155,8 +170,9 @@ class IkNode(PeriodicNode):
     def ready(self) -> bool:
         """Lockstep: a state not solved from yet, and a desired point not used yet, for then
         or later (with the commander's lookahead: the next period)."""
-        return (self.state_stamp > self.solved_stamp and self.desired_stamp > self.used_desired
-                and self.desired_stamp >= self.state_stamp and self.inputs_ready())
+        desired = self.desired_stamp > self.used_desired and self.desired_stamp >= self.state_stamp
+        return (self.state_stamp > self.solved_stamp and (desired or not self.wait_for_desired)
+                and self.inputs_ready())
 
     # loop -------------------------------------------------------------------------------
     def desired_stale(self) -> bool:
@@ -173,6 +189,11 @@ class IkNode(PeriodicNode):
                     self.get_logger().info("lockstep: waiting for every input before time "
                                            "starts", throttle_duration_sec=5.0)
                     return  # the simulator's time starts only when the whole loop is up
+                if self.desired_stamp < self.state_stamp and self.wait_for_desired:
+                    self.wait_for_desired = False  # a dead commander must not stall the loop
+                    self.get_logger().warning("lockstep: no desired point within "
+                                              "lockstep_timeout; not waiting for one until it "
+                                              "comes")
                 self.on_wait_expired()
             self.synced = True
             self.on_lockstep_step()
@@ -185,7 +206,7 @@ class IkNode(PeriodicNode):
             target = self.solve(self.desired, self.desired_stamp, self.q)
             self.solve_times.append(time.perf_counter() - started)
             self.counts["solves"] += 1
-            stamp = self.desired_stamp
+            stamp = max(self.desired_stamp, self.state_stamp)  # never older than the state
         self.last_command = joint_state(to_stamp(stamp), JOINT_NAMES, target)
         self.pub.publish(self.last_command)
         self.solved_stamp, self.used_desired = self.state_stamp, self.desired_stamp

@@ -194,6 +194,7 @@ class ForwardModelLearnerNode(PeriodicNode):
             "update_p50_us": float(np.percentile(times, 50)),
             "update_p99_us": float(np.percentile(times, 99)),
             **self.counts, **{f"pairs_dropped_{k}": v for k, v in self.pairer.dropped.items()},
+            "stamp_restarts": self.pairer.restarts,
         }
         problems = [] if self.gp.n_seen else ["no samples yet"]
         return figures, problems

@@ -99,6 +99,9 @@ class PeriodicNode(LoopingNode):
     def on_start(self) -> None:
         """Called once before the first tick."""
 
+    def on_trigger_timeout(self) -> None:
+        """Lockstep: a wait for the trigger has just given up."""
+
     def on_dropped_periods(self, total: int) -> None:
         """Realtime: the loop fell so far behind that ``total`` periods have been skipped."""
 
@@ -184,6 +187,7 @@ class PeriodicNode(LoopingNode):
             now = time.monotonic()
             if give_up is not None and now >= give_up:
                 self.trigger_timeouts += 1
+                self.on_trigger_timeout()
                 return True
             self._maybe_publish_diagnostics(0)
             limit = self._diag_due if give_up is None else min(give_up, self._diag_due)
