@@ -18,7 +18,8 @@ from fwgp_ros.experiments.experiment import (
     load_experiment,
 )
 
-# Measured over seeds 0-5, ideal world, last cycle of the 30 s run (README, "Experiments").
+# Headless, ideal world, 20-30 s: FWGP 2.4-9.8 mm over seeds 0-15, analytic 0.36 mm, LWPR 22 mm;
+# the bound is twice the worst measured gap.
 FWGP_OVER_ANALYTIC_BOUND = 0.020  # m
 
 
