@@ -26,7 +26,7 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STOP_COMPLIANCE = 0.03  # rad a joint may sink into its limit (MuJoCo's default soft limit)
 EIGHT_PERIOD = 10.0  # s, config/figure_eight.yaml
-RMSE_BOUND = 0.03  # m over the last eight of 30 s (the bound); 1.9–13.4 mm in 13 runs
+RMSE_BOUND = 0.03  # m over the last eight of 30 s (the bound); 2.5–7.4 mm measured
 
 
 class Recorder:
@@ -110,6 +110,11 @@ def test_learns_the_figure_eight_then_switches_to_the_star(probe, pipeline) -> N
     run_until(probe, rec, pipeline, switch + 12.0)
     assert rec.status[-1]["state"] == "accepted" and rec.status[-1]["active"]["shape"] == "star"
     d = np.array(rec.desired)
+    # Until the loop is closed the first desired point is sent again with each repeated state
+    # (for nodes that joined late): the same sample, so one of each stamp.
+    _, first = np.unique(d[:, 0], return_index=True)
+    assert np.array_equal(d[first[np.searchsorted(d[first, 0], d[:, 0])], 1:], d[:, 1:])
+    d = d[np.sort(first)]
     speed = np.linalg.norm(np.diff(d[:, 1:], axis=0), axis=1) / np.diff(d[:, 0])
     # Neither path moves faster than 0.42 m/s; a blend adds at most its crossfade.
     assert speed.max() < 0.6
