@@ -114,3 +114,17 @@ def test_fwgp_beats_lwpr_and_stays_near_the_analytic_baseline() -> None:
     print({k: f"{1e3 * v:.2f} mm" for k, v in last.items()})
     assert last["fwgp"] < last["lwpr"]
     assert last["fwgp"] - last["analytic"] < FWGP_OVER_ANALYTIC_BOUND
+
+
+def test_a_world_may_set_node_parameters_and_they_are_validated(tmp_path: Path) -> None:
+    exp = load_experiment(EXPERIMENT_DIR / "figure_eight.yaml")
+    worlds = {w.name: w for w in exp.worlds}
+    assert exp.in_world(worlds["realistic"]).params["lwpr_ik"]["velocity_filter_tau"] == 0.05
+    assert exp.in_world(worlds["ideal"]).params["lwpr_ik"]["velocity_filter_tau"] == 0.0
+    bad = tmp_path / "worlds.yaml"
+    bad.write_text("ideal:\n  node_parameters:\n    lwpr_ik: {velocity_filter_tau: -1.0}\n")
+    config = tmp_path / "exp.yaml"
+    config.write_text(f"params: {EXPERIMENT_DIR / '..' / 'figure_eight.yaml'}\n"
+                      f"worlds_file: {bad}\nduration: 1.0\n")
+    with pytest.raises(ExperimentError, match="lwpr_ik: parameter 'velocity_filter_tau'"):
+        load_experiment(config)

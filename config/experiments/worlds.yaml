@@ -9,3 +9,8 @@ realistic:
   joint_friction: [1.5, 1.5, 0.6, 0.6, 0.1, 0.1, 0.03]  # N m, Coulomb
   # Link masses and inertias off by +-10 %, alternating, in the controller's model.
   mass_scale: [1.1, 0.9, 1.1, 0.9, 1.1, 0.9, 1.1]
+  # What a user of that robot sets differently: LWPR learns from the measured point's finite
+  # differences, whose 1 mm noise at 500 Hz is 0.7 m/s of velocity noise (more than the
+  # path's speed); unfiltered it never learns (233 mm after 4 min), so it low-passes them.
+  node_parameters:
+    lwpr_ik: {velocity_filter_tau: 0.05}

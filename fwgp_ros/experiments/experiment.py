@@ -61,6 +61,12 @@ class Experiment:
     window: float = 10.0  # s, RMSE window (one cycle of the path)
     rmse_at: list[float] = field(default_factory=list)  # window ends reported [s]
     switch: float | None = None  # s, the task switch whose recovery is measured
+    # world name → node → its parameters there (the world's node_parameters applied)
+    world_params: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+
+    def in_world(self, world: World) -> Experiment:
+        """This experiment with the node parameters of ``world``."""
+        return replace(self, params=self.world_params.get(world.name, self.params))
 
 
 def node_parameters(path: Path) -> dict[str, dict[str, Any]]:
@@ -75,13 +81,15 @@ def node_parameters(path: Path) -> dict[str, dict[str, Any]]:
             for key, section in raw.items() if isinstance(section, dict)}
 
 
-def load_worlds(path: Path) -> dict[str, World]:
+def load_worlds(path: Path) -> dict[str, tuple[World, dict[str, dict[str, Any]]]]:
+    """Each world, with the node parameters a user of that robot would set differently."""
     try:
         raw = yaml.safe_load(path.read_text())
-        return {name: World(name, float(w.get("measurement_noise_std", 0.0)),
-                            *(tuple(float(x) for x in w.get(k, d)) for k, d in (
-                                ("joint_damping", [0.0] * 7), ("joint_friction", [0.0] * 7),
-                                ("mass_scale", [1.0] * 7))))
+        return {name: (World(name, float(w.get("measurement_noise_std", 0.0)),
+                             *(tuple(float(x) for x in w.get(k, d)) for k, d in (
+                                 ("joint_damping", [0.0] * 7), ("joint_friction", [0.0] * 7),
+                                 ("mass_scale", [1.0] * 7)))),
+                       dict(w.get("node_parameters", {})))
                 for name, w in raw.items()}
     except (OSError, yaml.YAMLError, AttributeError, TypeError, ValueError) as exc:
         raise ExperimentError(f"cannot read worlds from {path}: {exc}") from exc
@@ -129,7 +137,10 @@ def load_experiment(path: Path) -> Experiment:
         if name not in worlds:
             raise ExperimentError(f"{path}: unknown world {name!r}, expected one of "
                                   f"{sorted(worlds)}")
-        exp.worlds.append(worlds[name])
+        world, overrides = worlds[name]
+        exp.worlds.append(world)
+        changed = {n: {**files.get(n, {}), **overrides.get(n, {})} for n in nodes}
+        exp.world_params[name] = {n: _node_params(changed, n) for n in nodes}
     check(exp, path)
     return exp
 
@@ -206,6 +217,7 @@ class RunResult:
 
 
 def run_one(exp: Experiment, method: str, world: World, out: Path, quiet: bool) -> RunResult:
+    exp = exp.in_world(world)
     ik = build_method(exp, method)
     loop = build_loop(exp, ik, world)
     models: list[tuple[float, Any]] = []

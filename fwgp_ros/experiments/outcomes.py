@@ -3,8 +3,8 @@ bases added by a task switch and the time to recover from it, and for the ball w
 end-effector goes. Also their table.
 
 Definitions (README, "Experiments"): the RMSE "at t" is over the window [t − window, t) —
-one cycle of the path; recovery after a switch at t_s is the first t ≥ t_s + 1 s at which
-the RMSE over [t − 1 s, t) is at most max(2 × the RMSE of the cycle before the switch, 5 mm).
+one cycle of the path; recovery after a switch at t_s is the first t ≥ t_s + 0.5 s at which
+the RMSE over [t − 0.5 s, t) is at most max(2 × the RMSE of the cycle before the switch, 5 mm).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from fwgp_ros.metrics import tracking_errors, window_rmse
 if TYPE_CHECKING:
     from fwgp_ros.experiments.experiment import Experiment
 
-RECOVERY_WINDOW = 1.0  # s
+RECOVERY_WINDOW = 0.5  # s
 RECOVERY_FLOOR = 0.005  # m
 
 
@@ -59,7 +59,7 @@ def summarise(exp: Experiment, trace: Trace) -> dict[str, Any]:
         before = window_rmse(t, err, exp.switch - exp.window, exp.switch)
         threshold = max(2.0 * before, RECOVERY_FLOOR)
         recovered = None
-        for at in np.arange(exp.switch + RECOVERY_WINDOW, end + 1e-9, 0.1):
+        for at in np.arange(exp.switch + RECOVERY_WINDOW, end + 1e-9, 0.05):
             if window_rmse(t, err, at - RECOVERY_WINDOW, at) <= threshold:
                 recovered = float(at - exp.switch)
                 break
