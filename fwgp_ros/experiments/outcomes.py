@@ -48,7 +48,7 @@ def summarise(exp: Experiment, trace: Trace) -> dict[str, Any]:
         "wall_s": trace.wall_seconds,
         "real_time_factor": end / trace.wall_seconds if trace.wall_seconds else None,
         "rmse_at_mm": {f"{at:g}": (1e3 * window_rmse(t, err, at - exp.window, at)
-                                   if at <= end + 1e-9 else None) for at in exp.rmse_at},
+                                   if at <= end + 1e-3 else None) for at in exp.rmse_at},
         "final_rmse_mm": 1e3 * window_rmse(t, err, end - exp.window, end),
         "basis_final": _basis_at(trace, end),
         "basis_at": {f"{at:g}": _basis_at(trace, at) for at in exp.rmse_at},

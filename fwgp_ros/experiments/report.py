@@ -25,7 +25,7 @@ from fwgp_ros.experiments.plots import write_plots
 from fwgp_ros.experiments.run_data import RunData, load_run
 from fwgp_ros.metrics import rmse, tracking_errors, window_rmse
 
-BAR_TIMES = (20.0, 60.0)  # s: the paper's Fig. 2(c) compares methods at fixed times
+BAR_TIMES = (20.0, 240.0)  # s: the paper's Fig. 2(c) compares methods after 20 s and 4 min
 
 
 def errors(run: RunData) -> tuple[np.ndarray, np.ndarray]:
