@@ -6,11 +6,12 @@
     model: end_effector
     tracked_point: end_effector
     rate_hz: 500.0
-    command_timeout: 0.1
+    command_timeout: 0.05
     measurement_noise_std: 0.0
     # Torque bounds of the WAM in the seed authors' lab (see README, "Torque limits").
     torque_limits: [150.0, 125.0, 40.0, 60.0, 5.0, 5.0, 2.0]
-    hold_damping: [10.0, 10.0, 5.0, 5.0, 0.5, 0.5, 0.05]
+    hold_damping: [30.0, 30.0, 10.0, 10.0, 1.0, 1.0, 0.05]
+    hold_stiffness: [100.0, 100.0, 30.0, 30.0, 3.0, 3.0, 0.5]
     initial_positions: [0.0, 0.5, 0.0, 1.9, 0.0, 0.0, 0.0]
 /**/trajectory_commander:
   ros__parameters:

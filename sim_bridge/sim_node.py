@@ -1,9 +1,10 @@
 """``wam_sim``: the MuJoCo WAM behind the same topics a real arm driver would offer.
 
 Each control period it applies the latest valid effort command (or, when commands are older
-than ``command_timeout``, the hold: gravity compensation plus damping), steps the physics and
-publishes the state. ``realtime`` steps on the wall clock; ``lockstep`` waits for the torque
-computed from the state it just published and publishes ``/clock``.
+than ``command_timeout``, the hold: gravity compensation, damping and a spring to the posture
+where it began), steps the physics and publishes the state. ``realtime`` steps on the wall
+clock; ``lockstep`` waits for the torque computed from the state it just published and
+publishes ``/clock``.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ PARAMS = (
           (one_of("end_effector", "ball"),)),
     Param("tracked_point", "end_effector", "point on task_space/measured: end_effector or ball",
           (one_of("end_effector", "ball"),)),
-    Param("command_timeout", 0.1, "s of sim time without a valid command before the hold",
+    Param("command_timeout", 0.05, "s of sim time without a valid command before the hold",
           (positive,)),
     Param("lockstep_timeout", 0.5, "wall s lockstep waits for a command before stepping anyway",
           (positive,)),
@@ -53,7 +54,10 @@ PARAMS = (
     Param("noise_seed", 0, "seed of the measurement noise", (non_negative,)),
     Param("torque_limits", list(TORQUE_LIMITS), "per-joint torque bound [N m]; larger is clamped",
           (length(7), all_positive)),
-    Param("hold_damping", [10.0, 10.0, 5.0, 5.0, 0.5, 0.5, 0.05],
+    Param("hold_stiffness", [100.0, 100.0, 30.0, 30.0, 3.0, 3.0, 0.5],
+          "spring [N m/rad] of the hold to the posture where it began",
+          (length(7), all_non_negative)),
+    Param("hold_damping", [30.0, 30.0, 10.0, 10.0, 1.0, 1.0, 0.05],
           "viscous damping [N m s/rad] of the hold", (length(7), all_non_negative)),
     Param("joint_damping", [0.0] * 7, "joint viscous friction [N m s/rad] in the physics",
           (length(7), all_non_negative)),
@@ -86,6 +90,8 @@ class WamSimNode(PeriodicNode):
         self.sim_time_at_diag = 0.0
         self.sim.reset(q0)
         self.hold_damping = np.array(p["hold_damping"])
+        self.hold_stiffness = np.array(p["hold_stiffness"])
+        self.hold_posture: np.ndarray | None = None
         self.rng = np.random.default_rng(p["noise_seed"])
 
         self.command = np.zeros(7)
@@ -138,6 +144,7 @@ class WamSimNode(PeriodicNode):
         self.sim.reset(self.q0)
         self.sim.data.time = now  # stamps must never run backwards
         self.command_time = -np.inf
+        self.hold_posture = None  # hold where the reset put the arm
         response.success = True
         response.message = f"reset to {self.q0.tolist()}"
         self.get_logger().info(response.message)
@@ -146,7 +153,11 @@ class WamSimNode(PeriodicNode):
     def torque(self) -> np.ndarray:
         if self.sim.time - self.command_time > self.p["command_timeout"]:
             self.counts["hold_periods"] += 1
-            return self.sim.hold_torque(self.hold_damping)
+            if self.hold_posture is None:
+                self.hold_posture = self.sim.positions
+            return self.sim.hold_torque(self.hold_damping, self.hold_stiffness,
+                                        self.hold_posture)
+        self.hold_posture = None
         return self.command
 
     def publish_state(self) -> None:

@@ -106,9 +106,15 @@ class WamSim:
         mujoco.mj_rne(self.model, s, 0, s.qfrc_inverse)
         return s.qfrc_inverse[self._vadr].copy()
 
-    def hold_torque(self, damping: FloatArray) -> FloatArray:
-        """Gravity compensation plus viscous damping: the safe hold when commands stop."""
-        return self.gravity_torque() - np.asarray(damping) * self.velocities
+    def hold_torque(self, damping: FloatArray, stiffness: FloatArray | None = None,
+                    posture: FloatArray | None = None) -> FloatArray:
+        """Gravity compensation, viscous damping and, with ``stiffness``, a spring to
+        ``posture`` (where the hold began): the safe hold when commands stop, a brake rather
+        than a coast."""
+        tau = self.gravity_torque() - np.asarray(damping) * self.velocities
+        if stiffness is not None and posture is not None:
+            tau += np.asarray(stiffness) * (np.asarray(posture) - self.positions)
+        return tau
 
     @property
     def time(self) -> float:
