@@ -3,8 +3,9 @@ bases added by a task switch and the time to recover from it, and for the ball w
 end-effector goes. Also their table.
 
 Definitions (README, "Experiments"): the RMSE "at t" is over the window [t − window, t) —
-one cycle of the path; recovery after a switch at t_s is the first t ≥ t_s + 0.5 s at which
-the RMSE over [t − 0.5 s, t) is at most max(2 × the RMSE of the cycle before the switch, 5 mm).
+one cycle of the path; recovery after a switch at t_s is the settling time: from t_s to the end of
+the last 0.5 s window [t − 0.5 s, t) whose RMSE exceeds max(2 × the RMSE of the cycle before
+the switch, 5 mm) (0 if none does; None if the run ends unsettled).
 """
 
 from __future__ import annotations
@@ -58,11 +59,11 @@ def summarise(exp: Experiment, trace: Trace) -> dict[str, Any]:
     if exp.switch is not None and exp.switch < end:
         before = window_rmse(t, err, exp.switch - exp.window, exp.switch)
         threshold = max(2.0 * before, RECOVERY_FLOOR)
-        recovered = None
-        for at in np.arange(exp.switch + RECOVERY_WINDOW, end + 1e-9, 0.05):
-            if window_rmse(t, err, at - RECOVERY_WINDOW, at) <= threshold:
-                recovered = float(at - exp.switch)
-                break
+        ends = np.arange(exp.switch + RECOVERY_WINDOW, end + 1e-9, 0.05)
+        above = [at for at in ends if window_rmse(t, err, at - RECOVERY_WINDOW, at) > threshold]
+        recovered: float | None = float(above[-1] - exp.switch) if above else 0.0
+        if above and above[-1] >= ends[-1] - 1e-9:
+            recovered = None  # still above at the end
         added_before = _basis_at(trace, exp.switch, "basis_added")
         added_after = _basis_at(trace, end, "basis_added")
         out["switch"] = {
