@@ -69,14 +69,20 @@ class Experiment:
         return replace(self, params=self.world_params.get(world.name, self.params))
 
 
-def node_parameters(path: Path) -> dict[str, dict[str, Any]]:
-    """The ``ros__parameters`` of every node section of a parameter file, by node name."""
+def _mapping(path: Path, what: str) -> dict[str, Any]:
+    """The YAML mapping in ``path``; ExperimentError naming ``what`` it should have been."""
     try:
         raw = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
-        raise ExperimentError(f"cannot read parameter file {path}: {exc}") from exc
+        raise ExperimentError(f"cannot read {what} {path}: {exc}") from exc
     if not isinstance(raw, dict):
-        raise ExperimentError(f"{path}: not a ROS 2 parameter file")
+        raise ExperimentError(f"{path}: not a mapping, so not {what}")
+    return raw
+
+
+def node_parameters(path: Path) -> dict[str, dict[str, Any]]:
+    """The ``ros__parameters`` of every node section of a parameter file, by node name."""
+    raw = _mapping(path, "a ROS 2 parameter file")
     return {key.split("/")[-1]: (section or {}).get("ros__parameters", {})
             for key, section in raw.items() if isinstance(section, dict)}
 
@@ -109,12 +115,7 @@ def _node_params(files: dict[str, dict[str, Any]], name: str) -> dict[str, Any]:
 
 def load_experiment(path: Path) -> Experiment:
     """The experiment in ``path``, checked; ExperimentError says what is wrong."""
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ExperimentError(f"cannot read experiment {path}: {exc}") from exc
-    if not isinstance(raw, dict):
-        raise ExperimentError(f"{path}: an experiment is a mapping")
+    raw = _mapping(path, "an experiment")
     known = {"params", "worlds_file", "duration", "commands", "methods", "worlds", "model",
              "tracked", "seed", "window", "rmse_at", "switch", "description"}
     if unknown := sorted(set(raw) - known):

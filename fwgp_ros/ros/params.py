@@ -43,12 +43,16 @@ def declare(node: Node, params: Sequence[Param]) -> dict[str, Any]:
             ) from exc
         if isinstance(p.default, list | tuple) and value is not None:
             value = list(value)
-        for check in p.checks:
-            problem = check(value)
-            if problem:
-                raise ParameterError(f"parameter '{p.name}' = {value!r}: {problem}")
-        values[p.name] = value
+        values[p.name] = _checked(p, value, "")
     return values
+
+
+def _checked(p: Param, value: Any, where: str) -> Any:
+    for check in p.checks:
+        problem = check(value)
+        if problem:
+            raise ParameterError(f"{where}parameter '{p.name}' = {value!r}: {problem}")
+    return value
 
 
 def positive(v: Any) -> str | None:
@@ -107,9 +111,5 @@ def resolve(params: Sequence[Param], values: dict[str, Any], where: str) -> dict
         if isinstance(value, list):
             value = [float(x) if isinstance(x, int) and not isinstance(x, bool)
                      and p.default and isinstance(p.default[0], float) else x for x in value]
-        for check in p.checks:
-            problem = check(value)
-            if problem:
-                raise ParameterError(f"{where}: parameter '{p.name}' = {value!r}: {problem}")
-        out[p.name] = value
+        out[p.name] = _checked(p, value, f"{where}: ")
     return out
