@@ -3,6 +3,7 @@ and the paper's ordering of the methods holds on a shortened experiment A."""
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -75,6 +76,12 @@ def test_bad_arguments_are_refused_before_anything_runs(argv, message, capsys,  
     ("worlds: [moon]", "unknown world 'moon'"),
     ("tracked: ball", "tracked 'ball' with model 'end_effector'"),
     ("colour: red", "unknown key(s) ['colour']"),
+    ("seed: -1", "seed must be >= 0"),
+    ("seed: abc", "invalid literal"),
+    ("switch: -3", "switch must be in [0, duration)"),
+    ("methods: []", "unknown method(s) none"),
+    ("commands: [[abc, '{shape: star}']]", "could not convert"),
+    ("commands: [[-1.0, '{shape: star}']]", "every command's time must be in [0, duration)"),
 ])
 def test_a_bad_config_names_its_problem(change: str, message: str, tmp_path: Path) -> None:
     text = (EXPERIMENT_DIR / "figure_eight.yaml").read_text()
@@ -128,3 +135,32 @@ def test_a_world_may_set_node_parameters_and_they_are_validated(tmp_path: Path) 
                       f"worlds_file: {bad}\nduration: 1.0\n")
     with pytest.raises(ExperimentError, match="lwpr_ik: parameter 'velocity_filter_tau'"):
         load_experiment(config)
+
+
+@pytest.mark.parametrize(("world", "message"), [
+    ("joint_damping: [1, 2, 3]", "joint_damping must be 7 numbers"),
+    ("mass_scale: [1, 1, 1, 0, 1, 1, 1]", "mass_scale must be 7 numbers"),
+    ("measurement_noise_std: -1", "measurement_noise_std must be >= 0"),
+    ("joint_dampin: [0, 0, 0, 0, 0, 0, 0]", "unknown key(s) ['joint_dampin']"),
+    ("node_parameters: {ik_optimiser: {seed: 1}}", "unknown node(s) ['ik_optimiser']"),
+])
+def test_a_bad_world_names_its_problem(world: str, message: str, tmp_path: Path) -> None:
+    worlds = tmp_path / "worlds.yaml"
+    worlds.write_text(f"ideal:\n  {world}\n")
+    config = tmp_path / "exp.yaml"
+    config.write_text(f"params: {EXPERIMENT_DIR / '..' / 'figure_eight.yaml'}\n"
+                      f"worlds_file: {worlds}\nduration: 1.0\n")
+    with pytest.raises(ExperimentError, match=re.escape(message)):
+        load_experiment(config)
+
+
+def test_what_only_a_node_checks_is_refused_before_the_first_run(tmp_path: Path,
+                                                                 capsys) -> None:  # type: ignore[no-untyped-def]
+    params = tmp_path / "params.yaml"
+    params.write_text("/**/ik_optimizer:\n  ros__parameters:\n    limit_margin: 5.0\n")
+    config = tmp_path / "exp.yaml"
+    config.write_text(f"params: {params}\nworlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\n"
+                      "duration: 1.0\nmethods: [analytic, fwgp]\n")
+    assert experiment.main([str(config), "-o", str(tmp_path / "out")]) == 2
+    assert "fwgp in the ideal world" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -26,6 +26,7 @@ from sim_bridge.wam import WamSim
 
 FloatArray = NDArray[np.float64]
 DIVERGED_PAST_LIMIT = 0.1  # rad past a joint limit: the method has lost the arm
+DIVERGED_SPEED = 50.0  # rad/s, ten times the WAM's fastest joint: the physics blew up
 COLUMNS = {"t": 1, "desired": 3, "actual": 3, "end_effector": 3, "measured": 3, "q": 7,
            "qd": 7, "effort": 7, "target": 7, "torque": 7, "ik_seconds": 1}
 
@@ -127,7 +128,7 @@ class ClosedLoop:
                 if progress is not None:
                     trace.wall_seconds = time.perf_counter() - started
                     progress(t, trace)
-            trace.diverged = self._diverged(q, target)
+            trace.diverged = self._diverged(q, qd, target)
             if trace.diverged:
                 trace.columns = {key: v[: k + 1] for key, v in rows.items()}
                 break
@@ -138,9 +139,12 @@ class ClosedLoop:
         return trace
 
     @staticmethod
-    def _diverged(q: FloatArray, target: FloatArray) -> str:
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(target))):
+    def _diverged(q: FloatArray, qd: FloatArray, target: FloatArray) -> str:
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))
+                and np.all(np.isfinite(target))):
             return "NaN or Inf in the joints or the target"
+        if np.max(np.abs(qd)) > DIVERGED_SPEED:
+            return f"a joint at {np.max(np.abs(qd)):.0f} rad/s"
         past = float(np.max(np.maximum(JOINT_LOWER - q, q - JOINT_UPPER)))
         if past > DIVERGED_PAST_LIMIT:
             return f"a joint {past:.2f} rad past its limit"

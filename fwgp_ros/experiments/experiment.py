@@ -87,18 +87,39 @@ def node_parameters(path: Path) -> dict[str, dict[str, Any]]:
             for key, section in raw.items() if isinstance(section, dict)}
 
 
+WORLD_VECTORS = {"joint_damping": 0.0, "joint_friction": 0.0, "mass_scale": 1.0}
+
+
 def load_worlds(path: Path) -> dict[str, tuple[World, dict[str, dict[str, Any]]]]:
     """Each world, with the node parameters a user of that robot would set differently."""
-    try:
-        raw = yaml.safe_load(path.read_text())
-        return {name: (World(name, float(w.get("measurement_noise_std", 0.0)),
-                             *(tuple(float(x) for x in w.get(k, d)) for k, d in (
-                                 ("joint_damping", [0.0] * 7), ("joint_friction", [0.0] * 7),
-                                 ("mass_scale", [1.0] * 7)))),
-                       dict(w.get("node_parameters", {})))
-                for name, w in raw.items()}
-    except (OSError, yaml.YAMLError, AttributeError, TypeError, ValueError) as exc:
-        raise ExperimentError(f"cannot read worlds from {path}: {exc}") from exc
+    raw = _mapping(path, "a worlds file")
+    worlds = {}
+    for name, w in raw.items():
+        where = f"{path}: world {name!r}"
+        w = w or {}
+        if not isinstance(w, dict):
+            raise ExperimentError(f"{where}: not a mapping")
+        if unknown := sorted(set(w) - {"measurement_noise_std", "node_parameters",
+                                       *WORLD_VECTORS}):
+            raise ExperimentError(f"{where}: unknown key(s) {unknown}")
+        noise = w.get("measurement_noise_std", 0.0)
+        if not (isinstance(noise, int | float) and math.isfinite(noise) and noise >= 0):
+            raise ExperimentError(f"{where}: measurement_noise_std must be >= 0, got {noise!r}")
+        vectors = {}
+        for key, default in WORLD_VECTORS.items():
+            v = w.get(key, [default] * 7)
+            ok = (isinstance(v, list) and len(v) == 7
+                  and all(isinstance(x, int | float) and math.isfinite(x) for x in v))
+            if not ok or min(v) < 0 or (key == "mass_scale" and min(v) <= 0):
+                raise ExperimentError(f"{where}: {key} must be 7 numbers >= 0 (mass_scale > 0),"
+                                      f" got {v!r}")
+            vectors[key] = tuple(float(x) for x in v)
+        overrides = w.get("node_parameters", {}) or {}
+        if not isinstance(overrides, dict) or not all(isinstance(v, dict)
+                                                      for v in overrides.values()):
+            raise ExperimentError(f"{where}: node_parameters must map node names to mappings")
+        worlds[name] = (World(name, float(noise), **vectors), overrides)
+    return worlds
 
 
 def _node_params(files: dict[str, dict[str, Any]], name: str) -> dict[str, Any]:
@@ -120,6 +141,15 @@ def load_experiment(path: Path) -> Experiment:
              "tracked", "seed", "window", "rmse_at", "switch", "description"}
     if unknown := sorted(set(raw) - known):
         raise ExperimentError(f"{path}: unknown key(s) {unknown}")
+    try:
+        return _experiment(path, raw)
+    except (TypeError, ValueError) as exc:  # a value of the wrong kind somewhere
+        if isinstance(exc, ExperimentError):
+            raise
+        raise ExperimentError(f"{path}: {exc}") from exc
+
+
+def _experiment(path: Path, raw: dict[str, Any]) -> Experiment:
     files = node_parameters(path.parent / raw.get("params", "../figure_eight.yaml"))
     nodes = ("wam_sim", "torque_controller", "trajectory_commander", "forward_model_learner",
              *METHODS.values())
@@ -139,6 +169,9 @@ def load_experiment(path: Path) -> Experiment:
             raise ExperimentError(f"{path}: unknown world {name!r}, expected one of "
                                   f"{sorted(worlds)}")
         world, overrides = worlds[name]
+        if bad := sorted(set(overrides) - set(nodes)):
+            raise ExperimentError(f"{path}: world {name!r} sets parameters of unknown node(s) "
+                                  f"{bad}, expected some of {list(nodes)}")
         exp.worlds.append(world)
         changed = {n: {**files.get(n, {}), **overrides.get(n, {})} for n in nodes}
         exp.world_params[name] = {n: _node_params(changed, n) for n in nodes}
@@ -154,8 +187,17 @@ def _number(raw: dict[str, Any], key: str, path: Path) -> float:
 
 
 def check(exp: Experiment, path: Path) -> None:
-    if bad := [m for m in exp.methods if m not in METHODS]:
-        raise ExperimentError(f"{path}: unknown method(s) {bad}, expected {sorted(METHODS)}")
+    """Everything a run could trip over, before the first one starts."""
+    bad = [m for m in exp.methods if m not in METHODS]
+    if bad or not exp.methods:
+        raise ExperimentError(f"{path}: unknown method(s) {bad or 'none'}, expected some of "
+                              f"{sorted(METHODS)}")
+    if exp.seed < 0:
+        raise ExperimentError(f"{path}: seed must be >= 0, got {exp.seed}")
+    if exp.switch is not None and not 0 <= exp.switch < exp.duration:
+        raise ExperimentError(f"{path}: switch must be in [0, duration), got {exp.switch}")
+    if any(not 0 <= at < exp.duration for at, _ in exp.commands):
+        raise ExperimentError(f"{path}: every command's time must be in [0, duration)")
     try:
         model_path(exp.model)
     except ValueError as exc:
@@ -172,6 +214,23 @@ def check(exp: Experiment, path: Path) -> None:
             commander.command(text, at)
         except CommandError as exc:
             raise ExperimentError(f"{path}: command {text!r} at {at} s: {exc}") from exc
+
+
+def check_builds(exp: Experiment) -> None:
+    """Build every run of ``exp`` once: what only a node's constructor checks (a kernel width of
+    the wrong length, a margin leaving no joint range, a rate the physics cannot step) fails
+    here, before the first run, instead of after earlier runs have finished."""
+    for world in exp.worlds:
+        e = exp.in_world(world)
+        q0 = np.array(e.params["wam_sim"]["initial_positions"])
+        if np.any(q0 < JOINT_LOWER) or np.any(q0 > JOINT_UPPER):
+            raise ExperimentError(f"{exp.name}: wam_sim initial_positions outside the limits")
+        for method in exp.methods:
+            try:
+                build_loop(e, build_method(e, method), world)
+            except ValueError as exc:
+                raise ExperimentError(f"{exp.name}: {method} in the {world.name} world: "
+                                      f"{exc}") from exc
 
 
 def build_method(exp: Experiment, method: str) -> IKMethod:
@@ -242,18 +301,24 @@ def run_one(exp: Experiment, method: str, world: World, out: Path, quiet: bool) 
 
 def run(exp: Experiment, out: Path, methods: list[str], worlds: list[World],
         quiet: bool = False) -> list[RunResult]:
+    """Run each (method, world); the summary is rewritten after every run, so a sweep that is
+    stopped keeps the figures of the runs it finished."""
     out.mkdir(parents=True, exist_ok=True)
-    results = [run_one(exp, m, w, out, quiet) for w in worlds for m in methods]
-    summary = {"experiment": exp.name, "duration_s": exp.duration, "seed": exp.seed,
-               "window_s": exp.window, "runs": {f"{r.method}/{r.world}": r.figures
-                                                for r in results}}
-    for r in results:  # the bag must read back as a run: the report's own metrics of it
-        metrics = run_metrics(load_run(BagReader(r.bag), f"{r.method}_{r.world}", exp.tracked),
-                              exp.window, None)
-        summary["runs"][f"{r.method}/{r.world}"]["report_final_rmse_mm"] = \
-            metrics["final_rmse_mm"]
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    (out / "summary.md").write_text(outcomes.markdown(summary))
+    summary: dict[str, Any] = {"experiment": exp.name, "duration_s": exp.duration,
+                               "seed": exp.seed, "window_s": exp.window, "runs": {}}
+    results = []
+    for world in worlds:
+        for method in methods:
+            r = run_one(exp, method, world, out, quiet)
+            results.append(r)
+            # The bag must read back as a run: the report's own figure of it (its "final" is
+            # its last complete window counted from the first desired point).
+            metrics = run_metrics(load_run(BagReader(r.bag), f"{method}_{world.name}",
+                                           exp.tracked), exp.window, None)
+            summary["runs"][f"{method}/{world.name}"] = {
+                **r.figures, "report_final_rmse_mm": metrics["final_rmse_mm"]}
+            (out / "summary.json").write_text(json.dumps(summary, indent=2))
+            (out / "summary.md").write_text(outcomes.markdown(summary))
     return results
 
 
@@ -291,6 +356,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.all:
         names = sorted(p.stem for p in EXPERIMENT_DIR.glob("*.yaml") if p.stem != "worlds")
     try:
+        if args.all and args.experiments:
+            raise ExperimentError("name experiments or give --all, not both")
         if not names:
             raise ExperimentError("name an experiment, or --all")
         experiments = [load_experiment(resolve_path(n)) for n in names]
@@ -310,6 +377,7 @@ def main(argv: list[str] | None = None) -> int:
                 exp.worlds = [known[w] for w in args.world]
             if args.method:
                 exp.methods = list(args.method)
+            check_builds(exp)
     except ExperimentError as exc:
         print(f"fwgp_experiment: {exc}", file=sys.stderr)
         return 2

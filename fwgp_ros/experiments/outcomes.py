@@ -117,7 +117,7 @@ def markdown(summary: dict[str, Any]) -> str:
         recovery = switch.get("recovery_s")
         cells = [name, *(_mm(f["rmse_at_mm"].get(k)) for k in times), _mm(f["final_rmse_mm"]),
                  str(f["basis_final"] if f["basis_final"] is not None else "-"),
-                 str(switch.get("bases_added", "-")),
+                 "-" if switch.get("bases_added") is None else str(switch["bases_added"]),
                  "-" if recovery is None else f"{recovery:.1f}",
                  f"{f['real_time_factor']:.2f}", f["diverged"] or "no"]
         lines.append("| " + " | ".join(cells) + " |")
