@@ -44,8 +44,8 @@ QUIET_FROM = 0.2  # s after the link goes down from which the controller must be
 RECOVERED = 0.03  # m: tracking again once the error stays below this (as test_faults.py),
 # or below the worst error of the 2 s before the outage, on a machine too loaded to do better
 HOLD = 0.1  # at the end of the outage the arm moves at most this fraction of its speed on the
-# eight before it. The sim's hold is the last torque for command_timeout (0.1 s), then gravity
-# compensation and damping: the arm coasts to a stop; nothing pulls it back to where it was.
+# eight before it. The sim's hold is the last torque for command_timeout (0.05 s), then gravity
+# compensation, damping and a spring to the posture where the hold began: a brake.
 TRACKED = 1.0  # s the error must stay within bounds at the end of the run
 STOP_COMPLIANCE = 0.03  # rad a joint may sink into its soft stop (as test_faults.py)
 PR_SET_PDEATHSIG = 1
