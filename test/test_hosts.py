@@ -319,16 +319,20 @@ def test_loop_closes_across_a_veth_link_and_rides_out_a_1_s_outage(
     back, torque_back = remote.first_after("actual", up), remote.first_after("torque", up)
     at_sim = local.first_after("torque", up)  # the loop closed again: a torque at the sim
     assert back is not None and torque_back is not None and at_sim is not None
-    # The arm: where it was when the link went down, where it is when the link is back.
-    x_before = np.array(remote.last_before("actual", down)["x"])
-    drift = np.linalg.norm(np.array(back["x"]) - x_before)
+    # The arm, by the sim's own stamps (wall clock; an observer on a loaded machine may take
+    # its messages late, so arrival times would blur the outage): where it was when the link
+    # went down, and where it is when the link is back.
+    to_wall = time.time() - time.monotonic()
+    sim_points = [r for r in local.rows["actual"] if down + to_wall <= r["s"] <= up + to_wall]
+    assert sim_points, "the sim's side saw no states during the outage"
+    drift = np.linalg.norm(np.subtract(sim_points[-1]["x"], sim_points[0]["x"]))
     second = np.array([r["x"] for r in remote.rows["actual"] if down - 1.0 < r["t"] < down])
     speed = np.linalg.norm(np.diff(second, axis=0), axis=1).sum() / 1.0  # m/s along the eight
     q_back = local.last_before("state", back["t"] + 1e-3)["q"]  # the state ``back`` came with
     dq = float(np.abs(np.subtract(q_back, local.last_before("state", down)["q"])).max())
     # ... and, as the sim's side sees it, at rest by the end of the outage.
-    held = np.array([r["x"] for r in local.rows["actual"] if up - 0.2 < r["t"] < up])
-    assert held.size, "the sim's side saw no states during the outage"
+    held = np.array([r["x"] for r in sim_points if r["s"] > up + to_wall - 0.2])
+    assert held.size, "the sim's side saw no states at the end of the outage"
     still = float(np.linalg.norm(np.diff(held, axis=0), axis=1).sum()) / 0.2  # m/s
     outage = [r for r in local.rows["state"] if down <= r["t"] <= up]
     # Tracking, by stamp: over the 2 s before the outage, and from the first state after it.

@@ -1,8 +1,8 @@
 description: >
   Experiment A (paper Sec. III-A, Fig. 2): the figure eight from an untrained model, then a
-  switch to the five-pointed star a little off the eight's centre.
+  switch to the five-pointed star a little off the eight's centre, followed for a minute.
 params: ../figure_eight.yaml  # the nodes' parameter file: the same values as the pipeline
-duration: 260.0
+duration: 300.0
 commands:
   - [0.0, "{shape: figure_eight}"]
   - [240.0, "{shape: star, center: [0.5, 0.1, 0.3]}"]
