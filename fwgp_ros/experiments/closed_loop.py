@@ -51,6 +51,8 @@ class Trace:
     figures: list[tuple[float, dict[str, float]]] = field(default_factory=list)
     diverged: str = ""
     wall_seconds: float = 0.0
+    lookahead: float = 0.002  # s: row k's desired point is for t[k] + lookahead
+    period: float = 0.002  # s between rows
 
     def __getattr__(self, name: str) -> FloatArray:
         try:
@@ -93,7 +95,7 @@ class ClosedLoop:
         ``progress`` is called once per ``figures_period`` with the trace so far."""
         n = round(duration / self.sim.control_period)
         rows = {k: np.full((n, d), np.nan) for k, d in COLUMNS.items()}
-        trace = Trace(rows)
+        trace = Trace(rows, lookahead=self.lookahead, period=self.sim.control_period)
         pending = sorted(commands)
         next_figures = 0.0
         started = time.perf_counter()

@@ -24,15 +24,15 @@ RECOVERY_WINDOW = 0.5  # s
 RECOVERY_FLOOR = 0.005  # m
 
 
-def errors(trace: Trace, lookahead: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
-    return errors_of(trace, slice(None), lookahead)
+def errors(trace: Trace) -> tuple[np.ndarray, np.ndarray]:
+    return errors_of(trace, slice(None))
 
 
-def errors_of(trace: Trace, rows: slice, lookahead: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
+def errors_of(trace: Trace, rows: slice) -> tuple[np.ndarray, np.ndarray]:
     """The tracking errors of some rows (a run in progress has NaN rows after its last)."""
     c = trace.columns
     t = c["t"][rows].ravel()
-    return tracking_errors(t + lookahead, c["desired"][rows], t, c["actual"][rows])
+    return tracking_errors(t + trace.lookahead, c["desired"][rows], t, c["actual"][rows])
 
 
 def _basis_at(trace: Trace, t: float, key: str = "basis_size") -> int | None:
@@ -42,7 +42,7 @@ def _basis_at(trace: Trace, t: float, key: str = "basis_size") -> int | None:
 
 def summarise(exp: Experiment, trace: Trace) -> dict[str, Any]:
     t, err = errors(trace)
-    end = float(trace.t[-1]) + 0.002 if trace.t.size else 0.0
+    end = float(trace.t[-1]) + trace.period if trace.t.size else 0.0
     out: dict[str, Any] = {
         "diverged": trace.diverged,
         "simulated_s": end,

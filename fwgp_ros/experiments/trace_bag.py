@@ -70,7 +70,7 @@ def write_trace_bag(folder: Path, trace: Trace, node: str, commands: list[tuple[
                 write("task_space/ball", t[k], point_stamped(stamp, frame, ball[k]))
             write("joint_states", t[k], joint_state(stamp, JOINT_NAMES, trace.q[k],
                                                     trace.qd[k], trace.effort[k]))
-            t_d = t[k] + 0.002
+            t_d = t[k] + trace.lookahead
             write("task_space/desired", t_d, point_stamped(to_stamp(t_d), frame,
                                                            trace.desired[k]))
             write("joint_command", t_d, joint_state(to_stamp(t_d), JOINT_NAMES,

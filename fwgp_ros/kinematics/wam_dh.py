@@ -74,3 +74,12 @@ def position_jacobian(theta: FloatArray) -> FloatArray:
         z, o = frames[i][:3, 2], frames[i][:3, 3]
         jac[:, i] = np.cross(z, p - o)
     return jac
+
+
+SAMPLE_LIMIT_SLACK = 0.05  # rad: a sample this far outside a joint limit is a sensor glitch
+
+
+def plausible_joints(theta: np.ndarray) -> bool:
+    """Whether a measured posture can be learned from (the arm cannot be far past a stop)."""
+    return bool(np.all(theta >= JOINT_LOWER - SAMPLE_LIMIT_SLACK)
+                and np.all(theta <= JOINT_UPPER + SAMPLE_LIMIT_SLACK))

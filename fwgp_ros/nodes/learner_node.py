@@ -20,7 +20,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from fwgp_ros import builders
-from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, plausible_joints
 from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros import qos
@@ -37,7 +37,6 @@ from fwgp_ros.ros.params import (
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
 
-LIMIT_SLACK = 0.05  # rad: a sample this far outside a joint limit is a sensor glitch, not data
 # Every sample matters to the learner: reliable, with room for a 100 ms stall at 500 Hz.
 SAMPLES = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -100,8 +99,7 @@ class ForwardModelLearnerNode(PeriodicNode):
     def on_state(self, msg: JointState) -> None:
         try:
             theta = self.decoder.decode(msg, "position")
-            outside = (theta < JOINT_LOWER - LIMIT_SLACK) | (theta > JOINT_UPPER + LIMIT_SLACK)
-            if np.any(outside):
+            if not plausible_joints(theta):
                 raise ValueError(f"joints outside their limits: {np.round(theta, 3).tolist()}")
         except ValueError as exc:
             self.reject("bad_states", "joint_states", exc)
