@@ -397,10 +397,16 @@ def test_killed_recorder_leaves_a_bag_that_recovers_up_to_the_kill(
         killed = watch.sim_time()
         watch.run_until(pipeline, killed + 0.5, killed=("mcap_recorder",))
         second = tmp_path / "bag_after"
+        n_diag = len(watch.diag.get("mcap_recorder", []))
         replacement = restart(spawn, specs["mcap_recorder"], "-p", f"output:={second}")
         restarted = watch.sim_time()
-        watch.run_until(pipeline, restarted + 1.5, killed=("mcap_recorder",),
-                        extra=(replacement,))
+        # Its start (imports, discovery) takes wall time that a loaded machine stretches: wait
+        # for its own diagnostics to count the streams, then record a little more.
+        watch.spin_until(lambda: any(float(d.get("messages", 0)) > 100
+                                     for d in watch.diag.get("mcap_recorder", [])[n_diag:]),
+                         "the restarted recorder's first messages")
+        watch.run_until(pipeline, max(restarted + 1.5, watch.sim_time() + 0.5),
+                        killed=("mcap_recorder",), extra=(replacement,))
         worst = watch.max_error(SETTLE - 1.0)
         watch.assert_safe()
         assert_clean_logs(log, replacement)
