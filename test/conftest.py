@@ -12,7 +12,14 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from fwgp_ros.kinematics.wam_dh import THETA_REST, forward_kinematics, position_jacobian
+from fwgp_ros.models.kernels import SquaredExponential
+from fwgp_ros.models.model_io import save_model
+from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.trajectories.commander import ShapeDefaults, TrajectoryCommander
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -97,3 +104,26 @@ def spawn(
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(timeout=3)
+
+
+@pytest.fixture(scope="session")
+def trained_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A model of the postures along the eight the pipeline's commander draws from the rest
+    posture, learned with the learner's defaults from 20 s of damped least-squares IK on the
+    DH kinematics: made from the core modules alone, so it is the same in every run."""
+    core = TrajectoryCommander(forward_kinematics(THETA_REST), ShapeDefaults())
+    core.command("{shape: figure_eight}", 0.0)
+    gp = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7), noise_var=1e-4, eps_tol=1e-2,
+                        max_size=25)
+    q = THETA_REST.copy()
+    for k in range(10_000):
+        x_d = core.position(0.002 * k)
+        for _ in range(2):
+            jac = position_jacobian(q)
+            pinv = jac.T @ np.linalg.inv(jac @ jac.T + 1e-4 * np.eye(3))
+            q = q + pinv @ (x_d - forward_kinematics(q))
+            q = q + 0.01 * (np.eye(7) - pinv @ jac) @ (THETA_REST - q)
+        gp.update(q, forward_kinematics(q))
+    path = tmp_path_factory.mktemp("model") / "eight.npz"
+    save_model(gp, path)
+    return path

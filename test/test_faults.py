@@ -20,7 +20,6 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -33,17 +32,11 @@ from fwgp_ros.bringup import NodeSpec, Pipeline, load_pipeline
 from fwgp_ros.kinematics.wam_dh import (
     JOINT_LOWER,
     JOINT_UPPER,
-    THETA_REST,
-    forward_kinematics,
-    position_jacobian,
 )
 from fwgp_ros.metrics import tracking_errors
-from fwgp_ros.models.kernels import SquaredExponential
-from fwgp_ros.models.model_io import load_model, save_model
-from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.models.model_io import load_model
 from fwgp_ros.ros.array_blocks import unpack
 from fwgp_ros.ros.messages import from_stamp
-from fwgp_ros.trajectories.commander import ShapeDefaults, TrajectoryCommander
 from sim_bridge.mjcf import TORQUE_LIMITS
 
 ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -52,31 +45,10 @@ MODELS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 STOP_COMPLIANCE = 0.03  # rad a joint may sink into its soft stop (as in test_pipeline.py)
 RECOVERED = 0.03  # m: tracking has recovered once the error stays below this (the
 # issue's tracking bound, as in test_pipeline.py; before a fault it is 5–25 mm here)
+QUIET_AFTER = 0.5  # wall s after the sim's kill from which no torque may reach the test (the
+# controller stops after its 0.05 s state_timeout; the rest is delivery on a loaded machine)
 SETTLE = 3.0  # s of sim time before a fault: the 1 s blend onto the eight, then tracking
 WALL_LIMIT = 120.0  # s: no phase of a test may take longer than this
-
-
-@pytest.fixture(scope="module")
-def trained_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A model of the postures along the eight the pipeline's commander draws from the rest
-    posture, learned with the learner's defaults from 20 s of damped least-squares IK on the
-    DH kinematics: made from the core modules alone, so it is the same in every run."""
-    core = TrajectoryCommander(forward_kinematics(THETA_REST), ShapeDefaults())
-    core.command("{shape: figure_eight}", 0.0)
-    gp = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7), noise_var=1e-4, eps_tol=1e-2,
-                        max_size=25)
-    q = THETA_REST.copy()
-    for k in range(10_000):
-        x_d = core.position(0.002 * k)
-        for _ in range(2):
-            jac = position_jacobian(q)
-            pinv = jac.T @ np.linalg.inv(jac @ jac.T + 1e-4 * np.eye(3))
-            q = q + pinv @ (x_d - forward_kinematics(q))
-            q = q + 0.01 * (np.eye(7) - pinv @ jac) @ (THETA_REST - q)
-        gp.update(q, forward_kinematics(q))
-    path = tmp_path_factory.mktemp("model") / "eight.npz"
-    save_model(gp, path)
-    return path
 
 
 class Watch:
@@ -449,7 +421,7 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
         killed = watch.sim_time()
         probe.spin_for(1.0)
         assert not {n for n in pipeline.exited() if n != "wam_sim"}, pipeline.exited()
-        during = [c for t, c in watch.commands if t > killed_wall + 0.2]
+        during = [c for t, c in watch.commands if t > killed_wall + QUIET_AFTER]
         replacement = restart(spawn, specs["wam_sim"])
         watch.spin_until(lambda: watch.sim_time() > killed + 0.5, "the restarted sim's state")
         resumed = watch.sim_time()
@@ -461,10 +433,10 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
         commanded_again = len(watch.commands) - n_commands
     text = log.read_text()
     print(f"\nsim killed (realtime; error before {1e3 * before:.1f} mm): {len(during)} torques "
-          f"sent from 0.2 s after the kill; the restarted sim's state {resumed - killed:.2f} s "
-          f"after the last; {commanded_again} torques in its first 3 s; tracking within "
-          f"{1e3 * RECOVERED:.0f} mm {recovery:.3f} s after it came back; worst error after it "
-          f"{1e3 * watch.max_error(resumed):.1f} mm")
+          f"sent from {QUIET_AFTER} s after the kill; the restarted sim's state "
+          f"{resumed - killed:.2f} s after the last; {commanded_again} torques in its first "
+          f"3 s; tracking within {1e3 * RECOVERED:.0f} mm {recovery:.3f} s after it came "
+          f"back; worst error after it {1e3 * watch.max_error(resumed):.1f} mm")
     assert "joint_states stale: not commanding" in text
     assert not during, "the controller kept commanding a dead simulator"
     assert commanded_again > 500

@@ -27,7 +27,7 @@ from fwgp_ros.kinematics.wam_dh import (
     forward_kinematics,
 )
 from fwgp_ros.models.sogp import SparseOnlineGP
-from fwgp_ros.ros.messages import joint_state, point_stamped, to_stamp
+from fwgp_ros.ros.messages import from_stamp, joint_state, point_stamped, to_stamp
 from fwgp_ros.ros.model_msg import model_to_msg
 from sim_bridge.mjcf import TORQUE_LIMITS
 
@@ -258,8 +258,23 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
         x = points[k % 3] if k < 30 else far  # then a target 10 m away, for a while
         desired.publish(point_stamped(stamp, "wam_base", x))
         probe.spin_for(PERIOD)
+    # One state and one desired point stamped 1000 s ahead, then the normal streams again: the
+    # IK must start over from them (a restarted source), not drop them as old.
+    ahead = to_stamp(t + k * PERIOD + 1000.0)
+    states.publish(joint_state(ahead, JOINT_NAMES, np.array(targets[-1].position)))
+    desired.publish(point_stamped(ahead, "wam_base", x_rest))
+    probe.spin_for(SETTLE)
+    for _ in range(50):
+        k += 1
+        stamp = to_stamp(t + k * PERIOD)
+        states.publish(joint_state(stamp, JOINT_NAMES, np.array(targets[-1].position)))
+        desired.publish(point_stamped(stamp, "wam_base", x_rest))
+        probe.spin_for(PERIOD)
+    assert abs(from_stamp(targets[-1].header.stamp) - (t + k * PERIOD)) < 0.1, \
+        "the IK stopped serving the normal streams after a stamp far ahead"
     counts = wait_for_counts(probe, diags, "ik_optimizer",
-                             {"bad_states": 6, "bad_desired": 10, "bad_models": 5})
+                             {"bad_states": 6, "bad_desired": 10, "bad_models": 5,
+                              "stamp_restarts": 2})
     assert proc.poll() is None, proc.log.read_text()
     assert targets
     q = np.array([m.position for m in targets])

@@ -281,14 +281,19 @@ def wait_for(hosts: Hosts, stream: Stream, done: Callable[[], bool], timeout: fl
 
 
 def test_loop_closes_across_a_veth_link_and_rides_out_a_1_s_outage(
-    hosts: Hosts, tmp_path: Path
+    hosts: Hosts, tmp_path: Path, trained_model: Path
 ) -> None:
+    """The learner starts from a model of the eight (conftest), so what is measured is the
+    loop riding out the outage, not how fast it learns from nothing."""
     wall = time.monotonic()
     observer = tmp_path / "observer.py"
     observer.write_text(OBSERVER)
     args = ("--ros-args", "--params-file", str(PARAMS))
     hosts.start("sim", "-m", "sim_bridge.sim_node", *args)
-    rest = {m.rsplit(".", 1)[1]: hosts.start("rest", "-m", m, *args) for m in REST_NODES}
+    model = ("-p", f"initial_model:={trained_model}")
+    rest = {m.rsplit(".", 1)[1]: hosts.start("rest", "-m", m, *args,
+                                             *(model if m.endswith("learner_node") else ()))
+            for m in REST_NODES}
     watch = hosts.start("rest", str(observer), "observer_rest", "torque", "desired", "actual")
     remote = Stream(watch.log)  # type: ignore[attr-defined]
     # The sim's side too: what the arm does while the other side cannot see it.

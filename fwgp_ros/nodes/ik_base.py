@@ -51,6 +51,9 @@ SHARED_PARAMS = (
           (length(7), all_positive)),
     Param("desired_timeout", 0.5, "s without task_space/desired before holding the target",
           (positive,)),
+    Param("state_timeout", 0.05, "s without joint_states before the target stops moving (a "
+          "target that moved on without the arm would make the arm lunge when states return)",
+          (positive,)),
     Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the desired point of a state",
           (positive,)),
 )
@@ -74,6 +77,7 @@ class IkNode(PeriodicNode):
         self.decoder = JointStateDecoder(JOINT_NAMES)
         self.q: FloatArray | None = None
         self.state_stamp = -np.inf
+        self.state_received = -np.inf
         self.desired: FloatArray | None = None
         self.desired_stamp = -np.inf
         self.desired_received = -np.inf
@@ -84,7 +88,7 @@ class IkNode(PeriodicNode):
         self.last_command: JointState | None = None
         self.wait_for_desired = True  # lockstep; off after a wait for it timed out
         self.counts = {"solves": 0, "bad_desired": 0, "bad_states": 0, "hold_ticks": 0,
-                       "stamp_restarts": 0}
+                       "stamp_restarts": 0, "state_stale_ticks": 0}
         self.pub = self.create_publisher(JointState, "joint_command", qos.COMMAND)
         self.subscribe(JointState, "joint_states", self.on_state, self.state_qos())
         self.subscribe(PointStamped, "task_space/desired", self.on_desired,
@@ -139,6 +143,7 @@ class IkNode(PeriodicNode):
         if stamp <= self.state_stamp:
             return
         self.q, self.state_stamp = q, stamp
+        self.state_received = self.now()
         self.on_joint_state(msg, stamp, q)
         self.maybe_trigger()
 
@@ -180,6 +185,11 @@ class IkNode(PeriodicNode):
 
     def tick(self) -> None:
         if self.q is None:
+            return
+        if not self.lockstep and self.now() - self.state_received > self.p["state_timeout"]:
+            self.counts["state_stale_ticks"] += 1
+            self.get_logger().warn("joint_states stale: target held, not published",
+                                   throttle_duration_sec=1.0)
             return
         if self.lockstep:
             if self.solved_stamp == self.state_stamp:
