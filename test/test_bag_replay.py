@@ -108,7 +108,9 @@ def test_rate_two_halves_the_duration_and_remaps(probe, spawn, bag) -> None:
     assert seen.count("/joint_states") == 0
     received = np.array([r for _, r in seen.got["/replayed/joint_states"]])
     assert len(received) == N
-    ratio = (received[-1] - received[0]) / (t[-1] - t[0])
+    # The slope of arrival against recorded time: one message delayed by a stall of the VM
+    # (up to ~70 ms here) must not count as the whole playback running slow.
+    ratio = float(np.polyfit(t - t[0], received - received[0], 1)[0])
     assert ratio == pytest.approx(0.5, abs=0.02)
 
 
