@@ -25,6 +25,7 @@ from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.bringup import CONFIG_DIR
 from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
+from fwgp_ros.executables import EXECUTABLES
 from fwgp_ros.experiments import outcomes
 from fwgp_ros.experiments.closed_loop import ClosedLoop, Trace, World
 from fwgp_ros.experiments.progress import Progress
@@ -36,6 +37,7 @@ from fwgp_ros.ik.fwgp import FwgpIK
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
 from fwgp_ros.ros.model_msg import model_to_msg
 from fwgp_ros.ros.params import ParameterError, resolve
+from fwgp_ros.ros.periodic import LOOP_PARAMS
 from fwgp_ros.trajectories.commander import CommandError, TrajectoryCommander
 from sim_bridge.wam import WamSim, model_path
 
@@ -124,9 +126,6 @@ def load_worlds(path: Path) -> dict[str, tuple[World, dict[str, dict[str, Any]]]
 
 def _node_params(files: dict[str, dict[str, Any]], name: str) -> dict[str, Any]:
     """Validated like the node validates them (the node module declares them)."""
-    from fwgp_ros.executables import EXECUTABLES
-    from fwgp_ros.ros.periodic import LOOP_PARAMS
-
     module = __import__(EXECUTABLES[name], fromlist=["PARAMS"])
     try:
         return resolve((*LOOP_PARAMS, *module.PARAMS), files.get(name, {}), name)

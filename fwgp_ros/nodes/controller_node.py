@@ -90,9 +90,7 @@ class TorqueControllerNode(PeriodicNode):
                 and self.last_torque is not None):
             self.pub.publish(self.last_torque)  # the simulator still waits: ours was lost
         if self.state_stamp is not None and restarted(stamp, self.state_stamp):
-            self.counts["stamp_restarts"] += 1
-            self.get_logger().warning(f"joint_states stamped {stamp:.3f} s, far before the "
-                                      "newest: the simulator restarted; starting over")
+            self.stamps_restarted("joint_states", stamp, self.state_stamp)
             self.state_stamp = self.commanded_stamp = None
         if self.state_stamp is not None and stamp <= self.state_stamp:
             return  # an old or repeated state carries nothing new

@@ -163,11 +163,6 @@ class IkNode(PeriodicNode):
         self.wait_for_desired = True
         self.maybe_trigger()
 
-    def stamps_restarted(self, topic: str, stamp: float, newest: float) -> None:
-        self.counts["stamp_restarts"] += 1
-        self.get_logger().warning(f"{topic} stamped {stamp:.3f} s, {newest - stamp:.1f} s "
-                                  "before the newest: its source restarted; starting over")
-
     def maybe_trigger(self) -> None:
         if self.ready():
             self.trigger()

@@ -85,6 +85,7 @@ class PeriodicNode(LoopingNode):
         self.drain_loop = loop["loop"] == "drain"
         self.lockstep = bool(self.get_parameter("use_sim_time").value)
         self._drained: list[tuple[Subscription, Callable[[Any], None]]] = []
+        self._own_callbacks: dict[int, Callable[[Any], None]] = {}  # id(sub) → its callback
         self._drained_group = DrainedByOwner()
         self.stats = LoopStats(self.period)
         self.counts: dict[str, int] = {}  # the node's event counters, for its diagnostics
@@ -122,6 +123,7 @@ class PeriodicNode(LoopingNode):
         sub = self.create_subscription(msg_type, topic, _never, qos,
                                        callback_group=self._drained_group)
         self._drained.append((sub, callback))
+        self._own_callbacks[id(sub)] = callback
         return sub
 
     def trigger(self) -> None:
@@ -130,6 +132,13 @@ class PeriodicNode(LoopingNode):
     def now(self) -> float:
         """The node's clock [s]: wall time, or sim time under use_sim_time."""
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def stamps_restarted(self, topic: str, stamp: float, newest: float) -> None:
+        """Count in ``stamp_restarts`` and log a stream that starts over (its source
+        restarted, or its newest stamp was bogus)."""
+        self.counts["stamp_restarts"] = self.counts.get("stamp_restarts", 0) + 1
+        self.get_logger().warning(f"{topic} stamped {stamp:.3f} s, {newest - stamp:.1f} s "
+                                  "before the newest: its source restarted; starting over")
 
     def reject(self, counter: str, topic: str, reason: object) -> None:
         """Count an ignored input in ``self.counts`` and log why, at most once a second."""
@@ -222,10 +231,9 @@ class PeriodicNode(LoopingNode):
 
     def _take_everything(self) -> None:
         """Lockstep drain loop: every queued message of every subscription to its callback."""
-        own = {id(sub): callback for sub, callback in self._drained}
         for sub in list(self.subscriptions):
             try:
-                drain(sub, own.get(id(sub), sub.callback))
+                drain(sub, self._own_callbacks.get(id(sub), sub.callback))
             except InvalidHandle:
                 continue
 
