@@ -1,19 +1,22 @@
-"""Realtime pipeline benchmark: every node's loop figures, CPU share and the end-to-end latency.
+"""Pipeline benchmark: every node's loop figures, CPU share, input age and end-to-end latency.
 
 Runs ``fwgp_bringup figure_eight`` (sim, learner, IK, controller, commander, recorder as
-processes) in real time and reads every node's /diagnostics and /proc CPU counters.
-``--compare`` runs the executor loop and the drain loop side by side in one invocation and
-prints their ratios; ``--lockstep`` measures the lockstep real-time factor.
+processes) in real time (or ``--lockstep``) and reads every node's /diagnostics and its /proc
+CPU counters. Side by side, alternating ``--repeat`` times in one invocation:
+``--compare loop`` (executor vs drain loop), ``--compare nice`` (all nodes at one priority vs
+the pipeline's ``nice``), ``--against REV`` (this tree vs git revision REV).
 
     ./fwgp run bench.bench_pipeline --quick              # 10 s
-    ./fwgp run bench.bench_pipeline --compare --duration 30 --json out.json
+    ./fwgp run bench.bench_pipeline --lockstep --against HEAD~1 --repeat 3 --json out.json
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
+import subprocess
 import tempfile
 import time
 from collections import defaultdict
@@ -30,6 +33,21 @@ WARMUP = 3.0  # s: skip start-up (model files, discovery) in the figures
 TICKS = os.sysconf("SC_CLK_TCK")
 LOOP_NODES = ("wam_sim", "forward_model_learner", "ik_optimizer", "torque_controller",
               "trajectory_commander")
+REPO = Path(__file__).resolve().parent.parent
+
+
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    label: str
+    loop: str = "drain"
+    nice: bool = True  # the pipeline's per-node priorities
+    tree: Path = REPO  # source tree the nodes run from
+
+
+COMPARISONS = {
+    "loop": (Variant("executor", loop="executor"), Variant("drain")),
+    "nice": (Variant("equal", nice=False), Variant("nice")),
+}
 
 
 def cpu_seconds(pid: int) -> float:
@@ -37,14 +55,19 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / TICKS
 
 
-def run_variant(loop: str, duration: float, lockstep: bool, domain: int) -> dict[str, dict]:
+def run_variant(variant: Variant, duration: float, lockstep: bool, domain: int) -> dict:
     """Figures per node for one run of the pipeline."""
     with tempfile.TemporaryDirectory() as tmp:
-        overrides = {n: [f"loop:={loop}"] for n in LOOP_NODES}
+        overrides = {n: [f"loop:={variant.loop}"] for n in LOOP_NODES}
         overrides["mcap_recorder"] = [f"output:={Path(tmp) / 'bag'}"]
-        specs = load_pipeline("figure_eight", lockstep=lockstep, overrides=overrides)
+        specs = load_pipeline("figure_eight", config=variant.tree / "config" / "pipelines.yaml",
+                              lockstep=lockstep, overrides=overrides)
+        if not variant.nice:
+            specs = [dataclasses.replace(s, nice=0) for s in specs]
         env = {**os.environ, "ROS_DOMAIN_ID": str(domain),
                "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+        if variant.tree != REPO:
+            env["PYTHONPATH"] = str(variant.tree)
         windows: dict[str, list[dict[str, str]]] = defaultdict(list)
         context = rclpy.Context()
         rclpy.init(context=context, domain_id=domain,
@@ -83,6 +106,8 @@ def run_variant(loop: str, duration: float, lockstep: bool, domain: int) -> dict
 
 
 def summarize(windows: list[dict[str, str]], cpu: float) -> dict[str, float]:
+    """One node's figures over its 1-s diagnostics windows: rates and p50s are medians over
+    the windows, p99s and maxima the worst window's (the windows hold no raw samples)."""
     def values(key: str) -> np.ndarray:
         return np.array([float(w[key]) for w in windows if key in w] or [np.nan])
 
@@ -90,63 +115,99 @@ def summarize(windows: list[dict[str, str]], cpu: float) -> dict[str, float]:
     out = {
         "rate_hz": float(np.median(values("rate_hz"))),
         "period_p50_ms": float(np.median(values("period_p50_ms"))),
-        "period_p99_ms": float(np.median(values("period_p99_ms"))),
+        "period_p99_ms": float(np.max(values("period_p99_ms"))),
         "period_max_ms": float(np.max(values("period_max_ms"))),
         "miss_pct": float(100 * values("deadline_misses").sum() / max(ticks, 1)),
         "cpu_pct": 100 * cpu,
     }
-    for key in ("solve_p50_ms", "state_to_torque_p50_ms", "update_p50_us"):
-        if key in (windows[0] if windows else {}):
+    keys = set().union(*windows) if windows else set()
+    for key in sorted(keys):
+        if key.endswith(("_p50_ms", "_p50_us")) and not key.startswith("period"):
             out[key] = float(np.median(values(key)))
-    for key in ("solve_p99_ms", "state_to_torque_p99_ms", "state_to_torque_max_ms"):
-        if key in (windows[0] if windows else {}):
-            out[key] = float(np.max(values(key)) if key.endswith("max_ms")
-                             else np.median(values(key)))
-    if windows and "sequence_gaps" in windows[-1]:
+        elif key.endswith(("_p99_ms", "_max_ms")) and not key.startswith("period"):
+            out[key] = float(np.max(values(key)))
+    if "sequence_gaps" in keys:
         out["recorder_lost"] = float(windows[-1]["sequence_gaps"])
-    if windows and "real_time_factor" in windows[-1]:
+    if "real_time_factor" in keys:
         out["real_time_factor"] = float(np.median(values("real_time_factor")))
     return out
+
+
+MAIN_COLUMNS = ("rate_hz", "period_p50_ms", "period_p99_ms", "period_max_ms", "miss_pct",
+                "cpu_pct", "input_age_p50_ms", "input_age_p99_ms")
 
 
 def print_table(title: str, figures: dict[str, dict]) -> None:
     print(f"\n{title}")
     print(f"{'node':<22} {'Hz':>6} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'miss %':>7} "
-          f"{'CPU %':>6}  other")
+          f"{'CPU %':>6} {'age p50':>7} {'age p99':>7}  other")
     for name, f in figures.items():
-        other = "  ".join(f"{k}={v:.3g}" for k, v in f.items() if k not in (
-            "rate_hz", "period_p50_ms", "period_p99_ms", "period_max_ms", "miss_pct", "cpu_pct"))
+        other = "  ".join(f"{k}={v:.3g}" for k, v in f.items() if k not in MAIN_COLUMNS)
         print(f"{name:<22} {f['rate_hz']:6.1f} {f['period_p50_ms']:7.2f} {f['period_p99_ms']:7.2f}"
-              f" {f['period_max_ms']:7.1f} {f['miss_pct']:7.2f} {f['cpu_pct']:6.1f}  {other}")
+              f" {f['period_max_ms']:7.1f} {f['miss_pct']:7.2f} {f['cpu_pct']:6.1f}"
+              f" {f.get('input_age_p50_ms', np.nan):7.2f} {f.get('input_age_p99_ms', np.nan):7.2f}"
+              f"  {other}")
     total = sum(f["cpu_pct"] for f in figures.values())
     print(f"{'total CPU':<22} {total:.0f} % of one core ({total / 100:.2f} of 2 cores)")
+
+
+def total_cpu(figures: dict[str, dict]) -> float:
+    return sum(f["cpu_pct"] for f in figures.values()) / 100
+
+
+def print_ratios(base: Variant, new: Variant, runs: dict[str, list[dict]]) -> None:
+    """Ratios new / base, per repetition (each pair ran back to back)."""
+    print(f"\nratio {new.label} / {base.label}, per pair of runs")
+    for a, b in zip(runs[base.label], runs[new.label], strict=True):
+        parts = [f"total CPU {total_cpu(b) / total_cpu(a):.2f}"]
+        if "real_time_factor" in b.get("wam_sim", {}):
+            rtf_a, rtf_b = (f["wam_sim"]["real_time_factor"] for f in (a, b))
+            parts.append(f"RTF {rtf_a:.3f} → {rtf_b:.3f} ({rtf_b / rtf_a:.2f})")
+        parts.append("miss % " + " ".join(
+            f"{name.split('_')[0]} {a[name]['miss_pct']:.2f}→{b[name]['miss_pct']:.2f}"
+            for name in b if name in a and name in LOOP_NODES))
+        print("  " + "  ".join(parts))
+
+
+def checkout(rev: str, into: Path) -> Path:
+    """The tree of git revision ``rev`` under ``into`` (no worktree bookkeeping)."""
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", rev], check=True,
+                             capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    return into
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--quick", action="store_true", help="10 s")
-    parser.add_argument("--compare", action="store_true", help="executor vs drain loop")
+    parser.add_argument("--compare", choices=sorted(COMPARISONS))
+    parser.add_argument("--against", metavar="REV", help="this tree vs git revision REV")
+    parser.add_argument("--repeat", type=int, default=1, help="pairs of side-by-side runs")
     parser.add_argument("--lockstep", action="store_true")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     duration = 10.0 if args.quick else args.duration
-    variants = ("executor", "drain") if args.compare else ("drain",)
-    results = {}
-    for i, loop in enumerate(variants):
-        results[loop] = run_variant(loop, duration, args.lockstep, 210 + i)
-        print_table(f"loop: {loop}, {'lockstep' if args.lockstep else 'realtime'}, "
-                    f"{duration:g} s", results[loop])
-    if args.compare:
-        print("\nratio drain / executor")
-        for name in results["drain"]:
-            a, b = results["executor"].get(name), results["drain"][name]
-            if a:
-                print(f"{name:<22} rate {b['rate_hz'] / a['rate_hz']:.2f}  "
-                      f"CPU {b['cpu_pct'] / a['cpu_pct']:.2f}  "
-                      f"p99 {b['period_p99_ms'] / a['period_p99_ms']:.2f}")
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.against:
+            variants: tuple[Variant, ...] = (
+                Variant(args.against, tree=checkout(args.against, Path(tmp))), Variant("this"))
+        elif args.compare:
+            variants = COMPARISONS[args.compare]
+        else:
+            variants = (Variant("drain"),)
+        runs: dict[str, list[dict]] = {v.label: [] for v in variants}
+        mode = "lockstep" if args.lockstep else "realtime"
+        for repetition in range(args.repeat if len(variants) > 1 else 1):
+            for i, variant in enumerate(variants):
+                figures = run_variant(variant, duration, args.lockstep, 210 + i)
+                runs[variant.label].append(figures)
+                print_table(f"{variant.label}, {mode}, {duration:g} s, run {repetition + 1}",
+                            figures)
+    if len(variants) == 2:
+        print_ratios(*variants, runs)
     if args.json:
-        args.json.write_text(json.dumps(results, indent=2))
+        args.json.write_text(json.dumps(runs, indent=2))
     return 0
 
 

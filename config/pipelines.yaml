@@ -1,9 +1,12 @@
 # Named pipelines for `fwgp_bringup NAME`: which executables run, with which parameter file
-# (relative to this folder). Every node is its own OS process.
+# (relative to this folder). Every node is its own OS process. `nice` lowers the scheduling
+# priority of nodes off the control loop's critical path (simulator → IK → controller), so that
+# on two cores the loop gets a core when it needs one (bench/bench_pipeline.py --compare nice).
 figure_eight:
   params: figure_eight.yaml
   nodes: [wam_sim, forward_model_learner, ik_optimizer, torque_controller, trajectory_commander,
           mcap_recorder]
+  nice: {forward_model_learner: 10, mcap_recorder: 10, trajectory_commander: 5}
 sim_only:
   params: figure_eight.yaml
   nodes: [wam_sim]

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -36,6 +37,13 @@ def _die_with_parent() -> None:
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
+def _child_setup(nice: int) -> Callable[[], None]:
+    def setup() -> None:
+        _die_with_parent()
+        os.nice(nice)
+    return setup
+
+
 def signal_name(returncode: int) -> str:
     if returncode < 0:
         return f"killed by {signal.Signals(-returncode).name}"
@@ -46,6 +54,7 @@ def signal_name(returncode: int) -> str:
 class NodeSpec:
     executable: str
     arguments: list[str]
+    nice: int = 0  # scheduling priority: nodes off the control loop's critical path yield
 
     def argv(self) -> list[str]:
         return [sys.executable, "-m", EXECUTABLES[self.executable], *self.arguments]
@@ -74,6 +83,11 @@ def load_pipeline(
     unknown = [n for n in nodes if n not in EXECUTABLES]
     if unknown:
         raise BringupError(f"pipeline {name!r} names unknown executables {unknown}")
+    nice = entry.get("nice", {})
+    if not isinstance(nice, dict) or any(
+            n not in nodes or not isinstance(v, int) or isinstance(v, bool) or not 0 <= v <= 19
+            for n, v in nice.items()):
+        raise BringupError(f"pipeline {name!r}: 'nice' must map its nodes to integers 0…19")
     params = params_file or (config.parent / entry["params"] if "params" in entry else None)
     if params is not None and not params.is_file():
         raise BringupError(f"parameter file {params} does not exist")
@@ -88,7 +102,7 @@ def load_pipeline(
             args += ["-p", "mode:=lockstep"] if node == "wam_sim" else ["-p", "use_sim_time:=true"]
         for override in (overrides or {}).get(node, []):
             args += ["-p", override]
-        specs.append(NodeSpec(node, args))
+        specs.append(NodeSpec(node, args, nice.get(node, 0)))
     return specs
 
 
@@ -109,7 +123,7 @@ class Pipeline:
         for spec in self.specs:
             self.procs[spec.executable] = subprocess.Popen(
                 spec.argv(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                env=self.env, preexec_fn=_die_with_parent, bufsize=1,
+                env=self.env, preexec_fn=_child_setup(spec.nice), bufsize=1,
                 process_group=0,  # Ctrl-C reaches the bring-up only; it stops the nodes
             )
         for name, proc in self.procs.items():

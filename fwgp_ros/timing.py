@@ -44,7 +44,8 @@ class DeadlineClock:
 
 
 class LoopStats:
-    """Per-window loop figures for /diagnostics: rate, period jitter, deadline misses."""
+    """Per-window loop figures for /diagnostics: rate, period jitter, deadline misses, and the
+    age of the input each tick acted on."""
 
     def __init__(self, period: float, now: Callable[[], float] = time.monotonic) -> None:
         self.period = period
@@ -56,6 +57,7 @@ class LoopStats:
         self._last_tick: float | None = None
         self._intervals: list[float] = []
         self._work: list[float] = []
+        self._input_ages: list[float] = []
         self._ticks = 0
         self._misses = 0
 
@@ -74,6 +76,10 @@ class LoopStats:
         if now > deadline + self.period:
             self._misses += 1
 
+    def input_age(self, age: float) -> None:
+        """How old [s] the newest input was when a tick began (its stamp to the tick)."""
+        self._input_ages.append(age)
+
     def summary(self) -> dict[str, float]:
         """Figures of the window since the last call, then start a new window."""
         elapsed = max(self._now() - self._window_start, 1e-9)
@@ -91,6 +97,11 @@ class LoopStats:
             "ticks": float(self._ticks),
             "window_s": elapsed,
         }
+        if self._input_ages:
+            ages = 1e3 * np.asarray(self._input_ages)
+            figures |= {"input_age_p50_ms": float(np.percentile(ages, 50)),
+                        "input_age_p99_ms": float(np.percentile(ages, 99)),
+                        "input_age_max_ms": float(ages.max())}
         last = self._last_tick
         self._start_window()
         self._last_tick = last

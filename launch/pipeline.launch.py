@@ -26,8 +26,10 @@ def nodes(context: LaunchContext) -> list[Node]:
         extra = {}
         if lockstep:
             extra = {"mode": "lockstep"} if executable == "wam_sim" else {"use_sim_time": True}
+        nice = entry.get("nice", {}).get(executable, 0)
         launched.append(Node(package="fwgp_ros", executable=executable, namespace=namespace,
-                             parameters=[*params, extra], output="screen"))
+                             parameters=[*params, extra], output="screen",
+                             prefix=f"nice -n {nice}" if nice else None))
     return launched
 
 

@@ -98,7 +98,7 @@ class WamSimNode(PeriodicNode):
         self.command_time = -np.inf  # sim time of the last valid command
         self.loop_closed = False  # lockstep: time starts with the first command
         self.counts = {"commands_rejected": 0, "commands_clamped": 0, "hold_periods": 0}
-        self.epoch = 0.0  # stamp = epoch + sim time; realtime re-anchors it on the wall clock
+        self.wall_offset = 0.0  # time.time() − time.monotonic(): realtime stamps are the slots
 
         self.pub_joints = self.create_publisher(JointState, "joint_states", qos.STREAM_PUB)
         self.pub_measured = self.create_publisher(PointStamped, "task_space/measured",
@@ -135,6 +135,7 @@ class WamSimNode(PeriodicNode):
             tau = np.clip(tau, -limits, limits)
         self.command = tau
         self.command_time = self.sim.time
+        self.input_stamp = self.now()
         self.loop_closed = True
         self.trigger_timeout = self.p["lockstep_timeout"]
         self.trigger()
@@ -161,7 +162,7 @@ class WamSimNode(PeriodicNode):
         return self.command
 
     def publish_state(self) -> None:
-        stamp = to_stamp(self.epoch + self.sim.time)
+        stamp = to_stamp(self.sim.time if self.lockstep else self.wall_offset + self.slot)
         self.pub_joints.publish(joint_state(stamp, JOINT_NAMES, self.sim.positions,
                                             self.sim.velocities, self.sim.applied_torque))
         frame = self.p["frame_id"]
@@ -180,7 +181,7 @@ class WamSimNode(PeriodicNode):
 
     def on_start(self) -> None:
         if not self.lockstep:
-            self.epoch = time.time() - self.sim.time  # stamps follow the wall clock
+            self.wall_offset = time.time() - time.monotonic()
         self.sim_time_at_diag = self.sim.time
         if self.lockstep:
             self.publish_state()
@@ -190,9 +191,6 @@ class WamSimNode(PeriodicNode):
             self.get_logger().warning("lockstep: no effort command within lockstep_timeout; "
                                       "stepping every period (wall) until one comes")
             self.trigger_timeout = self.period  # a dead controller must not stall the world
-
-    def on_dropped_periods(self, total: int) -> None:
-        self.epoch = time.time() - self.sim.time  # skipped periods: re-anchor the stamps
 
     def tick(self) -> None:
         """Realtime: publish the state of now, then step to the next deadline (as a robot

@@ -45,8 +45,10 @@ def pipelines(tmp_path: Path) -> Path:
     path = tmp_path / "pipelines.yaml"
     path.write_text(
         f"pair:\n  params: {CONFIG_DIR / 'figure_eight.yaml'}\n"
-        "  nodes: [wam_sim, trajectory_commander]\n"
+        "  nodes: [wam_sim, trajectory_commander]\n  nice: {trajectory_commander: 7}\n"
         "typo:\n  nodes: [wam_sim, ik_optimiser]\n"
+        "stranger:\n  nodes: [wam_sim]\n  nice: {ik_optimizer: 5}\n"
+        "greedy:\n  nodes: [wam_sim]\n  nice: {wam_sim: -5}\n"
     )
     return path
 
@@ -58,6 +60,13 @@ def test_bad_pipelines_are_refused_before_anything_starts(pipelines: Path) -> No
         load_pipeline("typo", pipelines)
     with pytest.raises(BringupError, match="does not exist"):
         load_pipeline("pair", pipelines, params_file=Path("/nonexistent.yaml"))
+    for name in ("stranger", "greedy"):  # a node not in the pipeline; a raised priority
+        with pytest.raises(BringupError, match=f"pipeline '{name}': 'nice' must map its nodes"):
+            load_pipeline(name, pipelines)
+
+
+def niceness(pid: int) -> int:
+    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[16])
 
 
 def test_lockstep_sets_the_sim_mode_and_sim_time() -> None:
@@ -71,6 +80,8 @@ def test_a_dying_node_stops_the_pipeline_and_says_which(spawn, pipelines: Path) 
     assert wait_for(lambda: len(children(proc.pid)) == 2, 20)
     assert wait_for(lambda: "[wam_sim             ]" in proc.log.read_text(), 20)
     kids = children(proc.pid)
+    nice = {"sim_bridge" in Path(f"/proc/{k}/cmdline").read_text(): niceness(k) for k in kids}
+    assert nice == {True: niceness(proc.pid), False: niceness(proc.pid) + 7}
     sim = next(k for k in kids if "sim_bridge" in Path(f"/proc/{k}/cmdline").read_text())
     os.kill(sim, signal.SIGKILL)
     assert proc.wait(timeout=10) == 1

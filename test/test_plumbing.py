@@ -14,6 +14,7 @@ from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros.array_blocks import LayoutError, pack, unpack
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, to_stamp
 from fwgp_ros.ros.model_msg import msg_to_model
+from fwgp_ros.timing import LoopStats
 
 
 def test_pairs_form_by_equal_stamps_whatever_the_arrival_order() -> None:
@@ -108,3 +109,21 @@ def test_a_huge_max_size_does_not_allocate_it() -> None:
     state = SparseOnlineGP(7, 3).state()
     state["max_size"] = np.array(10_000_000)
     assert msg_to_model(pack(state), 7, 3)[0].max_size == 10_000_000
+
+
+def test_loop_stats_count_misses_and_report_input_age_only_when_there_is_one() -> None:
+    clock = [0.0]
+    stats = LoopStats(0.002, now=lambda: clock[0])
+    assert "input_age_p50_ms" not in stats.summary()  # a node without a stamped input
+    for k, late in enumerate([0.0, 0.0, 0.003, 0.0]):  # the third tick ends past its slot
+        slot = 0.002 * k
+        clock[0] = slot
+        started = stats.tick_started()
+        stats.input_age(0.001 * (k + 1))
+        clock[0] = slot + 0.0005 + late
+        stats.tick_finished(started, slot)
+    figures = stats.summary()
+    assert figures["ticks"] == 4 and figures["deadline_misses"] == 1
+    assert figures["period_p50_ms"] == pytest.approx(2.0)
+    assert figures["input_age_p50_ms"] == pytest.approx(2.5)
+    assert figures["input_age_max_ms"] == pytest.approx(4.0)

@@ -95,6 +95,7 @@ class TorqueControllerNode(PeriodicNode):
         if self.state_stamp is not None and stamp <= self.state_stamp:
             return  # an old or repeated state carries nothing new
         self.q, self.qd, self.state_stamp = q, qd, stamp
+        self.input_stamp = stamp
         self.state_received = self.now()
         commanded = self.reference.stamp is not None and self.reference.stamp >= stamp
         if commanded or self.command_stale(self.state_received):

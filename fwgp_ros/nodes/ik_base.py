@@ -143,6 +143,7 @@ class IkNode(PeriodicNode):
         if stamp <= self.state_stamp:
             return
         self.q, self.state_stamp = q, stamp
+        self.input_stamp = stamp
         self.state_received = self.now()
         self.on_joint_state(msg, stamp, q)
         self.maybe_trigger()

@@ -116,7 +116,8 @@ class ForwardModelLearnerNode(PeriodicNode):
     def keep(self, pair: tuple[Any, ...] | None) -> None:
         if pair is not None:
             (sec, nanosec), theta, x = pair
-            self.pending.append((sec + 1e-9 * nanosec, theta, x))
+            self.input_stamp = sec + 1e-9 * nanosec
+            self.pending.append((self.input_stamp, theta, x))
             self.trigger()
 
     def tick(self) -> None:

@@ -90,6 +90,8 @@ class PeriodicNode(LoopingNode):
         self.stats = LoopStats(self.period)
         self.counts: dict[str, int] = {}  # the node's event counters, for its diagnostics
         self.trigger_timeouts = 0
+        self.input_stamp: float | None = None  # node clock [s] of the newest driving input
+        self.slot = 0.0  # time.monotonic() [s] of the current tick's slot (realtime: deadline)
         self._triggered = False
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
 
@@ -102,9 +104,6 @@ class PeriodicNode(LoopingNode):
 
     def on_trigger_timeout(self) -> None:
         """Lockstep: a wait for the trigger has just given up."""
-
-    def on_dropped_periods(self, total: int) -> None:
-        """Realtime: the loop fell so far behind that ``total`` periods have been skipped."""
 
     def node_diagnostics(
         self, loop: dict[str, float]
@@ -174,10 +173,11 @@ class PeriodicNode(LoopingNode):
                 self._wait_for_deadline(executor, clock, stop)
                 slot = clock.deadline
                 clock.advance()
-                if clock.dropped_periods != dropped:
-                    dropped = clock.dropped_periods
-                    self.on_dropped_periods(dropped)
+                dropped = clock.dropped_periods
+            self.slot = slot
             started = self.stats.tick_started()
+            if self.input_stamp is not None and not self.lockstep:  # sim time stands still
+                self.stats.input_age(self.now() - self.input_stamp)
             self.tick()
             self.stats.tick_finished(started, slot)
             self._maybe_publish_diagnostics(dropped)
