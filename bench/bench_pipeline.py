@@ -29,7 +29,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from fwgp_ros.bringup import Pipeline, load_pipeline
 
-WARMUP = 3.0  # s: skip start-up (model files, discovery) in the figures
+WARMUP = 5.0  # s: skip start-up (model files, discovery, lockstep: the loop closing)
 TICKS = os.sysconf("SC_CLK_TCK")
 LOOP_NODES = ("wam_sim", "forward_model_learner", "ik_optimizer", "torque_controller",
               "trajectory_commander")
@@ -42,11 +42,20 @@ class Variant:
     loop: str = "drain"
     nice: bool = True  # the pipeline's per-node priorities
     tree: Path = REPO  # source tree the nodes run from
+    env: tuple[tuple[str, str], ...] = ()  # extra environment of every node
+    params: tuple[tuple[str, str], ...] = ()  # (node, "name:=value") overrides
 
 
 COMPARISONS = {
     "loop": (Variant("executor", loop="executor"), Variant("drain")),
     "nice": (Variant("equal", nice=False), Variant("nice")),
+    "publication": (Variant("synchronous"), Variant(
+        "asynchronous", env=(("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS"),))),
+    "transport": (Variant("shm"), Variant("udp", env=(("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4"),))),
+    "pipelining": (Variant("sequential", params=(("ik_optimizer", "lockstep_desired_lead:=0.0"),)),
+                   Variant("pipelined")),
+    "clock": (Variant("clock_500Hz", params=(("wam_sim", "clock_period:=0.0"),)),
+              Variant("clock_100Hz")),
 }
 
 
@@ -60,12 +69,14 @@ def run_variant(variant: Variant, duration: float, lockstep: bool, domain: int) 
     with tempfile.TemporaryDirectory() as tmp:
         overrides = {n: [f"loop:={variant.loop}"] for n in LOOP_NODES}
         overrides["mcap_recorder"] = [f"output:={Path(tmp) / 'bag'}"]
+        for node, override in variant.params:
+            overrides[node].append(override)
         specs = load_pipeline("figure_eight", config=variant.tree / "config" / "pipelines.yaml",
                               lockstep=lockstep, overrides=overrides)
         if not variant.nice:
             specs = [dataclasses.replace(s, nice=0) for s in specs]
         env = {**os.environ, "ROS_DOMAIN_ID": str(domain),
-               "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+               "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **dict(variant.env)}
         if variant.tree != REPO:
             env["PYTHONPATH"] = str(variant.tree)
         windows: dict[str, list[dict[str, str]]] = defaultdict(list)

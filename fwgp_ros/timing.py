@@ -109,6 +109,7 @@ class LoopStats:
 
 
 RESTART_JUMP = 1.0  # s
+STAMP_TOLERANCE = 1e-6  # s: stamps this close are the same instant (float sums of periods)
 
 
 def restarted(stamp: float, newest: float) -> bool:

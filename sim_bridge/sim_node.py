@@ -66,6 +66,9 @@ PARAMS = (
     Param("initial_positions", THETA_REST.tolist(), "posture [rad] at start and on ~/reset",
           (length(7), all_finite)),
     Param("frame_id", "wam_base", "frame of the task-space points", ()),
+    Param("clock_period", 0.01, "lockstep: s of sim time between /clock messages (the nodes "
+          "step on their inputs' stamps; /clock only sets their clocks, as rosbag2's player does "
+          "at 40 Hz); 0: every period", (non_negative,)),
 )
 
 
@@ -99,6 +102,7 @@ class WamSimNode(PeriodicNode):
         self.loop_closed = False  # lockstep: time starts with the first command
         self.counts = {"commands_rejected": 0, "commands_clamped": 0, "hold_periods": 0}
         self.wall_offset = 0.0  # time.time() − time.monotonic(): realtime stamps are the slots
+        self.clock_due = -np.inf  # lockstep: sim time of the next /clock
 
         self.pub_joints = self.create_publisher(JointState, "joint_states", qos.STREAM_PUB)
         self.pub_measured = self.create_publisher(PointStamped, "task_space/measured",
@@ -176,8 +180,9 @@ class WamSimNode(PeriodicNode):
         if noise > 0:
             measured = measured + self.rng.normal(0.0, noise, 3)
         self.pub_measured.publish(point_stamped(stamp, frame, measured))
-        if self.pub_clock is not None:
+        if self.pub_clock is not None and self.sim.time >= self.clock_due - 1e-9:
             self.pub_clock.publish(Clock(clock=stamp))
+            self.clock_due = self.sim.time + self.p["clock_period"]
 
     def on_start(self) -> None:
         if not self.lockstep:

@@ -3,9 +3,9 @@
 Each period runs the same core objects as the nodes, in the order a lockstep pipeline runs
 them: the IK method observes the state's (θ, θ̇, x) sample, the commander gives x_d one
 period ahead (the commander node's ``lookahead``), the method returns the joint target for
-it, the controller turns the target stream into a torque at the state's stamp and the
-simulator steps. No middleware, no wall clock: a run depends only on its configuration and
-seed.
+it, the controller turns the targets stamped up to the state's stamp (so the one solved a
+period before, for now) into a torque, the simulator steps. No middleware, no wall clock:
+a run depends only on its configuration and seed.
 """
 
 from __future__ import annotations
@@ -114,10 +114,13 @@ class ClosedLoop:
             tic = time.perf_counter()
             target = self.method.step(x_d, q, t_d)
             rows["ik_seconds"][k] = time.perf_counter() - tic
-            self.reference.add(t_d, target)
-            q_des, qd_des, qdd_des = self.reference.at(t)
-            np.clip(q_des, JOINT_LOWER, JOINT_UPPER, out=q_des)
+            if self.reference.stamp is None:  # the first target is for the next state
+                q_des, qd_des, qdd_des = q, np.zeros(7), np.zeros(7)
+            else:
+                q_des, qd_des, qdd_des = self.reference.at(t)
+                np.clip(q_des, JOINT_LOWER, JOINT_UPPER, out=q_des)
             tau, _ = self.law.torque(q, qd, q_des, qd_des, qdd_des)
+            self.reference.add(t_d, target)
             for key, value in (("t", t), ("desired", x_d), ("actual", actual),
                                ("end_effector", self.sim.tool_position()),
                                ("measured", measured), ("q", q), ("qd", qd),

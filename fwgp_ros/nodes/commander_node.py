@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
-from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from fwgp_ros import builders
@@ -83,22 +82,19 @@ class TrajectoryCommanderNode(PeriodicNode):
                                                  qos.STREAM_PUB)
         self.pub_status = self.create_publisher(String, "trajectory/status", qos.LATCHED)
         self.subscribe(String, "trajectory/command", self.on_command, qos.COMMAND)
-        if p["start_at_measured"]:
+        self.state_stamp: Time | None = None
+        if self.lockstep:
+            self.subscribe(PointStamped, "task_space/measured", self.on_measured,
+                           qos.TRIGGER_SUB)
+        elif p["start_at_measured"]:  # once: the executor serves it, then it goes
             self._measured_sub = self.create_subscription(
                 PointStamped, "task_space/measured", self.on_measured, qos.STREAM_SUB)
-        else:
+        if not p["start_at_measured"]:
             self.start(np.array(p["start_point"]))
-        self.clock_stamp: Time | None = None
-        if self.lockstep:
-            self.create_subscription(Clock, "/clock", self.on_clock, qos.TRIGGER_SUB)
-
-    def on_clock(self, msg: Clock) -> None:
-        self.clock_stamp = msg.clock  # tick for exactly this instant of sim time
-        self.trigger()
 
     def stamp(self) -> Time:
-        if self.lockstep and self.clock_stamp is not None:
-            return self.clock_stamp
+        if self.lockstep and self.state_stamp is not None:
+            return self.state_stamp
         return self.get_clock().now().to_msg()
 
     def start(self, point: np.ndarray) -> None:
@@ -108,11 +104,18 @@ class TrajectoryCommanderNode(PeriodicNode):
             self.apply(self.initial_command)
 
     def on_measured(self, msg: PointStamped) -> None:
+        """Realtime: the start point. Lockstep also: the tick for each simulated state, for
+        exactly its instant of sim time (a repeated one too: before time starts the simulator
+        repeats its first state for nodes that missed it, and the IK may have missed ours)."""
         point = np.array([msg.point.x, msg.point.y, msg.point.z])
-        if self.core is None and np.all(np.isfinite(point)):
-            self.destroy_subscription(self._measured_sub)
+        if self.core is None and np.all(np.isfinite(point)):  # only if start_at_measured
+            if not self.lockstep:
+                self.destroy_subscription(self._measured_sub)
             self.get_logger().info(f"starting at the measured point {np.round(point, 4)}")
             self.start(point)
+        if self.lockstep:
+            self.state_stamp = msg.header.stamp
+            self.trigger()
 
     def on_command(self, msg: String) -> None:
         if self.core is None:

@@ -4,6 +4,11 @@ publishing ``effort_controller/commands``.
 Watchdog: a ``joint_command`` older than ``command_timeout`` means hold the current posture;
 a ``joint_states`` older than ``state_timeout`` means stop commanding (the simulator's or the
 robot's own command timeout then holds the arm). Both are logged and counted.
+
+Lockstep: the torque for the state stamped t uses the targets stamped ≤ t — the IK's target
+for t was solved from the state before (the commander looks one period ahead), so the IK
+solves for the next state while this one is controlled and simulated, and a target that
+arrives early waits for its state: which targets a torque used never depends on timing.
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from fwgp_ros.ros.params import (
 )
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
-from fwgp_ros.timing import restarted
+from fwgp_ros.timing import RESTART_JUMP, STAMP_TOLERANCE, restarted
 from sim_bridge.mjcf import TORQUE_LIMITS
 from sim_bridge.wam import model_path
 
@@ -68,6 +73,7 @@ class TorqueControllerNode(PeriodicNode):
         self.commanded_stamp: float | None = None
         self.hold_posture: np.ndarray | None = None
         self.last_torque: Float64MultiArray | None = None
+        self.early: list[tuple[float, np.ndarray]] = []  # lockstep: targets for a later state
         self.latencies: list[float] = []  # state stamp → its torque published [s]
         self.counts = {"holds": 0, "state_stale_periods": 0, "saturated_periods": 0,
                        "bad_states": 0, "bad_commands": 0, "limited_commands": 0,
@@ -92,14 +98,16 @@ class TorqueControllerNode(PeriodicNode):
         if self.state_stamp is not None and restarted(stamp, self.state_stamp):
             self.stamps_restarted("joint_states", stamp, self.state_stamp)
             self.state_stamp = self.commanded_stamp = None
+            self.early = []
         if self.state_stamp is not None and stamp <= self.state_stamp:
             return  # an old or repeated state carries nothing new
         self.q, self.qd, self.state_stamp = q, qd, stamp
         self.input_stamp = stamp
         self.state_received = self.now()
-        commanded = self.reference.stamp is not None and self.reference.stamp >= stamp
-        if commanded or self.command_stale(self.state_received):
-            self.trigger()  # lockstep: nothing to wait for while holding
+        while self.early and self.early[0][0] <= stamp + STAMP_TOLERANCE:
+            self.accept(*self.early.pop(0))
+        if self.commanded() or self.command_stale(self.state_received) or self.early:
+            self.trigger()  # lockstep: nothing (more) to wait for
 
     def on_command(self, msg: JointState) -> None:
         try:
@@ -108,11 +116,31 @@ class TorqueControllerNode(PeriodicNode):
             self.reject("bad_commands", "joint_command", exc)
             return
         stamp = from_stamp(msg.header.stamp)
-        target = self.guard(stamp, target)
-        if self.reference.add(stamp, target):
-            self.command_received = self.now()
-            if self.state_stamp is not None and stamp >= self.state_stamp:
-                self.trigger()
+        if self.lockstep and self.is_early(stamp):
+            if not self.early or stamp > self.early[-1][0]:
+                self.early.append((stamp, target))
+                self.command_received = self.now()
+            self.trigger()  # the IK is past this state: no target for it will come
+        elif self.accept(stamp, target) and self.commanded():
+            self.trigger()
+
+    def is_early(self, stamp: float) -> bool:
+        """For a later state, and not so far ahead that it is bogus (then it restarts the
+        reference like any jump)."""
+        return (self.state_stamp is not None
+                and STAMP_TOLERANCE < stamp - self.state_stamp <= RESTART_JUMP)
+
+    def accept(self, stamp: float, target: np.ndarray) -> bool:
+        """Add a (guarded) target to the reference; False if it was not newer."""
+        if not self.reference.add(stamp, self.guard(stamp, target)):
+            return False
+        self.command_received = self.now()
+        return True
+
+    def commanded(self) -> bool:
+        """The reference has a target for the latest state (or later)."""
+        return (self.state_stamp is not None and self.reference.stamp is not None
+                and self.reference.stamp >= self.state_stamp - STAMP_TOLERANCE)
 
     def guard(self, stamp: float, target: np.ndarray) -> np.ndarray:
         """Clip a target into the joint limits and limit its step to the joint speed limits:
@@ -147,7 +175,10 @@ class TorqueControllerNode(PeriodicNode):
             self.get_logger().info("lockstep: waiting for the first joint_command",
                                    throttle_duration_sec=5.0)
             return  # the simulator's time starts only when the whole loop is up
-        if self.command_stale(now):
+        if self.reference.stamp is None and not self.command_stale(now):
+            zero = np.zeros(7)  # lockstep start: the first target is for the next state
+            q_des, qd_des, qdd_des = self.q, zero, zero
+        elif self.command_stale(now):
             if self.hold_posture is None:
                 self.hold_posture = self.q.copy()
                 self.counts["holds"] += 1

@@ -3,6 +3,12 @@ drop-ins for one another: ``joint_states`` and ``task_space/desired`` in, ``join
 (θ_d in ``wam_j1``…``wam_j7`` order, stamped with the desired point it serves), the lockstep
 trigger, holding while the method cannot act, and the diagnostics of all that.
 
+Lockstep: the target solved at the state stamped t is for the desired point of t +
+``lockstep_desired_lead`` (one period, the commander's lookahead), and the controller applies
+it at the next state, so the IK solves while this state is controlled and simulated. Which
+desired point, model and state a solve uses is fixed by stamps alone: every state is solved,
+in order, and the desired point is the newest stamped ≤ t + lead, waited for.
+
 A subclass adapts one IK core: :meth:`IkNode.solve` (the target for the latest desired
 point), :meth:`IkNode.hold`, and optionally :meth:`IkNode.can_act`, extra inputs
 (:meth:`IkNode.on_joint_state`, :meth:`IkNode.inputs_ready`) and its own figures.
@@ -11,6 +17,7 @@ point), :meth:`IkNode.hold`, and optionally :meth:`IkNode.can_act`, extra inputs
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
@@ -39,9 +46,10 @@ from fwgp_ros.ros.params import (
     positive,
 )
 from fwgp_ros.ros.periodic import PeriodicNode
-from fwgp_ros.timing import restarted
+from fwgp_ros.timing import STAMP_TOLERANCE, restarted
 
 FloatArray = NDArray[np.float64]
+RECENT_DESIRED = 64  # lockstep: desired points kept to pick the one for a state from
 
 SHARED_PARAMS = (
     Param("theta_rest", THETA_REST.tolist(), "rest posture [rad]", (length(7), all_finite)),
@@ -56,6 +64,9 @@ SHARED_PARAMS = (
           (positive,)),
     Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the desired point of a state",
           (positive,)),
+    Param("lockstep_desired_lead", 0.002, "lockstep: s after a state's stamp of the desired "
+          "point solved for (one period: the target is for the next state, solved while this one "
+          "is simulated; 0: the loop waits for the IK every period)", (non_negative,)),
 )
 
 
@@ -81,8 +92,10 @@ class IkNode(PeriodicNode):
         self.desired: FloatArray | None = None
         self.desired_stamp = -np.inf
         self.desired_received = -np.inf
+        self.lead = p["lockstep_desired_lead"]
+        self.recent_desired: deque[tuple[float, FloatArray]] = deque(maxlen=RECENT_DESIRED)
+        self.queued_states: deque[tuple[JointState, float, FloatArray]] = deque()
         self.solved_stamp = -np.inf
-        self.used_desired = -np.inf
         self.solve_times: list[float] = []
         self.synced = False  # lockstep: a tick has had all its inputs (then waits may time out)
         self.last_command: JointState | None = None
@@ -140,8 +153,16 @@ class IkNode(PeriodicNode):
         if restarted(stamp, self.state_stamp):
             self.stamps_restarted("joint_states", stamp, self.state_stamp)
             self.state_stamp = self.solved_stamp = -np.inf
-        if stamp <= self.state_stamp:
+            self.queued_states.clear()
+        newest = self.queued_states[-1][1] if self.queued_states else self.state_stamp
+        if stamp <= newest:
             return
+        if self.lockstep and self.state_stamp > self.solved_stamp:
+            self.queued_states.append((msg, stamp, q))  # solved after the current one
+            return
+        self.take_state(msg, stamp, q)
+
+    def take_state(self, msg: JointState, stamp: float, q: FloatArray) -> None:
         self.q, self.state_stamp = q, stamp
         self.input_stamp = stamp
         self.state_received = self.now()
@@ -156,10 +177,12 @@ class IkNode(PeriodicNode):
         stamp = from_stamp(msg.header.stamp)
         if restarted(stamp, self.desired_stamp):
             self.stamps_restarted("task_space/desired", stamp, self.desired_stamp)
-            self.desired_stamp = self.used_desired = -np.inf
+            self.desired_stamp = -np.inf
+            self.recent_desired.clear()
         if stamp <= self.desired_stamp:
             return
         self.desired, self.desired_stamp = x, stamp
+        self.recent_desired.append((stamp, x))
         self.desired_received = self.now()
         self.wait_for_desired = True
         self.maybe_trigger()
@@ -169,11 +192,20 @@ class IkNode(PeriodicNode):
             self.trigger()
 
     def ready(self) -> bool:
-        """Lockstep: a state not solved from yet, and a desired point not used yet, for then
-        or later (with the commander's lookahead: the next period)."""
-        desired = self.desired_stamp > self.used_desired and self.desired_stamp >= self.state_stamp
+        """Lockstep: a state not solved from yet, and its desired point (stamped t + lead)."""
+        desired = self.desired_stamp >= self.state_stamp + self.lead - STAMP_TOLERANCE
         return (self.state_stamp > self.solved_stamp and (desired or not self.wait_for_desired)
                 and self.inputs_ready())
+
+    def desired_for_state(self) -> tuple[FloatArray | None, float]:
+        """The desired point to solve for: the latest (realtime), or the newest stamped at or
+        before the state's stamp + lead (lockstep)."""
+        if self.lockstep:
+            due = self.state_stamp + self.lead + STAMP_TOLERANCE
+            for stamp, x in reversed(self.recent_desired):
+                if stamp <= due:
+                    return x, stamp
+        return self.desired, self.desired_stamp
 
     # loop -------------------------------------------------------------------------------
     def desired_stale(self) -> bool:
@@ -195,7 +227,8 @@ class IkNode(PeriodicNode):
                     self.get_logger().info("lockstep: waiting for every input before time "
                                            "starts", throttle_duration_sec=5.0)
                     return  # the simulator's time starts only when the whole loop is up
-                if self.desired_stamp < self.state_stamp and self.wait_for_desired:
+                if (self.desired_stamp < self.state_stamp + self.lead - STAMP_TOLERANCE
+                        and self.wait_for_desired):
                     self.wait_for_desired = False  # a dead commander must not stall the loop
                     self.get_logger().warning("lockstep: no desired point within "
                                               "lockstep_timeout; not waiting for one until it "
@@ -203,19 +236,22 @@ class IkNode(PeriodicNode):
                 self.on_wait_expired()
             self.synced = True
             self.on_lockstep_step()
-        if self.desired is None or self.desired_stale() or not self.can_act():
+        desired, desired_stamp = self.desired_for_state()
+        if desired is None or self.desired_stale() or not self.can_act():
             self.counts["hold_ticks"] += 1
             target = self.hold(self.q)
-            stamp = max(self.state_stamp, self.desired_stamp)
         else:
             started = time.perf_counter()
-            target = self.solve(self.desired, self.desired_stamp, self.q)
+            target = self.solve(desired, desired_stamp, self.q)
             self.solve_times.append(time.perf_counter() - started)
             self.counts["solves"] += 1
-            stamp = max(self.desired_stamp, self.state_stamp)  # never older than the state
+        # never older than the state; in lockstep for the next one, even while holding
+        stamp = max(desired_stamp, self.state_stamp + (self.lead if self.lockstep else 0.0))
         self.last_command = joint_state(to_stamp(stamp), JOINT_NAMES, target)
         self.pub.publish(self.last_command)
-        self.solved_stamp, self.used_desired = self.state_stamp, self.desired_stamp
+        self.solved_stamp = self.state_stamp
+        if self.queued_states:
+            self.take_state(*self.queued_states.popleft())
 
     def node_diagnostics(
         self, loop: dict[str, float]
