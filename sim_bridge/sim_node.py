@@ -128,14 +128,13 @@ class WamSimNode(PeriodicNode):
             self.counts["commands_rejected"] += 1
             problem = (f"{tau.size} values, expected 7" if tau.shape != (7,)
                        else "NaN or Inf values")
-            self.get_logger().error(f"rejected effort command: {problem}; keeping the last "
-                                    "valid command", throttle_duration_sec=1.0)
+            self.throttled("error", f"rejected effort command: {problem}; keeping the last "
+                           "valid command", key="commands_rejected")
             return
         limits = self.sim.torque_limits
         if np.any(np.abs(tau) > limits):
             self.counts["commands_clamped"] += 1
-            self.get_logger().warn("effort command above the torque limits: clamped",
-                                   throttle_duration_sec=1.0)
+            self.throttled("warning", "effort command above the torque limits: clamped")
             tau = np.clip(tau, -limits, limits)
         self.command = tau
         self.command_time = self.sim.time
@@ -205,9 +204,8 @@ class WamSimNode(PeriodicNode):
         if not self.lockstep:
             self.publish_state()
         elif not self.loop_closed:
-            self.get_logger().info("lockstep: waiting for the first effort command before time "
-                                   "starts; publishing the initial state again",
-                                   throttle_duration_sec=5.0)
+            self.throttled("info", "lockstep: waiting for the first effort command before time "
+                           "starts; publishing the initial state again", period=5.0)
             self.publish_state()  # for the nodes that joined after it was first sent
             return
         self.sim.step(self.torque())

@@ -154,8 +154,8 @@ class TorqueControllerNode(PeriodicNode):
             limited = start + np.clip(limited - start, -step, step)
         if not np.array_equal(limited, target):
             self.counts["limited_commands"] += 1
-            self.get_logger().warn("joint_command beyond the joint limits or speed limits: "
-                                   "limited", throttle_duration_sec=1.0)
+            self.throttled("warning", "joint_command beyond the joint limits or speed limits: "
+                           "limited")
         return limited
 
     def command_stale(self, now: float) -> bool:
@@ -166,14 +166,12 @@ class TorqueControllerNode(PeriodicNode):
         if self.state_stamp is None or now - self.state_received > self.p["state_timeout"]:
             if self.state_stamp is not None:
                 self.counts["state_stale_periods"] += 1
-                self.get_logger().warn("joint_states stale: not commanding",
-                                       throttle_duration_sec=1.0)
+                self.throttled("warning", "joint_states stale: not commanding")
             return
         if self.lockstep and self.commanded_stamp == self.state_stamp:
             return  # one command per state, or the simulator would step on a stale one
         if self.lockstep and not np.isfinite(self.command_received):
-            self.get_logger().info("lockstep: waiting for the first joint_command",
-                                   throttle_duration_sec=5.0)
+            self.throttled("info", "lockstep: waiting for the first joint_command", period=5.0)
             return  # the simulator's time starts only when the whole loop is up
         if self.reference.stamp is None and not self.command_stale(now):
             zero = np.zeros(7)  # lockstep start: the first target is for the next state

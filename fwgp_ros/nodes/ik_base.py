@@ -216,16 +216,15 @@ class IkNode(PeriodicNode):
             return
         if not self.lockstep and self.now() - self.state_received > self.p["state_timeout"]:
             self.counts["state_stale_ticks"] += 1
-            self.get_logger().warn("joint_states stale: target held, not published",
-                                   throttle_duration_sec=1.0)
+            self.throttled("warning", "joint_states stale: target held, not published")
             return
         if self.lockstep:
             if self.solved_stamp == self.state_stamp:
                 return
             if not self.ready():
                 if not self.synced:
-                    self.get_logger().info("lockstep: waiting for every input before time "
-                                           "starts", throttle_duration_sec=5.0)
+                    self.throttled("info", "lockstep: waiting for every input before time starts",
+                                   period=5.0)
                     return  # the simulator's time starts only when the whole loop is up
                 if (self.desired_stamp < self.state_stamp + self.lead - STAMP_TOLERANCE
                         and self.wait_for_desired):

@@ -127,7 +127,7 @@ class ForwardModelLearnerNode(PeriodicNode):
                 self.gp.update(theta, x)
             except ValueError as exc:
                 self.counts["rejected_updates"] += 1
-                self.get_logger().error(f"update rejected: {exc}", throttle_duration_sec=1.0)
+                self.throttled("error", f"update rejected: {exc}", key="rejected_updates")
                 continue
             self.update_times.append(time.perf_counter() - started)
             self.counts["updates"] += 1
@@ -143,8 +143,8 @@ class ForwardModelLearnerNode(PeriodicNode):
             except OSError as exc:
                 self.saved_at = time.monotonic()  # retry after another period, not every tick
                 self.counts["failed_saves"] += 1
-                self.get_logger().error(f"autosave to {self.model_file} failed: {exc}",
-                                        throttle_duration_sec=10.0)
+                self.throttled("error", f"autosave to {self.model_file} failed: {exc}",
+                               period=10.0, key="failed_saves")
 
     def publish_model(self) -> None:
         self.pub.publish(model_to_msg(self.gp, self.sample_stamp))

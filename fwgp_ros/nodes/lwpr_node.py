@@ -84,8 +84,7 @@ class LwprIkNode(IkNode):
             qd = self.decoder.decode(msg, "velocity")
         except ValueError as exc:
             self.counts["bad_states"] += 1
-            self.get_logger().error(f"joint_states not learned from: {exc}",
-                                    throttle_duration_sec=1.0)
+            self.throttled("error", f"joint_states not learned from: {exc}", key="not_learned")
             return
         self.learn(self.pairer.add_joints(stamp_key(msg), np.concatenate((q, qd))))
 
