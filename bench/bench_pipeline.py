@@ -77,7 +77,7 @@ def run_variant(variant: Variant, duration: float, lockstep: bool, domain: int) 
             specs = [dataclasses.replace(s, nice=0) for s in specs]
         env = {**os.environ, "ROS_DOMAIN_ID": str(domain),
                "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **dict(variant.env)}
-        if variant.tree != REPO:
+        if variant.tree != REPO:  # python -m imports from its cwd first, then PYTHONPATH
             env["PYTHONPATH"] = str(variant.tree)
         windows: dict[str, list[dict[str, str]]] = defaultdict(list)
         context = rclpy.Context()
@@ -95,7 +95,8 @@ def run_variant(variant: Variant, duration: float, lockstep: bool, domain: int) 
         node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        with open(os.devnull, "w") as sink, Pipeline(specs, env=env, out=sink) as pipeline:
+        with (open(os.devnull, "w") as sink,
+              Pipeline(specs, env=env, out=sink, cwd=variant.tree) as pipeline):
             end = time.monotonic() + WARMUP
             while time.monotonic() < end:
                 executor.spin_once(timeout_sec=0.05)

@@ -1,7 +1,8 @@
 # Named pipelines for `fwgp_bringup NAME`: which executables run, with which parameter file
 # (relative to this folder). Every node is its own OS process. `nice` lowers the scheduling
-# priority of nodes off the control loop's critical path (simulator → IK → controller), so that
-# on two cores the loop gets a core when it needs one (bench/bench_pipeline.py --compare nice).
+# priority of the nodes the simulator never waits for (learner, recorder; the commander only
+# feeds the IK, a period ahead), so that on two cores the simulator, IK and controller get a
+# core when they need one (bench/bench_pipeline.py --compare nice).
 figure_eight:
   params: figure_eight.yaml
   nodes: [wam_sim, forward_model_learner, ik_optimizer, torque_controller, trajectory_commander,

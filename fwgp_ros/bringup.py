@@ -113,6 +113,7 @@ class Pipeline:
     specs: list[NodeSpec]
     env: dict[str, str] | None = None
     out: IO[str] = sys.stdout
+    cwd: Path | None = None  # where the nodes run (``python -m`` imports from there first)
     procs: dict[str, subprocess.Popen[str]] = field(default_factory=dict)
     _threads: list[threading.Thread] = field(default_factory=list)
 
@@ -123,7 +124,7 @@ class Pipeline:
         for spec in self.specs:
             self.procs[spec.executable] = subprocess.Popen(
                 spec.argv(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                env=self.env, preexec_fn=_child_setup(spec.nice), bufsize=1,
+                env=self.env, cwd=self.cwd, preexec_fn=_child_setup(spec.nice), bufsize=1,
                 process_group=0,  # Ctrl-C reaches the bring-up only; it stops the nodes
             )
         for name, proc in self.procs.items():

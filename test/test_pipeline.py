@@ -175,3 +175,5 @@ def test_realtime_pipeline_runs_every_node_for_10_s(probe, ros_env, tmp_path: Pa
     for name in names:
         assert len(seen[name]) >= 3, f"{name} published {len(seen[name])} diagnostics"
         assert float(seen[name][-1].get("ticks", seen[name][-1].get("messages", 0))) > 0
+    for name in ("wam_sim", "forward_model_learner", "ik_optimizer", "torque_controller"):
+        assert "input_age_p50_ms" in seen[name][-1], f"{name} does not report its input's age"

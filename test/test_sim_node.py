@@ -75,9 +75,8 @@ def test_lockstep_sim_streams_rejects_bad_commands_and_stops_on_sigterm(probe, s
     for stream in (measured, ee, ball):
         assert {m.header.frame_id for m in stream} == {"wam_base"}
     clock_times = np.array([from_stamp(c.clock) for c in clocks])
-    assert np.all(np.diff(clock_times) > 0)
-    published = np.round(stamps[stamps <= clock_times[-1]], 6)
-    assert set(published) <= set(np.round(clock_times, 6)) | {0.0}  # /clock = state stamps
+    assert set(np.round(clock_times, 6)) <= set(np.round(stamps, 6))  # /clock: state stamps
+    np.testing.assert_allclose(np.diff(clock_times), 0.01, atol=1e-6)  # every clock_period
     # Without noise the measured point is the flange, stamped like the state it belongs to.
     by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): m.point for m in ee}
     for m in measured:

@@ -82,7 +82,8 @@ class TrajectoryCommanderNode(PeriodicNode):
                                                  qos.STREAM_PUB)
         self.pub_status = self.create_publisher(String, "trajectory/status", qos.LATCHED)
         self.subscribe(String, "trajectory/command", self.on_command, qos.COMMAND)
-        self.state_stamp: Time | None = None
+        self.state_stamp: Time | None = None  # lockstep: of the newest measured state
+        self.due: list[Time] = []  # lockstep: states not given their desired point yet
         if self.lockstep:
             self.subscribe(PointStamped, "task_space/measured", self.on_measured,
                            qos.TRIGGER_SUB)
@@ -108,14 +109,15 @@ class TrajectoryCommanderNode(PeriodicNode):
         exactly its instant of sim time (a repeated one too: before time starts the simulator
         repeats its first state for nodes that missed it, and the IK may have missed ours)."""
         point = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if self.lockstep:  # every state gets its point, even two taken in one pass
+            self.state_stamp = msg.header.stamp
+            self.due.append(msg.header.stamp)
+            self.trigger()
         if self.core is None and np.all(np.isfinite(point)):  # only if start_at_measured
             if not self.lockstep:
                 self.destroy_subscription(self._measured_sub)
             self.get_logger().info(f"starting at the measured point {np.round(point, 4)}")
             self.start(point)
-        if self.lockstep:
-            self.state_stamp = msg.header.stamp
-            self.trigger()
 
     def on_command(self, msg: String) -> None:
         if self.core is None:
@@ -143,10 +145,13 @@ class TrajectoryCommanderNode(PeriodicNode):
         self.pub_status.publish(String(data=json.dumps(status)))
 
     def tick(self) -> None:
+        due, self.due = (self.due, []) if self.lockstep else ([self.stamp()], [])
         if self.core is None:
             return
-        t = from_stamp(self.stamp()) + self.lookahead
-        self.pub_desired.publish(point_stamped(to_stamp(t), self.frame_id, self.core.position(t)))
+        for stamp in due:
+            t = from_stamp(stamp) + self.lookahead
+            self.pub_desired.publish(point_stamped(to_stamp(t), self.frame_id,
+                                                   self.core.position(t)))
 
     def node_diagnostics(
         self, loop: dict[str, float]

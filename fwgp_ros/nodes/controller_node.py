@@ -104,6 +104,7 @@ class TorqueControllerNode(PeriodicNode):
         self.q, self.qd, self.state_stamp = q, qd, stamp
         self.input_stamp = stamp
         self.state_received = self.now()
+        self.early = [e for e in self.early if e[0] - stamp <= RESTART_JUMP]  # bogus: gone
         while self.early and self.early[0][0] <= stamp + STAMP_TOLERANCE:
             self.accept(*self.early.pop(0))
         if self.commanded() or self.command_stale(self.state_received) or self.early:
@@ -125,10 +126,10 @@ class TorqueControllerNode(PeriodicNode):
             self.trigger()
 
     def is_early(self, stamp: float) -> bool:
-        """For a later state, and not so far ahead that it is bogus (then it restarts the
-        reference like any jump)."""
-        return (self.state_stamp is not None
-                and STAMP_TOLERANCE < stamp - self.state_stamp <= RESTART_JUMP)
+        """Before the first state, or for a later state and not so far ahead that it is bogus
+        (that restarts the reference like any jump)."""
+        return (self.state_stamp is None
+                or STAMP_TOLERANCE < stamp - self.state_stamp <= RESTART_JUMP)
 
     def accept(self, stamp: float, target: np.ndarray) -> bool:
         """Add a (guarded) target to the reference; False if it was not newer."""
@@ -173,7 +174,7 @@ class TorqueControllerNode(PeriodicNode):
         if self.lockstep and not np.isfinite(self.command_received):
             self.throttled("info", "lockstep: waiting for the first joint_command", period=5.0)
             return  # the simulator's time starts only when the whole loop is up
-        if self.reference.stamp is None and not self.command_stale(now):
+        if self.lockstep and self.reference.stamp is None and not self.command_stale(now):
             zero = np.zeros(7)  # lockstep start: the first target is for the next state
             q_des, qd_des, qdd_des = self.q, zero, zero
         elif self.command_stale(now):
@@ -195,7 +196,8 @@ class TorqueControllerNode(PeriodicNode):
         self.last_torque = Float64MultiArray(data=tau.tolist())
         self.pub.publish(self.last_torque)
         self.commanded_stamp = self.state_stamp
-        self.latencies.append(self.now() - self.state_stamp)
+        if not self.lockstep:  # in lockstep the clock stands still (and lags up to clock_period)
+            self.latencies.append(self.now() - self.state_stamp)
 
     def node_diagnostics(
         self, loop: dict[str, float]

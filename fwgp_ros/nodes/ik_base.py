@@ -1,7 +1,8 @@
 """What every IK node shares, so that ``ik_optimizer``, ``analytic_ik`` and ``lwpr_ik`` are
 drop-ins for one another: ``joint_states`` and ``task_space/desired`` in, ``joint_command`` out
-(θ_d in ``wam_j1``…``wam_j7`` order, stamped with the desired point it serves), the lockstep
-trigger, holding while the method cannot act, and the diagnostics of all that.
+(θ_d in ``wam_j1``…``wam_j7`` order, stamped with the desired point it serves; in lockstep
+never before the next state), the lockstep trigger, holding while the method cannot act, and
+the diagnostics of all that.
 
 Lockstep: the target solved at the state stamped t is for the desired point of t +
 ``lockstep_desired_lead`` (one period, the commander's lookahead), and the controller applies
@@ -9,8 +10,8 @@ it at the next state, so the IK solves while this state is controlled and simula
 desired point, model and state a solve uses is fixed by stamps alone: every state is solved,
 in order, and the desired point is the newest stamped ≤ t + lead, waited for.
 
-A subclass adapts one IK core: :meth:`IkNode.solve` (the target for the latest desired
-point), :meth:`IkNode.hold`, and optionally :meth:`IkNode.can_act`, extra inputs
+A subclass adapts one IK core: :meth:`IkNode.solve` (the target for a desired point),
+:meth:`IkNode.hold`, and optionally :meth:`IkNode.can_act`, extra inputs
 (:meth:`IkNode.on_joint_state`, :meth:`IkNode.inputs_ready`) and its own figures.
 """
 
@@ -50,6 +51,7 @@ from fwgp_ros.timing import STAMP_TOLERANCE, restarted
 
 FloatArray = NDArray[np.float64]
 RECENT_DESIRED = 64  # lockstep: desired points kept to pick the one for a state from
+MAX_QUEUED_STATES = 50  # lockstep: states waiting to be solved (more: a stalled IK skips)
 
 SHARED_PARAMS = (
     Param("theta_rest", THETA_REST.tolist(), "rest posture [rad]", (length(7), all_finite)),
@@ -101,7 +103,7 @@ class IkNode(PeriodicNode):
         self.last_command: JointState | None = None
         self.wait_for_desired = True  # lockstep; off after a wait for it timed out
         self.counts = {"solves": 0, "bad_desired": 0, "bad_states": 0, "hold_ticks": 0,
-                       "stamp_restarts": 0, "state_stale_ticks": 0}
+                       "stamp_restarts": 0, "state_stale_ticks": 0, "states_skipped": 0}
         self.pub = self.create_publisher(JointState, "joint_command", qos.COMMAND)
         self.subscribe(JointState, "joint_states", self.on_state, self.state_qos())
         self.subscribe(PointStamped, "task_space/desired", self.on_desired,
@@ -159,6 +161,11 @@ class IkNode(PeriodicNode):
             return
         if self.lockstep and self.state_stamp > self.solved_stamp:
             self.queued_states.append((msg, stamp, q))  # solved after the current one
+            if len(self.queued_states) > MAX_QUEUED_STATES:
+                self.queued_states.popleft()
+                self.counts["states_skipped"] += 1
+                self.throttled("warning", "lockstep: states arrive faster than the IK solves "
+                               "them (the simulator steps without the controller?): skipping")
             return
         self.take_state(msg, stamp, q)
 
@@ -197,15 +204,29 @@ class IkNode(PeriodicNode):
         return (self.state_stamp > self.solved_stamp and (desired or not self.wait_for_desired)
                 and self.inputs_ready())
 
+    def on_trigger_timeout(self) -> None:
+        """Lockstep, before time starts: desired points that come less than the lead ahead of
+        the state (the commander's lookahead is shorter) would hold the start for ever; solve
+        for the lead they have."""
+        ahead = self.desired_stamp - self.state_stamp
+        if not self.synced and self.inputs_ready() and 0.0 <= ahead < self.lead - STAMP_TOLERANCE:
+            self.get_logger().warning(
+                f"desired points come {ahead:.4f} s after their state's stamp, less than "
+                f"lockstep_desired_lead = {self.lead} s (set it to the commander's lookahead): "
+                f"using {ahead:.4f} s")
+            self.lead = ahead
+
     def desired_for_state(self) -> tuple[FloatArray | None, float]:
         """The desired point to solve for: the latest (realtime), or the newest stamped at or
-        before the state's stamp + lead (lockstep)."""
-        if self.lockstep:
-            due = self.state_stamp + self.lead + STAMP_TOLERANCE
-            for stamp, x in reversed(self.recent_desired):
-                if stamp <= due:
-                    return x, stamp
-        return self.desired, self.desired_stamp
+        before the state's stamp + lead (lockstep; none if there is none: after a restart of
+        the states the old timeline's points are all later)."""
+        if not self.lockstep:
+            return self.desired, self.desired_stamp
+        due = self.state_stamp + self.lead + STAMP_TOLERANCE
+        for stamp, x in reversed(self.recent_desired):
+            if stamp <= due:
+                return x, stamp
+        return None, -np.inf
 
     # loop -------------------------------------------------------------------------------
     def desired_stale(self) -> bool:
