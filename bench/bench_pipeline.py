@@ -52,10 +52,12 @@ COMPARISONS = {
     "publication": (Variant("synchronous"), Variant(
         "asynchronous", env=(("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS"),))),
     "transport": (Variant("shm"), Variant("udp", env=(("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4"),))),
-    "pipelining": (Variant("sequential", params=(("ik_optimizer", "lockstep_desired_lead:=0.0"),)),
-                   Variant("pipelined")),
+    "pipelining": (Variant("sequential"), Variant(
+        "pipelined", params=(("torque_controller", "lockstep_pipelined:=true"),))),
     "clock": (Variant("clock_500Hz", params=(("wam_sim", "clock_period:=0.0"),)),
               Variant("clock_100Hz")),
+    "model_rate": (Variant("model_50Hz"), Variant(
+        "model_10Hz", params=(("forward_model_learner", "model_publish_period:=0.1"),))),
 }
 
 

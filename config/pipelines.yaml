@@ -7,7 +7,7 @@ figure_eight:
   params: figure_eight.yaml
   nodes: [wam_sim, forward_model_learner, ik_optimizer, torque_controller, trajectory_commander,
           mcap_recorder]
-  nice: {forward_model_learner: 10, mcap_recorder: 10, trajectory_commander: 5}
+  nice: {forward_model_learner: 10, mcap_recorder: 10}
 sim_only:
   params: figure_eight.yaml
   nodes: [wam_sim]

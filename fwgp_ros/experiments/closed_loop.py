@@ -3,9 +3,9 @@
 Each period runs the same core objects as the nodes, in the order a lockstep pipeline runs
 them: the IK method observes the state's (θ, θ̇, x) sample, the commander gives x_d one
 period ahead (the commander node's ``lookahead``), the method returns the joint target for
-it, the controller turns the targets stamped up to the state's stamp (so the one solved a
-period before, for now) into a torque, the simulator steps. No middleware, no wall clock:
-a run depends only on its configuration and seed.
+it, the controller turns the target stream into a torque at the state's stamp (``pipelined``:
+only the targets stamped up to it, so the one solved a period before), the simulator steps.
+No middleware, no wall clock: a run depends only on its configuration and seed.
 """
 
 from __future__ import annotations
@@ -73,6 +73,7 @@ class ClosedLoop:
         measurement_noise_std: float = 0.0,
         seed: int = 0,
         lookahead: float = 0.002,
+        pipelined: bool = False,
     ) -> None:
         self.method, self.sim, self.law = method, sim, law
         self.reference, self.commander = reference, commander
@@ -80,6 +81,7 @@ class ClosedLoop:
         self.noise_std = measurement_noise_std
         self.rng = np.random.default_rng(seed)
         self.lookahead = lookahead
+        self.pipelined = pipelined
 
     def tracked_point(self) -> FloatArray:
         return self.sim.ball_position() if self.tracked == "ball" else self.sim.tool_position()
@@ -114,13 +116,16 @@ class ClosedLoop:
             tic = time.perf_counter()
             target = self.method.step(x_d, q, t_d)
             rows["ik_seconds"][k] = time.perf_counter() - tic
-            if self.reference.stamp is None:  # the first target is for the next state
+            if not self.pipelined:
+                self.reference.add(t_d, target)
+            if self.reference.stamp is None:  # pipelined: the first target is for the next state
                 q_des, qd_des, qdd_des = q, np.zeros(7), np.zeros(7)
             else:
                 q_des, qd_des, qdd_des = self.reference.at(t)
                 np.clip(q_des, JOINT_LOWER, JOINT_UPPER, out=q_des)
             tau, _ = self.law.torque(q, qd, q_des, qd_des, qdd_des)
-            self.reference.add(t_d, target)
+            if self.pipelined:
+                self.reference.add(t_d, target)
             for key, value in (("t", t), ("desired", x_d), ("actual", actual),
                                ("end_effector", self.sim.tool_position()),
                                ("measured", measured), ("q", q), ("qd", qd),

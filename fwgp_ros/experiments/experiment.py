@@ -261,7 +261,7 @@ def build_loop(exp: Experiment, method: IKMethod, world: World) -> ClosedLoop:
     loop = ClosedLoop(method, sim, law, reference, TrajectoryCommander(
         np.zeros(3), builders.shape_defaults(exp.params["trajectory_commander"])),
         exp.tracked, world.measurement_noise_std, exp.seed,
-        exp.params["trajectory_commander"]["lookahead"])
+        exp.params["trajectory_commander"]["lookahead"], ctl["lockstep_pipelined"])
     loop.commander = TrajectoryCommander(loop.tracked_point(), loop.commander.defaults)
     return loop
 

@@ -5,10 +5,11 @@ Watchdog: a ``joint_command`` older than ``command_timeout`` means hold the curr
 a ``joint_states`` older than ``state_timeout`` means stop commanding (the simulator's or the
 robot's own command timeout then holds the arm). Both are logged and counted.
 
-Lockstep: the torque for the state stamped t uses the targets stamped ≤ t — the IK's target
-for t was solved from the state before (the commander looks one period ahead), so the IK
-solves for the next state while this one is controlled and simulated, and a target that
-arrives early waits for its state: which targets a torque used never depends on timing.
+Lockstep: the torque for the state stamped t waits for the IK's target solved from that
+state (stamped t + the IK's lead, one period). With ``lockstep_pipelined`` it uses only the
+targets stamped ≤ t instead — the one solved from the state before — so the IK solves for
+the next state while this one is controlled and simulated, and a target that arrives early
+waits for its state. Either way which targets a torque used never depends on timing.
 """
 
 from __future__ import annotations
@@ -51,6 +52,9 @@ PARAMS = (
           (positive,)),
     Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the command of a new state",
           (positive,)),
+    Param("lockstep_pipelined", False, "lockstep: apply the target solved from the state "
+          "before (the IK works in parallel: faster, but learning is less robust) instead of "
+          "waiting for the one solved from this state"),
 )
 
 
@@ -105,7 +109,8 @@ class TorqueControllerNode(PeriodicNode):
         self.input_stamp = stamp
         self.state_received = self.now()
         self.early = [e for e in self.early if e[0] - stamp <= RESTART_JUMP]  # bogus: gone
-        while self.early and self.early[0][0] <= stamp + STAMP_TOLERANCE:
+        due = stamp + (STAMP_TOLERANCE if self.p["lockstep_pipelined"] else RESTART_JUMP)
+        while self.early and self.early[0][0] <= due:
             self.accept(*self.early.pop(0))
         if self.commanded() or self.command_stale(self.state_received) or self.early:
             self.trigger()  # lockstep: nothing (more) to wait for
@@ -126,10 +131,12 @@ class TorqueControllerNode(PeriodicNode):
             self.trigger()
 
     def is_early(self, stamp: float) -> bool:
-        """Before the first state, or for a later state and not so far ahead that it is bogus
-        (that restarts the reference like any jump)."""
-        return (self.state_stamp is None
-                or STAMP_TOLERANCE < stamp - self.state_stamp <= RESTART_JUMP)
+        """Before the first state (whatever order processes start in, the first target is
+        guarded and used alike); pipelined also for a later state, unless so far ahead that it
+        is bogus (that restarts the reference like any jump)."""
+        return self.state_stamp is None or (
+            self.p["lockstep_pipelined"]
+            and STAMP_TOLERANCE < stamp - self.state_stamp <= RESTART_JUMP)
 
     def accept(self, stamp: float, target: np.ndarray) -> bool:
         """Add a (guarded) target to the reference; False if it was not newer."""
