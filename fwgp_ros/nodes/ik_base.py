@@ -159,6 +159,8 @@ class IkNode(PeriodicNode):
         newest = self.queued_states[-1][1] if self.queued_states else self.state_stamp
         if stamp <= newest:
             return
+        if self.lockstep and not self.synced and np.isfinite(newest):
+            self.synced = True  # time runs without us (we were restarted): no start to wait for
         if self.lockstep and self.state_stamp > self.solved_stamp:
             self.queued_states.append((msg, stamp, q))  # solved after the current one
             if len(self.queued_states) > MAX_QUEUED_STATES:
