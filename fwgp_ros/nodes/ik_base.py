@@ -5,10 +5,11 @@ never before the next state), the lockstep trigger, holding while the method can
 the diagnostics of all that.
 
 Lockstep: the target solved at the state stamped t is for the desired point of t +
-``lockstep_desired_lead`` (one period, the commander's lookahead), and the controller applies
-it at the next state, so the IK solves while this state is controlled and simulated. Which
-desired point, model and state a solve uses is fixed by stamps alone: every state is solved,
-in order, and the desired point is the newest stamped ≤ t + lead, waited for.
+``lockstep_desired_lead`` (one period, the commander's lookahead) and is stamped t + lead; the
+controller applies it at this state (or, with its ``lockstep_pipelined``, at the next, while
+the IK solves the next one). Which desired point, model and state a solve uses is fixed by
+stamps alone: every state is solved, in order, and the desired point is the newest stamped
+≤ t + lead, waited for.
 
 A subclass adapts one IK core: :meth:`IkNode.solve` (the target for a desired point),
 :meth:`IkNode.hold`, and optionally :meth:`IkNode.can_act`, extra inputs
@@ -67,8 +68,7 @@ SHARED_PARAMS = (
     Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the desired point of a state",
           (positive,)),
     Param("lockstep_desired_lead", 0.002, "lockstep: s after a state's stamp of the desired "
-          "point solved for (one period: the target is for the next state, solved while this one "
-          "is simulated; 0: the loop waits for the IK every period)", (non_negative,)),
+          "point solved for (the commander's lookahead: one period)", (non_negative,)),
 )
 
 
