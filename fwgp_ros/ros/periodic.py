@@ -85,8 +85,8 @@ class PeriodicNode(LoopingNode):
         self.diagnostics_period = loop["diagnostics_period"]
         self.drain_loop = loop["loop"] == "drain"
         self.lockstep = bool(self.get_parameter("use_sim_time").value)
-        self._drained: list[tuple[Subscription, Callable[[Any], None]]] = []
-        self._own_callbacks: dict[int, Callable[[Any], None]] = {}  # id(sub) → its callback
+        # id(sub) → (sub, its callback) of every subscription the loop takes from itself
+        self._drained: dict[int, tuple[Subscription, Callable[[Any], None]]] = {}
         self._drained_group = DrainedByOwner()
         self.stats = LoopStats(self.period)
         self.counts: dict[str, int] = {}  # the node's event counters, for its diagnostics
@@ -123,8 +123,7 @@ class PeriodicNode(LoopingNode):
             return self.create_subscription(msg_type, topic, callback, qos)
         sub = self.create_subscription(msg_type, topic, _never, qos,
                                        callback_group=self._drained_group)
-        self._drained.append((sub, callback))
-        self._own_callbacks[id(sub)] = callback
+        self._drained[id(sub)] = (sub, callback)
         return sub
 
     def trigger(self) -> None:
@@ -178,7 +177,7 @@ class PeriodicNode(LoopingNode):
             self._serve_due = now + SERVICE_PERIOD
             executor.spin_once(timeout_sec=0.0)
         stop.wait(max(0.0, clock.remaining()))
-        for sub, callback in self._drained:
+        for sub, callback in self._drained.values():
             drain(sub, callback)
 
     def run(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
@@ -256,7 +255,7 @@ class PeriodicNode(LoopingNode):
         """Lockstep drain loop: every queued message of every subscription to its callback."""
         for sub in list(self.subscriptions):
             try:
-                drain(sub, self._own_callbacks.get(id(sub), sub.callback))
+                drain(sub, self._drained.get(id(sub), (sub, sub.callback))[1])
             except InvalidHandle:
                 continue
 
