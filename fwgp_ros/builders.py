@@ -37,9 +37,9 @@ def rate_limited_ik(p: Params, period: float, lower: FloatArray,
     """``ik_optimizer``'s inversion."""
     solver = CGInverse(lam=p["regularization"], theta_rest=p["theta_rest"], lower=lower,
                        upper=upper, max_evals=p["max_evals"], tol=p["tolerance"])
-    return RateLimitedIK(solver, np.array(p["max_joint_speed"]) * period,
-                         p["restart_residual"], p["restart_sigma"], p["seed"],
-                         p["trust_radius"])
+    return RateLimitedIK(solver, np.array(p["max_joint_speed"]) * period, lower, upper, period,
+                         p["exploration_std"], p["exploration_tau"], p["exploration_residual"],
+                         p["seed"], p["trust_radius"])
 
 
 def analytic_ik(p: Params, lower: FloatArray, upper: FloatArray) -> AnalyticIK:

@@ -42,6 +42,7 @@ TORQUE_LIMITS = (150.0, 125.0, 40.0, 60.0, 5.0, 5.0, 2.0)
 
 TIMESTEP = 0.0005  # s: four physics sub-steps per 2 ms control period
 STRING_LENGTH = 0.20  # m, flange to ball centre
+STRING_DAMPING = 0.0  # N m s/rad, of the swing about the flange (docs/ball.md)
 BALL_MASS = 0.05  # kg, 0.26 % of the 19.5 kg moving mass
 BALL_RADIUS = 0.02  # m
 
@@ -55,7 +56,7 @@ def _ball_xml(indent: str) -> str:
     """Ball on an inextensible massless string: a spherical joint at the flange."""
     return (
         f'{indent}<body name="ball" pos="0 0 0">\n'
-        f'{indent}  <joint name="string" type="ball" damping="0"/>\n'
+        f'{indent}  <joint name="string" type="ball" damping="{STRING_DAMPING:.10g}"/>\n'
         f'{indent}  <inertial pos="0 0 {-STRING_LENGTH:.10g}" mass="{BALL_MASS:.10g}" '
         f'diaginertia="{_fmt((0.4 * BALL_MASS * BALL_RADIUS**2,) * 3)}"/>\n'
         f'{indent}  <geom name="string" type="capsule" fromto="0 0 0 0 0 {-STRING_LENGTH:.10g}" '

@@ -35,7 +35,7 @@ from fwgp_ros.ros.params import (
 )
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
-from sim_bridge.mjcf import TORQUE_LIMITS
+from sim_bridge.mjcf import STRING_DAMPING, TORQUE_LIMITS
 from sim_bridge.wam import WamSim
 
 PARAMS = (
@@ -63,6 +63,8 @@ PARAMS = (
           (length(7), all_non_negative)),
     Param("joint_friction", [0.0] * 7, "joint Coulomb friction [N m] in the physics",
           (length(7), all_non_negative)),
+    Param("string_damping", STRING_DAMPING, "viscous damping [N m s/rad] of the ball's swing "
+          "(ball model; docs/ball.md)", (non_negative,)),
     Param("initial_positions", THETA_REST.tolist(), "posture [rad] at start and on ~/reset",
           (length(7), all_finite)),
     Param("frame_id", "wam_base", "frame of the task-space points", ()),
@@ -87,7 +89,8 @@ class WamSimNode(PeriodicNode):
         self.q0 = q0
         try:
             self.sim = WamSim(p["model"], self.period, np.array(p["torque_limits"]),
-                              np.array(p["joint_damping"]), np.array(p["joint_friction"]))
+                              np.array(p["joint_damping"]), np.array(p["joint_friction"]),
+                              p["string_damping"])
         except ValueError as exc:
             raise ParameterError(f"parameter 'rate_hz': {exc}") from exc
         self.sim_time_at_diag = 0.0

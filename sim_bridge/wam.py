@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import mujoco
@@ -9,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, THETA_REST
+from sim_bridge.mjcf import STRING_DAMPING
 
 FloatArray = NDArray[np.float64]
 
@@ -49,7 +51,10 @@ class WamSim:
         torque_limits: FloatArray | None = None,
         joint_damping: FloatArray | None = None,
         joint_friction: FloatArray | None = None,
+        string_damping: float = STRING_DAMPING,
     ) -> None:
+        """``string_damping`` [N m s/rad]: viscous damping of the ball's swing about the flange
+        (ball model only; docs/ball.md derives the default from a free-swing decay)."""
         self.model = mujoco.MjModel.from_xml_path(str(model_path(model)))
         self.data = mujoco.MjData(self.model)
         self._scratch = mujoco.MjData(self.model)
@@ -74,6 +79,11 @@ class WamSim:
             self.model.dof_damping[self._vadr] = np.asarray(joint_damping, dtype=float)
         if joint_friction is not None:  # Coulomb friction [N m], MuJoCo's frictionloss
             self.model.dof_frictionloss[self._vadr] = np.asarray(joint_friction, dtype=float)
+        if self.has_ball:
+            if not (math.isfinite(string_damping) and string_damping >= 0):
+                raise ValueError(f"string_damping must be finite and >= 0, got {string_damping}")
+            adr = self.model.joint("string").dofadr[0]
+            self.model.dof_damping[adr : adr + 3] = string_damping
         self.torque_limits = self.model.actuator_ctrlrange[:, 1].copy()
         self.applied_torque = np.zeros(7)
         self.reset()

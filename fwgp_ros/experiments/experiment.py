@@ -251,7 +251,8 @@ def build_method(exp: Experiment, method: str) -> IKMethod:
 def build_loop(exp: Experiment, method: IKMethod, world: World) -> ClosedLoop:
     sim_p, ctl = exp.params["wam_sim"], exp.params["torque_controller"]
     sim = WamSim(exp.model, 1.0 / sim_p["rate_hz"], np.array(sim_p["torque_limits"]),
-                 np.array(world.joint_damping), np.array(world.joint_friction))
+                 np.array(world.joint_damping), np.array(world.joint_friction),
+                 sim_p["string_damping"])
     sim.reset(np.array(sim_p["initial_positions"]))
     law = ComputedTorque(model_path("end_effector"), np.array(ctl["kp"]), np.array(ctl["kd"]),
                          np.array(ctl["torque_limits"]),

@@ -81,4 +81,4 @@ class FwgpIK:
         size = 0 if self.in_force is None else self.in_force[0].size
         return {"basis_size": self.gp.size, "basis_in_force": size,
                 "basis_added": self.gp.n_added, "ik_evals": self.last_evals,
-                "restarts": self.ik.restarts, "rejected_updates": self.rejected_updates}
+                "excited_steps": self.ik.excited_steps, "rejected_updates": self.rejected_updates}

@@ -1,13 +1,24 @@
-"""One IK step per control period, with the published target rate-limited.
+"""One IK step per control period: the target rate-limited, and excited while the model is poor.
 
 A poor early model can ask for a bad posture, but the target moves towards it at most
 ``max_step`` per period (the joint speed limits × the period), so it never jumps.
 
-An untrained GP has a stationary point exactly at its only basis point, the posture the arm
-rests in: started there, CG cannot move and the arm would never gather a second sample. When
-an inversion ends where it started with the target still farther than ``restart_residual``,
-it is retried once from a start perturbed by N(0, ``restart_sigma``²) per joint (seeded, so
-runs repeat). A real arm's sensor noise does the same job; the simulator has none.
+**Excitation.** A forward model learns only from the postures the arm visits, and with the SE
+kernel every gradient the inversion follows (of μ, of σ², of the rest term) lies in the span of
+θ_b − θ over the basis points θ_b and θ_rest. Started at θ_current, CG never leaves the affine
+hull of the data; when the arm tracks its targets exactly (the ideal world) the data never leave
+it either, and the model, right along the path it has seen and blind across it, cannot find the
+way to x_d (docs/generalisation.md: an eight in the xz plane stayed at 200 mm, the arm on a
+curve of joint space). Closed-loop identification needs persistent excitation. While the model's
+own residual at its solution, ‖x_d − μ(θ*)‖, exceeds ``exploration_residual`` (the model says it
+cannot reach x_d), a seeded smooth random signal is added to the solution, fully from twice that
+residual: per joint, white noise through two first-order lags of time constant
+``exploration_tau``, scaled to a stationary std of ``exploration_std``, so its speed and
+acceleration stay far below the arm's limits. Once the model reaches its targets it is off and
+costs no accuracy. The next inversion starts from the joints minus the excitation applied, so
+it never accumulates into a random walk of the null space (measured: 32 bases added in 30 s
+instead of 1993). It also moves the untrained arm off its single basis point, the stationary
+point where CG cannot start.
 """
 
 from __future__ import annotations
@@ -27,19 +38,34 @@ class RateLimitedIK:
         self,
         solver: CGInverse,
         max_step: FloatArray,
-        restart_residual: float = 0.01,
-        restart_sigma: float = 0.05,
+        lower: FloatArray,
+        upper: FloatArray,
+        period: float,
+        exploration_std: float = 0.02,
+        exploration_tau: float = 0.2,
+        exploration_residual: float = 0.01,
         seed: int = 0,
         trust_radius: float = math.inf,
     ) -> None:
+        if not (exploration_std >= 0 and exploration_tau > 0 and exploration_residual > 0
+                and period > 0):
+            raise ValueError("exploration_std must be >= 0; exploration_tau, "
+                             "exploration_residual and period > 0")
         self.solver = solver
         self.max_step = np.asarray(max_step, dtype=float)
-        self.restart_residual = restart_residual
-        self.restart_sigma = restart_sigma
+        self.lower, self.upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        self.residual_on = exploration_residual
+        rho = math.exp(-period / exploration_tau)
+        self.rho = rho
+        # Double pole at ρ: var = drive² (1 − ρ)² (1 + ρ²) / (1 − ρ²)³ for x ← ρx + (1 − ρ)u.
+        self.drive = exploration_std * math.sqrt((1 - rho * rho) ** 3 / (1 + rho * rho)) / (1 - rho)
         self.trust_radius = trust_radius
         self.rng = np.random.default_rng(seed)
+        self.noise = np.zeros(self.max_step.shape)  # the first lag's state
+        self.excitation = np.zeros(self.max_step.shape)  # the second lag's state [rad]
+        self.applied = np.zeros(self.max_step.shape)  # what the last target carried [rad]
         self.target: FloatArray | None = None
-        self.restarts = 0
+        self.excited_steps = 0
 
     def hold(self, q: FloatArray) -> FloatArray:
         """The target to hold: the posture found at the first call, then the last target."""
@@ -51,14 +77,16 @@ class RateLimitedIK:
         self, model: ForwardModel, x_desired: FloatArray, q: FloatArray, penalties: int = 0
     ) -> IKResult:
         """Invert ``model`` at ``x_desired`` from the current joints ``q``; move the target."""
-        result = self.solver.solve(model, x_desired, q, penalties, self.trust_radius)
-        stuck = np.max(np.abs(result.theta - q), initial=0.0) < 1e-9
-        if stuck and result.residual > self.restart_residual and self.restart_sigma > 0:
-            self.restarts += 1
-            start = q + self.rng.normal(0.0, self.restart_sigma, q.shape)
-            retry = self.solver.solve(model, x_desired, start, penalties, self.trust_radius)
-            result = IKResult(retry.theta, result.n_evals + retry.n_evals, retry.residual,
-                              retry.converged, result.iterations + retry.iterations)
         start = self.hold(q)
-        self.target = start + np.clip(result.theta - start, -self.max_step, self.max_step)
+        result = self.solver.solve(model, x_desired, q - self.applied, penalties,
+                                   self.trust_radius)
+        self.noise *= self.rho
+        self.noise += self.drive * self.rng.standard_normal(self.noise.shape)
+        self.excitation *= self.rho
+        self.excitation += (1.0 - self.rho) * self.noise
+        gain = min(max(result.residual / self.residual_on - 1.0, 0.0), 1.0)
+        self.applied = gain * self.excitation
+        self.excited_steps += gain > 0.0
+        goal = np.clip(result.theta + self.applied, self.lower, self.upper)
+        self.target = start + np.clip(goal - start, -self.max_step, self.max_step)
         return result

@@ -29,11 +29,12 @@ PARAMS = (
           (non_negative,)),
     Param("max_evals", 10, "evaluation budget of one inversion", (positive,)),
     Param("tolerance", 5e-5, "residual [m] at which an inversion stops", (positive,)),
-    Param("restart_residual", 0.01, "m: a stuck inversion this far off restarts perturbed",
-          (non_negative,)),
-    Param("restart_sigma", 0.05, "std [rad] of the perturbed restart (0: never restart)",
-          (non_negative,)),
-    Param("seed", 0, "seed of the restart perturbations", (non_negative,)),
+    Param("exploration_std", 0.02, "std [rad] per joint of the excitation added while the "
+          "model cannot reach its target (0: none)", (non_negative,)),
+    Param("exploration_tau", 0.2, "correlation time [s] of the excitation", (positive,)),
+    Param("exploration_residual", 0.01, "m: the model's residual above which the excitation "
+          "starts (full at twice it)", (positive,)),
+    Param("seed", 0, "seed of the excitation", (non_negative,)),
     Param("trust_radius", 0.2, "rad: each solution stays this close to the current joints",
           (positive,)),
     Param("lockstep_model_delay", 0.03, "lockstep: s of sample time between a state and the "
@@ -120,7 +121,7 @@ class IkOptimizerNode(IkNode):
             "residual_m": self.residual,
             "basis_size": 0 if self.model is None else self.model.size,
             "model_age_s": model_age if np.isfinite(model_age) else -1.0,
-            "restarts": self.ik.restarts,
+            "excited_steps": self.ik.excited_steps,
         }
         return figures, problems
 
