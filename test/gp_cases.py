@@ -117,3 +117,19 @@ def scipy_cg(model: ForwardModel, problem: Problem, tol: float, lam: float = 1e-
     except _ReachedError:
         pass
     return count
+
+
+def assert_identical(a: SparseOnlineGP, b: SparseOnlineGP, thetas: np.ndarray) -> None:
+    """Every array of the two models and every prediction at ``thetas`` equal, bit for bit."""
+    state_a, state_b = a.state(), b.state()
+    assert state_a.keys() == state_b.keys()
+    for key in state_a:
+        assert np.array_equal(state_a[key], state_b[key]), key
+    for name in ("basis", "alpha", "C", "Q"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    for pa, pb in zip(a.predict_batch(thetas), b.predict_batch(thetas), strict=True):
+        assert np.array_equal(pa, pb)
+    for theta in thetas:
+        for call in ("predict", "mean_and_jacobian", "predict_with_gradients"):
+            for va, vb in zip(getattr(a, call)(theta), getattr(b, call)(theta), strict=True):
+                assert np.array_equal(va, vb), call

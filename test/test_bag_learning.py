@@ -66,7 +66,7 @@ def test_offline_learning_from_a_bag_equals_online_learning(probe, spawn, tmp_pa
     assert "unmatched" in done.stdout
     with np.load(model) as saved:
         reference = online.state()
-        for key in ("basis", "alpha", "C", "Q"):
+        for key in ("basis", "M", "S", "Q"):
             assert saved[key].shape == reference[key].shape
             np.testing.assert_allclose(saved[key], reference[key], rtol=0, atol=1e-9)
         meta = json.loads(bytes(saved["metadata"]).decode())

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from gp_cases import learn, near_path, stream
+from gp_cases import assert_identical, learn, near_path, stream
 
 from fwgp_ros.models import model_io
 from fwgp_ros.models.kernels import SquaredExponential
@@ -48,13 +48,22 @@ def rewrite(path: Path, **changes: object) -> None:
     write_npz(path, **entries)
 
 
-def test_round_trip_restores_the_model(model: SparseOnlineGP, saved: Path) -> None:
+def test_round_trip_restores_the_model_bit_identically(model: SparseOnlineGP, saved: Path) -> None:
     loaded = load_model(saved, input_dim=7, output_dim=3)
     assert (loaded.size, loaded.n_seen, loaded.max_size) == (model.size, model.n_seen, 15)
     assert loaded.noise_var == model.noise_var and loaded.eps_tol == model.eps_tol
     np.testing.assert_array_equal(loaded.kernel.width, model.kernel.width)
-    np.testing.assert_array_equal(loaded.basis, model.basis)
-    np.testing.assert_array_equal(loaded.Q, model.Q)
+    assert_identical(loaded, model, near_path(np.random.default_rng(0), 30, 0.05)[0])
+
+
+def test_format_1_file_still_loads(model: SparseOnlineGP, saved: Path) -> None:
+    """A file of format 1 (α and C) loads as its model, to round-off."""
+    with np.load(saved, allow_pickle=False) as npz:
+        metadata = json.loads(bytes(npz["metadata"]).decode())
+    metadata["version"] = 1
+    write_npz(saved, metadata=np.frombuffer(json.dumps(metadata).encode(), dtype=np.uint8),
+              basis=model.basis, alpha=model.alpha, C=model.C, Q=model.Q)
+    loaded = load_model(saved, input_dim=7, output_dim=3)
     thetas = near_path(np.random.default_rng(0), 30, 0.05)[0]
     for a, b in zip(loaded.predict_batch(thetas), model.predict_batch(thetas), strict=True):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
@@ -62,7 +71,7 @@ def test_round_trip_restores_the_model(model: SparseOnlineGP, saved: Path) -> No
 
 def test_file_is_plain_arrays_and_json(saved: Path) -> None:
     with np.load(saved, allow_pickle=False) as npz:
-        assert set(npz.files) == {"metadata", "basis", "alpha", "C", "Q"}
+        assert set(npz.files) == {"metadata", "basis", "M", "S", "Q"}
         assert all(npz[key].dtype == np.float64 for key in model_io.ARRAYS)
         metadata = json.loads(bytes(npz["metadata"]).decode())
     assert metadata["version"] == model_io.FORMAT_VERSION
@@ -114,13 +123,13 @@ BAD_FILES = {
     "no_metadata": (lambda p: write_npz(p, basis=np.zeros((1, 7))), "readable"),
     "bad_json": (lambda p: write_npz(p, metadata=np.frombuffer(b"{oops", np.uint8)), "readable"),
     "other_format": (lambda p: rewrite(p, format="something_else"), "not a fwgp_ros"),
-    "wrong_version": (lambda p: rewrite(p, version=2), "version 2"),
+    "wrong_version": (lambda p: rewrite(p, version=3), "version 3"),
     "wrong_kernel": (lambda p: rewrite(p, kernel="matern"), "unknown kernel"),
     "size_mismatch": (lambda p: rewrite(p, size=14), "shape"),
-    "alpha_mismatch": (lambda p: rewrite(p, alpha=np.zeros((15, 2))), "alpha has shape"),
+    "mean_mismatch": (lambda p: rewrite(p, M=np.zeros((15, 2))), "M has shape"),
     "negative_dim": (lambda p: rewrite(p, input_dim=-7), "non-negative integer"),
     "q_not_inverse": (lambda p: rewrite(p, Q=np.eye(15)), "inconsistent"),
-    "nan_alpha": (lambda p: rewrite(p, alpha=np.full((15, 3), np.nan)), "inconsistent"),
+    "nan_mean": (lambda p: rewrite(p, M=np.full((15, 3), np.nan)), "inconsistent"),
     "no_hyperparameters": (lambda p: rewrite(p, hyperparameters={}), "hyperparameters"),
 }
 

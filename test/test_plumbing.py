@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from gp_cases import assert_identical, learn, near_path, stream
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -13,7 +14,7 @@ from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros.array_blocks import LayoutError, pack, unpack
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, to_stamp
-from fwgp_ros.ros.model_msg import msg_to_model
+from fwgp_ros.ros.model_msg import model_to_msg, msg_to_model
 from fwgp_ros.timing import LoopStats
 
 
@@ -91,7 +92,7 @@ def test_stamps_round_trip() -> None:
     ("amplitude", np.array([1.0, 2.0])),
     ("noise_var", np.zeros((0, 1))),
     ("width", np.full(3, 0.7)),
-    ("C", np.zeros((2, 2))),
+    ("S", np.zeros((2, 2))),
 ])
 def test_a_model_message_with_a_bad_layout_is_refused(block: str, value: np.ndarray) -> None:
     gp = SparseOnlineGP(7, 3)
@@ -103,6 +104,13 @@ def test_a_model_message_with_a_bad_layout_is_refused(block: str, value: np.ndar
     with pytest.raises(LayoutError):
         msg_to_model(pack(state), 7, 3)
     assert msg_to_model(pack(gp.state()), 7, 3)[0].size == gp.size
+
+
+def test_a_model_message_carries_the_model_bit_identically() -> None:
+    gp = learn(SparseOnlineGP(7, 3, max_size=15), *stream(2000))
+    received, stamp = msg_to_model(model_to_msg(gp, 4.0), 7, 3)
+    assert stamp == 4.0
+    assert_identical(received, gp, near_path(np.random.default_rng(0), 30, 0.05)[0])
 
 
 def test_a_huge_max_size_does_not_allocate_it() -> None:

@@ -7,7 +7,7 @@ import itertools
 
 import numpy as np
 import pytest
-from gp_cases import learn, near_path, stream
+from gp_cases import assert_identical, learn, near_path, stream
 
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.sogp import SparseOnlineGP
@@ -129,12 +129,12 @@ def test_projected_update_still_learns_without_growing_the_basis() -> None:
     """Samples that are not novel change α and C (the paper's point), not the basis."""
     thetas, xs = stream(600)
     gp = learn(SparseOnlineGP(7, 3, eps_tol=0.5, max_size=None), thetas[:1], xs[:1])
-    before = gp.state()
+    before = gp.alpha
     learn(gp, thetas[1:], xs[1:])
     assert gp.n_seen == 600
     grown = gp.size - 1
     assert grown < 10, "ε_tol = 0.5 should admit only a few points"
-    assert not np.allclose(gp.alpha[:1], before["alpha"])
+    assert not np.allclose(gp.alpha[:1], before)
     held_out = near_path(np.random.default_rng(2), 50, 0.0)
     err = np.linalg.norm(gp.predict_batch(held_out[0])[0] - held_out[1], axis=1).mean()
     first = SparseOnlineGP(7, 3, eps_tol=0.5, max_size=None)
@@ -312,12 +312,12 @@ def test_bad_construction_raises(kwargs: dict) -> None:
 
 
 # ----------------------------------------------------------------------------------- state
-def test_state_round_trip_predicts_the_same(trained: SparseOnlineGP) -> None:
+def test_state_round_trip_is_bit_identical(trained: SparseOnlineGP) -> None:
     state = trained.state()
-    assert {k: v.shape for k, v in state.items() if k in ("basis", "alpha", "C", "Q")} == {
+    assert {k: v.shape for k, v in state.items() if k in ("basis", "M", "S", "Q")} == {
         "basis": (15, 7),
-        "alpha": (15, 3),
-        "C": (15, 15),
+        "M": (15, 3),
+        "S": (15, 15),
         "Q": (15, 15),
     }
     copy = SparseOnlineGP.from_state(state)
@@ -329,14 +329,24 @@ def test_state_round_trip_predicts_the_same(trained: SparseOnlineGP) -> None:
         trained.eps_tol,
     )
     thetas = near_path(np.random.default_rng(10), 30, 0.05)[0]
-    for a, b in zip(copy.predict_batch(thetas), trained.predict_batch(thetas), strict=True):
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
-    # Learning continues from the copy as from the original.
+    assert_identical(copy, trained, thetas)
+    # Learning continues from the copy exactly as from the original.
     more = stream(2300)
-    learn(copy, *(s[2000:] for s in more))
     original = SparseOnlineGP.from_state(state)
+    learn(copy, *(s[2000:] for s in more))
     learn(original, *(s[2000:] for s in more))
-    np.testing.assert_allclose(copy.predict_batch(thetas)[0], original.predict_batch(thetas)[0])
+    assert_identical(copy, original, thetas)
+
+
+def test_older_alpha_c_state_is_converted(trained: SparseOnlineGP) -> None:
+    """A state of the older layout (α and C, as files of format 1 and old bags hold) loads and
+    predicts as the model it came from, to round-off."""
+    state = {k: v for k, v in trained.state().items() if k not in ("M", "S")}
+    state.update(alpha=trained.alpha, C=trained.C)
+    old = SparseOnlineGP.from_state(state)
+    thetas = near_path(np.random.default_rng(10), 30, 0.05)[0]
+    for a, b in zip(old.predict_batch(thetas), trained.predict_batch(thetas), strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
 
 
 def test_reset_forgets_everything(trained: SparseOnlineGP) -> None:
@@ -350,12 +360,12 @@ def test_reset_forgets_everything(trained: SparseOnlineGP) -> None:
     ("change", "match"),
     [
         (lambda s: s.pop("Q"), "lacks"),
-        (lambda s: s.__setitem__("alpha", s["alpha"][:-1]), "do not match"),
-        (lambda s: s.__setitem__("C", s["C"][:, :-1]), "C must be"),
-        (lambda s: s.__setitem__("C", s["C"] + np.triu(np.ones_like(s["C"]), 1)), "symmetric"),
+        (lambda s: s.__setitem__("M", s["M"][:-1]), "do not match"),
+        (lambda s: s.__setitem__("S", s["S"][:, :-1]), "S must be"),
+        (lambda s: s.__setitem__("S", s["S"] + np.triu(np.ones_like(s["S"]), 1)), "symmetric"),
         (lambda s: s.__setitem__("Q", 2.0 * s["Q"]), "inverse Gram"),
         (lambda s: s.__setitem__("width", np.array(0.3)), "inverse Gram"),
-        (lambda s: s["alpha"].__setitem__((0, 0), np.nan), "NaN"),
+        (lambda s: s["M"].__setitem__((0, 0), np.nan), "NaN"),
         (lambda s: s.__setitem__("max_size", np.array(3)), "exceeds max_size"),
         (lambda s: s.__setitem__("noise_var", np.array(-1.0)), "noise_var"),
     ],

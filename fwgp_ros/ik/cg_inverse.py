@@ -24,30 +24,40 @@ trial step could reach a bound (tracked through the distance travelled from θ_c
 Tolerance: with λ > 0 the minimiser of F itself misses x_d by about λ‖θ − θ_rest‖/(2σ_min(J)),
 ≈ 2e-5 m for the WAM; below that CG would spend its evaluations trading residual for posture along
 the null space of J. Hence the default ``tol`` of 5e-5 m (0.05 mm).
+
+**Compiled.** The whole solve is one call of a numba kernel (:func:`_solve`): at 500 Hz a numpy
+CG spent ~90 % of its time in Python call overhead. The kernel evaluates the models it knows
+itself — a :class:`KernelModel`: the GP mean, the GP mean with the variance penalty √β·σ(θ)
+appended (:mod:`fwgp_ros.ik.variance_penalty`), the analytic DH kinematics
+(:data:`true_kinematics`) — and calls back into Python (numba's object mode, ~5 µs an
+evaluation) for any other :class:`ForwardModel` callable, so there is one algorithm for all.
+The numpy original is the reference the tests hold this one to (``test/reference_cg.py``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Protocol
+import threading
+from dataclasses import dataclass, field
+from functools import cache
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from fwgp_ros.kinematics.wam_dh import (
-    JOINT_LOWER,
-    JOINT_UPPER,
-    THETA_REST,
-    forward_kinematics,
-    position_jacobian,
-)
+from fwgp_ros.jit import njit, objmode
+from fwgp_ros.kinematics.wam_dh import DH_TABLE, JOINT_LOWER, JOINT_UPPER, THETA_REST, dh_forward
+from fwgp_ros.models import sogp_jit
 from fwgp_ros.models.sogp import check_vector
 
 FloatArray = NDArray[np.float64]
+Args = tuple[Any, ...]  # the kernel's model, point pool and problem, passed as numba tuples
 
 C1 = 1e-4
 C2 = 0.1
+
+# Model kinds of the compiled evaluation.
+GP_MEAN, GP_VARIANCE_PENALTY, DH_KINEMATICS, PYTHON_CALLABLE = 0, 1, 2, 3
 
 
 class ForwardModel(Protocol):
@@ -60,9 +70,43 @@ class ForwardModel(Protocol):
     def __call__(self, theta: FloatArray, /) -> tuple[FloatArray, FloatArray]: ...
 
 
-def true_kinematics(theta: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The analytic WAM flange position and Jacobian as a :class:`ForwardModel`."""
-    return forward_kinematics(theta), position_jacobian(theta)
+def _none() -> FloatArray:
+    return np.empty((0, 0))
+
+
+@dataclass(frozen=True, eq=False)
+class KernelModel:
+    """A forward model the compiled CG evaluates itself: its kind and the arrays it needs.
+
+    GP kinds: ``basis`` (m×n), ``alpha`` (m×D), ``C`` (m×m), ``amplitude``, ``inv_w`` (n,) and
+    ``scale`` = √β; the DH kind: ``table`` (the DH rows a, α, d, offset). Unused arrays are
+    empty, so every kind has the one compiled signature. Callable as a :class:`ForwardModel`.
+    """
+
+    kind: int
+    outputs: int  # rows of x: task components + penalties
+    table: FloatArray = field(default_factory=_none)
+    basis: FloatArray = field(default_factory=_none)
+    alpha: FloatArray = field(default_factory=_none)
+    C: FloatArray = field(default_factory=_none)
+    amplitude: float = 0.0
+    inv_w: FloatArray = field(default_factory=lambda: np.empty(0))
+    scale: float = 0.0
+
+    @property
+    def inputs(self) -> int:
+        return self.table.shape[0] if self.kind == DH_KINEMATICS else self.inv_w.shape[0]
+
+    def __call__(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        theta = check_vector("theta", theta, self.inputs)
+        x, J = np.empty(self.outputs), np.empty((self.outputs, self.inputs))
+        _evaluate(self.kind, self.table, self.basis, self.alpha, self.C, self.amplitude,
+                  self.inv_w, self.scale, theta, x, J)
+        return x, J
+
+
+true_kinematics = KernelModel(DH_KINEMATICS, 3, table=DH_TABLE)
+"""The analytic WAM flange position and Jacobian as a :class:`ForwardModel`."""
 
 
 @dataclass(frozen=True)
@@ -78,57 +122,6 @@ class IKResult:
     residual: float
     converged: bool
     iterations: int
-
-
-@dataclass(slots=True)
-class _Point:
-    """θ with everything one evaluation gave: F, ∇F, ‖r‖² (task part; with penalties), J.
-
-    The stopping tests use ``rr_all``: with a penalty CG minimises all of F, since stopping
-    as soon as the mean alone hits the target would ignore the penalty's pull.
-    """
-
-    theta: FloatArray
-    f: float
-    g: FloatArray
-    rr: float
-    rr_all: float
-    J: FloatArray
-
-
-@dataclass(slots=True)
-class _Step:
-    """An accepted line-search step: the new point, its length, and whether a bound capped it."""
-
-    point: _Point
-    a: float
-    capped: bool
-
-
-class _Objective:
-    """F and ∇F of one inversion problem, counting model evaluations against the budget."""
-
-    def __init__(self, model: ForwardModel, x_d: FloatArray, rest: FloatArray, lam: float) -> None:
-        self.model, self.x_d, self.rest, self.lam = model, x_d, rest, lam
-        self.evals = 0
-
-    def __call__(self, theta: FloatArray) -> _Point:
-        self.evals += 1
-        x, J = self.model(theta)
-        return self.point(theta, x, J)
-
-    def point(self, theta: FloatArray, x: FloatArray, J: FloatArray) -> _Point:
-        r = -x
-        p = self.x_d.shape[0]
-        r[:p] += self.x_d
-        dt = theta - self.rest
-        rr = float(r[:p] @ r[:p])
-        rr_all = float(r @ r)
-        f = rr_all + 0.5 * self.lam * float(dt @ dt)
-        g = self.lam * dt - 2.0 * (r @ J)
-        if not math.isfinite(f):  # a model failure is just a very bad point
-            return _Point(theta, math.inf, g, math.inf, math.inf, J)
-        return _Point(theta, f, g, rr, rr_all, J)
 
 
 class CGInverse:
@@ -149,11 +142,10 @@ class CGInverse:
         if lower.ndim != 1 or lower.size == 0:
             raise ValueError(f"lower must be a non-empty vector, got shape {lower.shape}")
         n = lower.shape[0]
-        self._limit_lo = check_vector("lower", lower, n)
-        self._limit_hi = check_vector("upper", upper, n)
-        self._lo, self._hi = self._limit_lo, self._limit_hi  # the box of the current solve
-        self._rest = check_vector("theta_rest", theta_rest, n)
-        if not np.all(self._lo < self._hi):
+        self._lower = np.ascontiguousarray(check_vector("lower", lower, n))
+        self._upper = np.ascontiguousarray(check_vector("upper", upper, n))
+        self._rest = np.ascontiguousarray(check_vector("theta_rest", theta_rest, n))
+        if not np.all(self._lower < self._upper):
             raise ValueError("every lower joint limit must be below its upper limit")
         if not (math.isfinite(lam) and lam >= 0.0):
             raise ValueError(f"lam must be finite and >= 0, got {lam}")
@@ -180,167 +172,294 @@ class CGInverse:
         ``trust_radius`` [rad]: the solution stays within it of θ_current on every joint — a
         learned model is only trusted near the data the arm is gathering (README).
         """
-        n = self._limit_lo.shape[0]
+        n = self._lower.shape[0]
         x_d = np.asarray(x_desired, dtype=float)
         if x_d.ndim != 1 or x_d.size == 0:
             raise ValueError(f"x_desired must be a non-empty vector, got shape {x_d.shape}")
-        x_d = check_vector("x_desired", x_d, x_d.shape[0])
-        theta0 = np.clip(check_vector("theta_current", theta_current, n), self._limit_lo,
-                         self._limit_hi)
+        x_d = np.ascontiguousarray(check_vector("x_desired", x_d, x_d.shape[0]))
+        theta0 = np.ascontiguousarray(check_vector("theta_current", theta_current, n))
         if not trust_radius > 0:
             raise ValueError(f"trust_radius must be > 0, got {trust_radius}")
-        self._lo = np.maximum(self._limit_lo, theta0 - trust_radius)
-        self._hi = np.minimum(self._limit_hi, theta0 + trust_radius)
-        x, J = model(theta0)
         q = x_d.shape[0] + int(penalties)
-        if np.shape(x) != (q,) or np.shape(J) != (q, n):
-            raise ValueError(
-                f"model returned x {np.shape(x)}, J {np.shape(J)}; expected ({q},), ({q}, {n})"
-            )
-        obj = _Objective(model, x_d, self._rest, self.lam)
-        obj.evals = 1
-        p = obj.point(theta0, x, J)
-        if not (math.isfinite(p.f) and np.isfinite(p.g).all()):
+        if isinstance(model, KernelModel):
+            if (model.outputs, model.inputs) != (q, n):
+                raise ValueError(f"model returned x ({model.outputs},), J ({model.outputs}, "
+                                 f"{model.inputs}); expected ({q},), ({q}, {n})")
+            kernel = model
+        else:
+            kernel = _python_kind(q)
+        outer = getattr(_python_model, "model", None)
+        _python_model.model = model  # what the kernel's Python evaluations call (reentrant)
+        try:
+            theta, evals, rr, converged, iterations = _solve(
+                kernel.kind, kernel.table, kernel.basis, kernel.alpha, kernel.C,
+                kernel.amplitude, kernel.inv_w, kernel.scale, x_d, theta0, self._lower,
+                self._upper, float(trust_radius), self._rest, self.lam, self.max_evals,
+                self.tol, self.gtol, q)
+        finally:
+            _python_model.model = outer
+        if evals == 0:
             raise ValueError("forward model is not finite at theta_current")
-        # Until a bound is touched every joint is free and ‖θ − θ0‖∞ < margin keeps θ in the box.
-        margin = float(min((theta0 - self._lo).min(), (self._hi - theta0).min()))
-        moved = 0.0
-        touching = margin <= 0.0
-        free = self._free(p) if touching else None
-        gf = p.g * free if touching else p.g
-        gg = float(gf @ gf)
-        d = -gf
-        tol2, gtol2 = self.tol**2, self.gtol**2
-        iterations, since_restart = 0, 0
-        converged = False
-        while True:
-            if p.rr_all <= tol2 or gg <= gtol2:
-                converged = True
-                break
-            if obj.evals >= self.max_evals:
-                break
-            iterations += 1
-            gd = float(p.g @ d)
-            if not gd < 0.0:  # PR+ lost descent: restart
-                d, gd, since_restart = -gf, -gg, 0
-            dd = float(d @ d)
-            norm_d = math.sqrt(dd)
-            Jd = p.J @ d
-            curv = 2.0 * float(Jd @ Jd) + self.lam * dd
-            a0 = -gd / curv if curv > 0.0 else 1.0 / norm_d
-            a_safe = 0.0 if touching else (margin - moved) / norm_d
-            step = self._line_search(obj, p, d, gd, a0, a_safe)
-            if step is None:
-                if since_restart == 0:
-                    break  # no decrease even along steepest descent: as good as it gets
-                d, since_restart = -gf, 0
-                continue
-            moved += step.a * norm_d
-            touching = touching or step.capped
-            new = step.point
-            if touching:
-                new_free = self._free(new)
-                changed = free is not None and bool((new_free != free).any())
-                gf_new = new.g * new_free
-            else:
-                new_free, changed, gf_new = None, False, new.g
-            gg_new = float(gf_new @ gf_new)
-            since_restart += 1
-            if step.capped or changed or since_restart >= n:
-                d, since_restart = -gf_new, 0
-            else:
-                beta = max(0.0, (gg_new - float(gf_new @ gf)) / gg)
-                d = beta * d - gf_new
-            p, free, gf, gg = new, new_free, gf_new, gg_new
-        return IKResult(p.theta, obj.evals, math.sqrt(p.rr), converged, iterations)
-
-    # ------------------------------------------------------------------------------ parts
-    def _free(self, p: _Point) -> FloatArray:
-        """1.0 for joints free to move, 0.0 for joints at a bound with ∇F pointing outwards."""
-        held = ((p.theta <= self._lo) & (p.g > 0.0)) | ((p.theta >= self._hi) & (p.g < 0.0))
-        return (~held).astype(float)
-
-    def _max_step(self, theta: FloatArray, d: FloatArray) -> float:
-        """Largest a ≥ 0 with θ + a·d inside the box."""
-        room = np.where(d > 0.0, self._hi - theta, self._lo - theta)
-        steps = np.divide(room, d, out=np.full(d.shape, np.inf), where=d != 0.0)
-        return max(float(steps.min()), 0.0)
-
-    def _line_search(
-        self, obj: _Objective, p: _Point, d: FloatArray, gd0: float, a: float, a_safe: float
-    ) -> _Step | None:
-        """Strong-Wolfe step along d; None if no decrease within the budget or d is blocked.
-
-        Steps up to ``a_safe`` are known to be feasible; beyond, the cap a_max is computed once.
-        A trial that meets the residual tolerance and sufficient decrease is accepted at once.
-        """
-        tol2 = self.tol**2
-        a_max = math.inf
-        if a > a_safe:
-            a_max = self._max_step(p.theta, d)
-            if a_max <= 0.0:
-                return None
-            a = min(a, a_max)
-        prev_a, prev, prev_gd = 0.0, p, gd0
-        while obj.evals < self.max_evals:
-            trial = self._trial(obj, p, d, a, a_max)
-            gd = float(trial.g @ d)
-            if not math.isfinite(gd):
-                trial.f = math.inf
-            if trial.f > p.f + C1 * a * gd0 or (prev is not p and trial.f >= prev.f):
-                return self._zoom(obj, p, d, gd0, (prev_a, prev, prev_gd), (a, trial, gd), a_max)
-            if abs(gd) <= -C2 * gd0 or trial.rr_all <= tol2 or a >= a_max:
-                return _Step(trial, a, a >= a_max)
-            if gd >= 0.0:
-                return self._zoom(obj, p, d, gd0, (a, trial, gd), (prev_a, prev, prev_gd), a_max)
-            # φ' still negative: extrapolate along the secant of φ', at least doubling the step.
-            grow = (a - prev_a) * gd / (prev_gd - gd) if prev_gd < gd else math.inf
-            prev_a, prev, prev_gd = a, trial, gd
-            a += min(max(grow, a), 10.0 * a)
-            if a > a_safe and a_max == math.inf:
-                a_max = self._max_step(p.theta, d)
-            a = min(a, a_max)
-        return None if prev is p else _Step(prev, prev_a, False)
-
-    def _zoom(
-        self,
-        obj: _Objective,
-        p: _Point,
-        d: FloatArray,
-        gd0: float,
-        lo: tuple[float, _Point, float],
-        hi: tuple[float, _Point, float],
-        a_max: float,
-    ) -> _Step | None:
-        """N&W Algorithm 3.6: shrink [lo, hi] (lo: best Armijo point) by safeguarded cubics."""
-        tol2 = self.tol**2
-        while obj.evals < self.max_evals:
-            (a_lo, p_lo, g_lo), (a_hi, p_hi, g_hi) = lo, hi
-            if abs(a_hi - a_lo) <= 1e-12 * max(a_lo, a_hi):
-                break  # the bracket has collapsed: no smaller step is left to try
-            a = _cubic_min(a_lo, p_lo.f, g_lo, a_hi, p_hi.f, g_hi)
-            trial = self._trial(obj, p, d, a, a_max)
-            gd = float(trial.g @ d)
-            if not math.isfinite(gd):
-                trial.f = math.inf
-            if trial.f > p.f + C1 * a * gd0 or trial.f >= p_lo.f:
-                hi = (a, trial, gd)
-                continue
-            if abs(gd) <= -C2 * gd0 or trial.rr_all <= tol2:
-                return _Step(trial, a, False)
-            if gd * (a_hi - a_lo) >= 0.0:
-                hi = lo
-            lo = (a, trial, gd)
-        a_lo, p_lo, _ = lo
-        return None if p_lo is p else _Step(p_lo, a_lo, a_lo >= a_max)
-
-    def _trial(self, obj: _Objective, p: _Point, d: FloatArray, a: float, a_max: float) -> _Point:
-        theta = p.theta + a * d
-        if a >= a_max:  # land exactly on the bound that capped the step
-            np.clip(theta, self._lo, self._hi, out=theta)
-        return obj(theta)
+        return IKResult(theta, evals, math.sqrt(rr), converged, iterations)
 
 
+# ------------------------------------------------------------------------ compiled kernel
+_python_model = threading.local()
+
+
+@cache
+def _python_kind(outputs: int) -> KernelModel:
+    """The kernel's stand-in for a Python model of ``outputs`` rows (called back per evaluation)."""
+    return KernelModel(PYTHON_CALLABLE, outputs)
+
+
+def _call_python(theta: FloatArray, q: int) -> tuple[FloatArray, FloatArray]:
+    """One evaluation of the Python model of the current solve, checked and made contiguous."""
+    x, J = _python_model.model(theta)
+    n = theta.shape[0]
+    if np.shape(x) != (q,) or np.shape(J) != (q, n):
+        raise ValueError(
+            f"model returned x {np.shape(x)}, J {np.shape(J)}; expected ({q},), ({q}, {n})"
+        )
+    return np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(J, dtype=np.float64)
+
+
+@njit
+def _evaluate(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray,
+              C: FloatArray, amplitude: float, inv_w: FloatArray, scale: float,
+              theta: FloatArray, x: FloatArray, J: FloatArray) -> None:
+    """x (q,) and J (q×n) of the model at θ."""
+    if kind == DH_KINEMATICS:
+        dh_forward(table, theta, x, J)
+    elif kind == PYTHON_CALLABLE:
+        with objmode(xp="float64[::1]", Jp="float64[:, ::1]"):
+            xp, Jp = _call_python(theta, x.shape[0])
+        x[:] = xp
+        J[:, :] = Jp
+    else:
+        D = alpha.shape[1]
+        dvar = np.empty(theta.shape[0])
+        penalty = kind == GP_VARIANCE_PENALTY
+        var = sogp_jit.predict(basis, alpha, C, amplitude, inv_w, theta, x[:D], J[:D], dvar,
+                               True, penalty)
+        if penalty:  # the residual √β·σ(θ), with target 0
+            sigma = math.sqrt(max(var, 1e-12))
+            x[D] = scale * sigma
+            J[D, :] = (0.5 * scale / sigma) * dvar
+
+
+@njit
+def _solve(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray, C: FloatArray,
+           amplitude: float, inv_w: FloatArray, scale: float, x_d: FloatArray,
+           theta_start: FloatArray, limit_lo: FloatArray, limit_hi: FloatArray,
+           trust_radius: float, rest: FloatArray, lam: float, max_evals: int, tol: float,
+           gtol: float, q: int) -> tuple[FloatArray, int, float, bool, int]:
+    """The solve: (θ, evaluations, ‖r‖², converged, iterations); 0 evaluations: not finite at
+    the start. Points live in 4 slots (current, bracket ends, trial) of the arrays below."""
+    n = theta_start.shape[0]
+    theta0 = np.minimum(np.maximum(theta_start, limit_lo), limit_hi)
+    lo = np.maximum(limit_lo, theta0 - trust_radius)
+    hi = np.minimum(limit_hi, theta0 + trust_radius)
+    model = (kind, table, basis, alpha, C, amplitude, inv_w, scale)
+    pool = (np.empty((4, n)), np.empty((4, n)), np.empty((4, q, n)), np.empty(4), np.empty(4),
+            np.empty(4), np.zeros(1, np.int64))  # θ, ∇F, J, F, ‖r_task‖², ‖r‖², evaluations
+    problem = (x_d, rest, lam, lo, hi, tol * tol, max_evals)
+    TH, G, JJ, F, _, RRA, count = pool
+    P = 0
+    TH[P] = theta0
+    _point(model, pool, problem, P)
+    if not (math.isfinite(F[P]) and np.isfinite(G[P]).all()):
+        return theta0, 0, math.inf, False, 0
+    # Until a bound is touched every joint is free and ‖θ − θ0‖∞ < margin keeps θ in the box.
+    margin = min((theta0 - lo).min(), (hi - theta0).min())
+    moved = 0.0
+    touching = margin <= 0.0
+    free = _free(TH[P], G[P], lo, hi) if touching else np.ones(n)
+    gf = G[P] * free
+    gg = gf @ gf
+    d = -gf
+    tol2, gtol2 = tol * tol, gtol * gtol
+    iterations, since_restart = 0, 0
+    converged = False
+    while True:
+        if RRA[P] <= tol2 or gg <= gtol2:
+            converged = True
+            break
+        if count[0] >= max_evals:
+            break
+        iterations += 1
+        gd = G[P] @ d
+        if not gd < 0.0:  # PR+ lost descent: restart
+            d, gd, since_restart = -gf, -gg, 0
+        dd = d @ d
+        norm_d = math.sqrt(dd)
+        Jd = JJ[P] @ d
+        curv = 2.0 * (Jd @ Jd) + lam * dd
+        a0 = -gd / curv if curv > 0.0 else 1.0 / norm_d
+        a_safe = 0.0 if touching else (margin - moved) / norm_d
+        new, a, capped = _line_search(model, pool, problem, P, d, gd, a0, a_safe)
+        if new < 0:
+            if since_restart == 0:
+                break  # no decrease even along steepest descent: as good as it gets
+            d, since_restart = -gf, 0
+            continue
+        moved += a * norm_d
+        had_free = touching  # ``free`` belongs to the current point
+        touching = touching or capped
+        changed = False
+        if touching:
+            new_free = _free(TH[new], G[new], lo, hi)
+            changed = had_free and bool((new_free != free).any())
+            free = new_free
+        gf_new = G[new] * free
+        gg_new = gf_new @ gf_new
+        since_restart += 1
+        if capped or changed or since_restart >= n:
+            d, since_restart = -gf_new, 0
+        else:
+            beta = max(0.0, (gg_new - gf_new @ gf) / gg)
+            d = beta * d - gf_new
+        P, gf, gg = new, gf_new, gg_new
+    return TH[P].copy(), count[0], pool[4][P], converged, iterations
+
+
+@njit
+def _point(model: Args, pool: Args, problem: Args, s: int) -> None:
+    """Evaluate the model at θ of slot s: F, ∇F, ‖r‖² (task part; with penalties) and J.
+
+    The stopping tests use ‖r‖² with penalties: with a penalty CG minimises all of F, since
+    stopping as soon as the mean alone hits the target would ignore the penalty's pull.
+    """
+    kind, table, basis, alpha, C, amplitude, inv_w, scale = model
+    TH, G, JJ, F, RR, RRA, count = pool
+    x_d, rest, lam = problem[0], problem[1], problem[2]
+    count[0] += 1
+    theta, J = TH[s], JJ[s]
+    x = np.empty(J.shape[0])
+    _evaluate(kind, table, basis, alpha, C, amplitude, inv_w, scale, theta, x, J)
+    r = -x
+    p = x_d.shape[0]
+    r[:p] += x_d
+    dt = theta - rest
+    rr = r[:p] @ r[:p]
+    rr_all = r @ r
+    f = rr_all + 0.5 * lam * (dt @ dt)
+    G[s] = lam * dt - 2.0 * (r @ J)
+    if not math.isfinite(f):  # a model failure is just a very bad point
+        f, rr, rr_all = math.inf, math.inf, math.inf
+    F[s], RR[s], RRA[s] = f, rr, rr_all
+
+
+@njit
+def _free(theta: FloatArray, g: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """1.0 for joints free to move, 0.0 for joints at a bound with ∇F pointing outwards."""
+    held = ((theta <= lo) & (g > 0.0)) | ((theta >= hi) & (g < 0.0))
+    return (~held).astype(np.float64)
+
+
+@njit
+def _max_step(theta: FloatArray, d: FloatArray, lo: FloatArray, hi: FloatArray) -> float:
+    """Largest a ≥ 0 with θ + a·d inside the box."""
+    a = math.inf
+    for i in range(d.shape[0]):
+        if d[i] != 0.0:
+            a = min(a, ((hi[i] if d[i] > 0.0 else lo[i]) - theta[i]) / d[i])
+    return max(a, 0.0)
+
+
+@njit
+def _spare(a: int, b: int, c: int) -> int:
+    """A slot none of the live points a, b, c holds."""
+    for s in range(4):
+        if s != a and s != b and s != c:
+            return s
+    return -1
+
+
+@njit
+def _trial(model: Args, pool: Args, problem: Args, P: int, s: int, d: FloatArray, a: float,
+           a_max: float) -> float:
+    """Evaluate θ_P + a·d into slot s; φ'(a) = ∇F·d (its F made inf if φ' is not finite)."""
+    TH = pool[0]
+    lo, hi = problem[3], problem[4]
+    TH[s] = TH[P] + a * d
+    if a >= a_max:  # land exactly on the bound that capped the step
+        TH[s] = np.minimum(np.maximum(TH[s], lo), hi)
+    _point(model, pool, problem, s)
+    gd = pool[1][s] @ d
+    if not math.isfinite(gd):
+        pool[3][s] = math.inf
+    return gd
+
+
+@njit
+def _line_search(model: Args, pool: Args, problem: Args, P: int, d: FloatArray, gd0: float,
+                 a: float, a_safe: float) -> tuple[int, float, bool]:
+    """Strong-Wolfe step along d: (slot of the new point, step, capped by a bound); slot −1
+    if no decrease within the budget or d is blocked.
+
+    Steps up to ``a_safe`` are known to be feasible; beyond, the cap a_max is computed once.
+    A trial that meets the residual tolerance and sufficient decrease is accepted at once.
+    """
+    TH, F, RRA, count = pool[0], pool[3], pool[5], pool[6]
+    lo, hi, tol2, max_evals = problem[3], problem[4], problem[5], problem[6]
+    a_max = math.inf
+    if a > a_safe:
+        a_max = _max_step(TH[P], d, lo, hi)
+        if a_max <= 0.0:
+            return -1, 0.0, False
+        a = min(a, a_max)
+    prev_a, prev, prev_gd = 0.0, P, gd0
+    while count[0] < max_evals:
+        t = _spare(P, prev, P)
+        gd = _trial(model, pool, problem, P, t, d, a, a_max)
+        if F[t] > F[P] + C1 * a * gd0 or (prev != P and F[t] >= F[prev]):
+            return _zoom(model, pool, problem, P, d, gd0, prev_a, prev, prev_gd, a, t, gd,
+                         a_max)
+        if abs(gd) <= -C2 * gd0 or RRA[t] <= tol2 or a >= a_max:
+            return t, a, a >= a_max
+        if gd >= 0.0:
+            return _zoom(model, pool, problem, P, d, gd0, a, t, gd, prev_a, prev, prev_gd,
+                         a_max)
+        # φ' still negative: extrapolate along the secant of φ', at least doubling the step.
+        grow = (a - prev_a) * gd / (prev_gd - gd) if prev_gd < gd else math.inf
+        prev_a, prev, prev_gd = a, t, gd
+        a += min(max(grow, a), 10.0 * a)
+        if a > a_safe and a_max == math.inf:
+            a_max = _max_step(TH[P], d, lo, hi)
+        a = min(a, a_max)
+    if prev == P:
+        return -1, 0.0, False
+    return prev, prev_a, False
+
+
+@njit
+def _zoom(model: Args, pool: Args, problem: Args, P: int, d: FloatArray, gd0: float,
+          a_lo: float, s_lo: int, g_lo: float, a_hi: float, s_hi: int, g_hi: float,
+          a_max: float) -> tuple[int, float, bool]:
+    """N&W Algorithm 3.6: shrink [lo, hi] (lo: best Armijo point) by safeguarded cubics."""
+    F, RRA, count = pool[3], pool[5], pool[6]
+    tol2, max_evals = problem[5], problem[6]
+    while count[0] < max_evals:
+        if abs(a_hi - a_lo) <= 1e-12 * max(a_lo, a_hi):
+            break  # the bracket has collapsed: no smaller step is left to try
+        a = _cubic_min(a_lo, F[s_lo], g_lo, a_hi, F[s_hi], g_hi)
+        t = _spare(P, s_lo, s_hi)
+        gd = _trial(model, pool, problem, P, t, d, a, a_max)
+        if F[t] > F[P] + C1 * a * gd0 or F[t] >= F[s_lo]:
+            a_hi, s_hi, g_hi = a, t, gd
+            continue
+        if abs(gd) <= -C2 * gd0 or RRA[t] <= tol2:
+            return t, a, False
+        if gd * (a_hi - a_lo) >= 0.0:
+            a_hi, s_hi, g_hi = a_lo, s_lo, g_lo
+        a_lo, s_lo, g_lo = a, t, gd
+    if s_lo == P:
+        return -1, 0.0, False
+    return s_lo, a_lo, a_lo >= a_max
+
+
+@njit
 def _cubic_min(a0: float, f0: float, g0: float, a1: float, f1: float, g1: float) -> float:
     """Minimiser of the cubic through (a, φ, φ') at a0 and a1, kept 10 % inside the interval."""
     lo, hi = min(a0, a1), max(a0, a1)

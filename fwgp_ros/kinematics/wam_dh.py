@@ -6,8 +6,12 @@ Frame 0 (``wam_base``) is at the shoulder; the tool point is the origin of frame
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
+
+from fwgp_ros.jit import njit
 
 FloatArray = NDArray[np.float64]
 
@@ -35,45 +39,72 @@ THETA_REST: FloatArray = np.array([0.0, 0.5, 0.0, 1.9, 0.0, 0.0, 0.0])
 MAX_JOINT_SPEED: FloatArray = np.array([1.571, 1.047, 2.094, 2.094, 4.189, 4.189, 1.047])
 
 
-def dh_transform(a: float, alpha: float, d: float, theta: float) -> FloatArray:
-    """Homogeneous transform Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    return np.array(
-        [
-            [ct, -st * ca, st * sa, a * ct],
-            [st, ct * ca, -ct * sa, a * st],
-            [0.0, sa, ca, d],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
+@njit
+def dh_forward(table: FloatArray, theta: FloatArray, x: FloatArray, J: FloatArray) -> None:
+    """Flange position into x (3,) and, if J has rows, the 3×n Jacobian into J: column i is
+    z_{i−1} × (p − o_{i−1}). Frame i is frame i−1 · Rz(θ_i + offset) Tz(d) Tx(a) Rx(α)."""
+    R = np.eye(3)
+    o = np.zeros(3)
+    n = table.shape[0]
+    axes = np.empty((n, 3))
+    origins = np.empty((n, 3))
+    A = np.empty((3, 3))
+    for i in range(n):
+        axes[i] = R[:, 2]
+        origins[i] = o
+        a, alpha, d = table[i, 0], table[i, 1], table[i, 2]
+        ct, st = math.cos(theta[i] + table[i, 3]), math.sin(theta[i] + table[i, 3])
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        A[0, 0], A[0, 1], A[0, 2] = ct, -st * ca, st * sa
+        A[1, 0], A[1, 1], A[1, 2] = st, ct * ca, -ct * sa
+        A[2, 0], A[2, 1], A[2, 2] = 0.0, sa, ca
+        t0, t1, t2 = a * ct, a * st, d
+        o_next = np.empty(3)
+        for r in range(3):
+            o_next[r] = R[r, 0] * t0 + R[r, 1] * t1 + R[r, 2] * t2 + o[r]
+        o = o_next
+        R = _matmul3(R, A)
+    x[:] = o
+    if J.shape[0] == 0:
+        return
+    for i in range(n):
+        z, v = axes[i], o - origins[i]
+        J[0, i] = z[1] * v[2] - z[2] * v[1]
+        J[1, i] = z[2] * v[0] - z[0] * v[2]
+        J[2, i] = z[0] * v[1] - z[1] * v[0]
 
 
-def link_frames(theta: FloatArray) -> list[FloatArray]:
-    """Transforms of frames 0..7 in frame 0 (eight 4x4 matrices)."""
-    theta = np.asarray(theta, dtype=float)
+@njit
+def _matmul3(R: FloatArray, A: FloatArray) -> FloatArray:
+    out = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = R[r, 0] * A[0, c] + R[r, 1] * A[1, c] + R[r, 2] * A[2, c]
+    return out
+
+
+def _joints(theta: ArrayLike) -> FloatArray:
+    theta = np.ascontiguousarray(theta, dtype=float)
     if theta.shape != (7,):
         raise ValueError(f"theta must have shape (7,), got {theta.shape}")
-    frames = [np.eye(4)]
-    for (a, alpha, d, offset), q in zip(DH_TABLE, theta):
-        frames.append(frames[-1] @ dh_transform(a, alpha, d, q + offset))
-    return frames
+    return theta
 
 
-def forward_kinematics(theta: FloatArray) -> FloatArray:
+def forward_kinematics(theta: ArrayLike) -> FloatArray:
     """Flange position [m] in ``wam_base`` for joint angles ``theta`` (7,)."""
-    return link_frames(theta)[-1][:3, 3].copy()
+    x = np.empty(3)
+    dh_forward(DH_TABLE, _joints(theta), x, _NO_JACOBIAN)
+    return x
 
 
-def position_jacobian(theta: FloatArray) -> FloatArray:
-    """3x7 Jacobian d(flange position)/d(theta): column i is z_{i-1} x (p - o_{i-1})."""
-    frames = link_frames(theta)
-    p = frames[-1][:3, 3]
-    jac = np.empty((3, 7))
-    for i in range(7):
-        z, o = frames[i][:3, 2], frames[i][:3, 3]
-        jac[:, i] = np.cross(z, p - o)
+def position_jacobian(theta: ArrayLike) -> FloatArray:
+    """3x7 Jacobian d(flange position)/d(theta)."""
+    x, jac = np.empty(3), np.empty((3, 7))
+    dh_forward(DH_TABLE, _joints(theta), x, jac)
     return jac
+
+
+_NO_JACOBIAN = np.empty((0, 7))
 
 
 SAMPLE_LIMIT_SLACK = 0.05  # rad: a sample this far outside a joint limit is a sensor glitch

@@ -6,14 +6,17 @@ k(a, b) = C · exp(−Σ_i (a_i − b_i)² / (2 w_i))
 inputs: a scalar gives the isotropic kernel, a vector of one ``w_i`` per input the ARD
 (anisotropic) kernel of the paper's footnote 2. Like scikit-learn's kernels this is a small
 object holding its hyper-parameters; models call it and never re-implement it. The
-single-point methods (:meth:`cross`, :meth:`cross_and_gradient`) are the 500 Hz hot path of
-the GP update and of the inversion, so they trust their callers to have validated shapes.
+single-point methods (:meth:`cross`, :meth:`cross_and_gradient`) run the compiled kernel the GP
+update and the inversion use (:mod:`fwgp_ros.models.sogp_jit`), so they trust their callers to
+have validated shapes.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from fwgp_ros.models import sogp_jit
 
 FloatArray = NDArray[np.float64]
 
@@ -36,10 +39,10 @@ class SquaredExponential:
         self.amplitude = amplitude
         self.width: FloatArray = w
         # Scalar for the isotropic kernel so that it broadcasts against any input dimension.
-        self._inv_w: float | FloatArray = float(1.0 / w) if w.ndim == 0 else 1.0 / w
-        self._neg_half_inv_w: float | FloatArray = -0.5 * self._inv_w
-        # −1/(2 w_i) per input for the single-point path (matmul beats einsum); sized on first use.
-        self._weights: FloatArray = np.full(w.shape, self._neg_half_inv_w)
+        inv_w = 1.0 / w
+        self._neg_half_inv_w: float | FloatArray = -0.5 * (inv_w if w.ndim else float(inv_w))
+        # 1/w_i per input for the compiled single-point path; sized on first use.
+        self._inv_w: FloatArray = np.array(inv_w, ndmin=1)
 
     @property
     def is_ard(self) -> bool:
@@ -70,26 +73,28 @@ class SquaredExponential:
         """k(a, a) for each row of A: the SE kernel is stationary, so always C."""
         return np.full(np.atleast_2d(A).shape[0], self.amplitude)
 
+    def inverse_widths(self, n: int) -> FloatArray:
+        """1/w_i for each of n inputs, as the compiled kernels take it (cached: do not modify)."""
+        if self._inv_w.shape != (n,):
+            self.check_input_dim(n)
+            self._inv_w = np.full(n, self._inv_w[0])  # isotropic
+        return self._inv_w
+
     def cross(self, x: FloatArray, B: FloatArray) -> FloatArray:
         """k(x, B[j]) for one point x (n,) against a set B (m×n): shape (m,)."""
-        diff = B - x
-        return self._from_diff(diff)
+        x, B = np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(B, dtype=float)
+        k = np.empty(B.shape[0])
+        sogp_jit.se_cross(self.amplitude, self.inverse_widths(x.shape[0]), B, B.shape[0], x, k)
+        return k
 
     def cross_and_gradient(self, x: FloatArray, B: FloatArray) -> tuple[FloatArray, FloatArray]:
         """k(x, B) (m,) and its gradient w.r.t. x, dk(x, B[j])/dx_i = k_j (B[j,i] − x_i)/w_i."""
-        diff = B - x
-        k = self._from_diff(diff)
-        return k, (diff * self._inv_w) * k[:, None]
+        x, B = np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(B, dtype=float)
+        k = self.cross(x, B)
+        dk = np.empty(B.shape)
+        sogp_jit.se_gradient(self.inverse_widths(x.shape[0]), B, B.shape[0], x, k, dk)
+        return k, dk
 
     def gradient(self, x: FloatArray, B: FloatArray) -> FloatArray:
         """Gradient of k(x, B) w.r.t. the first input x: shape (m, n)."""
         return self.cross_and_gradient(x, B)[1]
-
-    def _from_diff(self, diff: FloatArray) -> FloatArray:
-        if self._weights.shape != (diff.shape[1],):
-            self._weights = np.full(diff.shape[1], self._neg_half_inv_w)
-        k = np.square(diff) @ self._weights
-        np.exp(k, out=k)
-        if self.amplitude != 1.0:
-            k *= self.amplitude
-        return k

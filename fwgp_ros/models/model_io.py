@@ -1,6 +1,8 @@
 """Sparse online GP model files: one ``.npz`` holding arrays and a JSON metadata entry, no pickle.
 
-Layout (format version 1): arrays ``basis`` (m×n), ``alpha`` (m×D), ``C`` (m×m), ``Q`` (m×m), and
+Layout (format version 2): arrays ``basis`` (m×n), ``M`` (m×D, the posterior mean at the basis),
+``S`` (m×m, its covariance), ``Q`` (m×m) — the model's own arrays, so a loaded model predicts
+bit-identically to the saved one (:mod:`fwgp_ros.models.sogp`, "State") — and
 ``metadata`` — UTF-8 JSON as a uint8 array — with the format name and version, kernel name,
 hyper-parameters, input/output dimensions, basis size and samples seen. Metadata lives inside the
 npz rather than in a sidecar so that a file is one atomic unit: it is written to a temporary file
@@ -9,7 +11,8 @@ old or the new model, never half of one.
 
 Loading builds a *new* model; anything wrong with the file (missing, truncated, corrupt, another
 version, kernel or dimension) raises :class:`ModelFileError`, and the caller's current model is
-untouched because nothing is swapped until the load has succeeded.
+untouched because nothing is swapped until the load has succeeded. Files of format 1 (``alpha``
+and ``C`` in place of ``M`` and ``S``) still load, to within round-off.
 """
 
 from __future__ import annotations
@@ -28,8 +31,9 @@ from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.sogp import SparseOnlineGP
 
 FORMAT = "fwgp_ros.sparse_online_gp"
-FORMAT_VERSION = 1
-ARRAYS = ("basis", "alpha", "C", "Q")
+FORMAT_VERSION = 2
+ARRAYS = ("basis", "M", "S", "Q")
+ARRAYS_BY_VERSION = {1: ("basis", "alpha", "C", "Q"), FORMAT_VERSION: ARRAYS}
 # What numpy's npz reader raises on missing, truncated or corrupt files and on pickled entries.
 READ_ERRORS = (OSError, EOFError, KeyError, ValueError, TypeError, zipfile.BadZipFile, zlib.error)
 
@@ -83,19 +87,21 @@ def load_model(
         # Our own handle: np.load(path) leaks its file when the zip directory is unreadable.
         with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:
             metadata = json.loads(bytes(npz["metadata"]).decode("utf-8"))
-            arrays = {key: np.asarray(npz[key]) for key in ARRAYS}
+            problem = _metadata_problem(metadata)
+            if problem:
+                raise ModelFileError(f"{path}: {problem}")
+            names = ARRAYS_BY_VERSION[metadata["version"]]
+            arrays = {key: np.asarray(npz[key]) for key in names}
     except READ_ERRORS as e:
         raise ModelFileError(f"{path}: not a readable model file ({e})") from e
-    problem = _metadata_problem(metadata)
-    if problem:
-        raise ModelFileError(f"{path}: {problem}")
     n, d, m = metadata["input_dim"], metadata["output_dim"], metadata["size"]
     for key, value in (("input", (n, input_dim)), ("output", (d, output_dim))):
         if value[1] is not None and value[0] != value[1]:
             raise ModelFileError(f"{path}: model has {value[0]} {key}s, expected {value[1]}")
-    expected = {"basis": (m, n), "alpha": (m, d), "C": (m, m), "Q": (m, m)}
-    for key, shape in expected.items():
-        if arrays[key].shape != shape:
+    expected = {"basis": (m, n), "M": (m, d), "alpha": (m, d), "S": (m, m), "C": (m, m),
+                "Q": (m, m)}
+    for key in arrays:
+        if arrays[key].shape != (shape := expected[key]):
             raise ModelFileError(f"{path}: {key} has shape {arrays[key].shape}, expected {shape}")
     hyper = metadata["hyperparameters"]
     state = {
@@ -117,8 +123,9 @@ def _metadata_problem(metadata: object) -> str | None:
     """What is wrong with the metadata, or None."""
     if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
         return "not a fwgp_ros sparse online GP file"
-    if metadata.get("version") != FORMAT_VERSION:
-        return f"format version {metadata.get('version')!r} unsupported (reads {FORMAT_VERSION})"
+    if metadata.get("version") not in ARRAYS_BY_VERSION:
+        return (f"format version {metadata.get('version')!r} unsupported (reads "
+                f"{sorted(ARRAYS_BY_VERSION)})")
     if metadata.get("kernel") != SquaredExponential.name:
         return f"unknown kernel {metadata.get('kernel')!r}"
     for key in ("input_dim", "output_dim", "size", "n_seen"):

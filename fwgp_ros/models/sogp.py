@@ -43,8 +43,14 @@ floor of 1e-6·k(θ, θ). σ² is clamped to its analytic range [γ, k(θ, θ)].
 written as u uᵀ with u scaled by 1/√(·), exactly symmetric in floating point, so Σ_B and Q never
 need re-symmetrising.
 
-Arrays live in preallocated buffers of capacity ``max_size + 1``, so the 500 Hz update allocates
-only a few small temporaries; a removed point is overwritten by the last one.
+Arrays live in preallocated buffers of capacity ``max_size + 1``, updated in place by compiled
+kernels (:mod:`fwgp_ros.models.sogp_jit`); a removed point is overwritten by the last one.
+
+**State.** :meth:`SparseOnlineGP.state` holds the arrays the recursion runs on — the basis, m_B
+(``M``), Σ_B (``S``) and Q — as they are, and α, C are derived from them by the same code on
+both sides, so a model rebuilt from its state (a file, the ``fwgp/model`` message) predicts and
+learns bit-identically to the original. A state of the older layout with α and C instead
+(files of format 1, old bags) is converted, to within round-off.
 """
 
 from __future__ import annotations
@@ -55,6 +61,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from fwgp_ros.models import sogp_jit
 from fwgp_ros.models.kernels import SquaredExponential
 
 FloatArray = NDArray[np.float64]
@@ -62,8 +69,8 @@ FloatArray = NDArray[np.float64]
 Q_GROWTH_MAX = 1e6
 STATE_KEYS = (
     "basis",
-    "alpha",
-    "C",
+    "M",
+    "S",
     "Q",
     "amplitude",
     "width",
@@ -139,19 +146,17 @@ class SparseOnlineGP:
         self._alpha_cache: FloatArray | None = None
         self._C_cache: FloatArray | None = None
 
+    def _derived(self) -> tuple[FloatArray, FloatArray]:
+        """(α, C), derived once per change of the model."""
+        if self._alpha_cache is None or self._C_cache is None:
+            self._alpha_cache, self._C_cache = sogp_jit.derive(self._Q, self._M, self._S, self._m)
+        return self._alpha_cache, self._C_cache
+
     def _alpha(self) -> FloatArray:
-        if self._alpha_cache is None:
-            m = self._m
-            self._alpha_cache = self._Q[:m, :m] @ self._M[:m]
-        return self._alpha_cache
+        return self._derived()[0]
 
     def _C(self) -> FloatArray:
-        if self._C_cache is None:
-            m = self._m
-            Q = self._Q[:m, :m]
-            C = Q @ (self._S[:m, :m] @ Q) - Q
-            self._C_cache = 0.5 * (C + C.T)
-        return self._C_cache
+        return self._derived()[1]
 
     @property
     def size(self) -> int:
@@ -180,10 +185,11 @@ class SparseOnlineGP:
 
     def state(self) -> dict[str, FloatArray]:
         """Everything that defines the model, as plain arrays (max_size 0 = unlimited)."""
+        m = self._m
         return {
             "basis": self.basis,
-            "alpha": self.alpha,
-            "C": self.C,
+            "M": self._M[:m].copy(),
+            "S": self._S[:m, :m].copy(),
             "Q": self.Q,
             "amplitude": np.array(self.kernel.amplitude),
             "width": np.array(self.kernel.width),
@@ -195,26 +201,30 @@ class SparseOnlineGP:
 
     @classmethod
     def from_state(cls, state: Mapping[str, ArrayLike]) -> SparseOnlineGP:
-        """A new model from :meth:`state` output; ValueError if incomplete or inconsistent.
-
-        m_B = K_B α and Σ_B = K_B + K_B C K_B are rebuilt (Σ_B projected onto the PSD cone, as
-        round-off of order cond(K_B)·eps may leave it slightly indefinite).
-        """
-        missing = [key for key in STATE_KEYS if key not in state]
+        """A new model from :meth:`state` output (its arrays taken as they are); ValueError if
+        incomplete or inconsistent. A state with ``alpha`` and ``C`` instead of ``M`` and ``S``
+        (the older layout) is converted: m_B = K_B α, Σ_B = K_B + K_B C K_B."""
+        old_layout = "M" not in state and "S" not in state and {"alpha", "C"} <= state.keys()
+        keys = [k for k in STATE_KEYS if not (old_layout and k in ("M", "S"))]
+        keys += ["alpha", "C"] if old_layout else []
+        missing = [key for key in keys if key not in state]
         if missing:
             raise ValueError(f"model state lacks {missing}")
-        a = {key: np.asarray(state[key], dtype=float) for key in STATE_KEYS}
+        a = {key: np.asarray(state[key], dtype=float) for key in keys}
         for key, value in a.items():
             if not np.isfinite(value).all():
                 raise ValueError(f"model state '{key}' contains NaN or Inf")
-        basis, alpha, C, Q = a["basis"], a["alpha"], a["C"], a["Q"]
         for key in ("amplitude", "noise_var", "eps_tol", "max_size", "n_seen"):
             if a[key].size != 1:
                 raise ValueError(f"model state '{key}' must be one number, has {a[key].size}")
-        if basis.ndim != 2 or alpha.ndim != 2 or alpha.shape[0] != basis.shape[0]:
-            raise ValueError(f"basis {basis.shape} and alpha {alpha.shape} do not match")
+        basis, Q = a["basis"], a["Q"]
+        mean = a["alpha" if old_layout else "M"]
+        if basis.ndim != 2 or mean.ndim != 2 or mean.shape[0] != basis.shape[0]:
+            name = "alpha" if old_layout else "M"
+            raise ValueError(f"basis {basis.shape} and {name} {mean.shape} do not match")
         m = basis.shape[0]
-        for key, value in (("C", C), ("Q", Q)):
+        for key in ("C" if old_layout else "S", "Q"):
+            value = a[key]
             if value.shape != (m, m):
                 raise ValueError(f"{key} must be {m}×{m}, got {value.shape}")
             if np.abs(value - value.T).max(initial=0.0) > 1e-9 * np.abs(value).max(initial=0.0):
@@ -224,7 +234,7 @@ class SparseOnlineGP:
             raise ValueError(f"basis of {m} points exceeds max_size {max_size}")
         model = cls(
             basis.shape[1],
-            alpha.shape[1],
+            mean.shape[1],
             SquaredExponential(float(a["amplitude"]), a["width"]),
             noise_var=float(a["noise_var"]),
             eps_tol=float(a["eps_tol"]),
@@ -233,129 +243,84 @@ class SparseOnlineGP:
         K = model.kernel(basis)
         if np.abs(Q @ K - np.eye(m)).max(initial=0.0) > 1e-3:
             raise ValueError("Q is not the inverse Gram matrix of the basis under this kernel")
-        S = K + K @ C @ K
-        w, V = np.linalg.eigh(0.5 * (S + S.T))
+        S = a["S"] if not old_layout else _posterior_at_basis(K, a["C"])
         while model._B.shape[0] <= m:
             model._grow()
-        model._B[:m], model._M[:m] = basis, K @ alpha
-        model._S[:m, :m], model._Q[:m, :m] = (V * np.maximum(w, 0.0)) @ V.T, Q
+        model._B[:m], model._M[:m] = basis, K @ mean if old_layout else mean
+        model._S[:m, :m], model._Q[:m, :m] = S, Q
         model._m = m
         model.n_seen = int(a["n_seen"])
         return model
 
     # ---------------------------------------------------------------------------- update
     def update(self, theta: ArrayLike, x: ArrayLike) -> None:
-        """Condition on one observation x (D,) of g(θ) at θ (n,); invalid input changes nothing."""
+        """Condition on one observation x (D,) of g(θ) at θ (n,); invalid input changes nothing.
+
+        A novel θ (γ > ε_tol, within the Q growth guard) joins the basis; beyond ``max_size``
+        the point with the lowest score ε_i = ‖α_i‖ / Q_ii is then removed (module docstring).
+        """
         theta = check_vector("theta", theta, self.input_dim)
         x = check_vector("x", x, self.output_dim)
-        m, kxx = self._m, self.kernel.amplitude
+        if self._m == self._B.shape[0]:
+            self._grow()
         self.n_seen += 1
         self._invalidate()
-        M, S = self._M[:m], self._S[:m, :m]
-        k = self.kernel.cross(theta, self._B[:m])
-        e_hat = self._Q[:m, :m] @ k
-        gamma = kxx - k @ e_hat
-        v = S @ e_hat
-        s2 = min(max(gamma, 0.0) + max(e_hat @ v, 0.0), kxx)
-        denom = self.noise_var + s2
-        mean = e_hat @ M
-        q = (x - mean) / denom
-        if m and (gamma <= self.eps_tol or (1.0 + e_hat @ e_hat) > Q_GROWTH_MAX / kxx * gamma):
-            M += v[:, None] * q
-            u = v * (1.0 / math.sqrt(denom))
-            S -= u[:, None] * u
-            return
-        self._add(theta, e_hat, gamma, np.append(v, s2), mean, q, denom)
-        if self.max_size is not None and self._m > self.max_size:
-            self._remove_lowest_score()
-
-    def _add(
-        self,
-        theta: FloatArray,
-        e_hat: FloatArray,
-        gamma: float,
-        u: FloatArray,
-        mean: FloatArray,
-        q: FloatArray,
-        denom: float,
-    ) -> None:
-        """Append θ with its prior (mean, cov u = [Σ_B ê; σ²]), then observe it exactly.
-
-        Q grows by the block inverse: Q += w wᵀ/γ with w = [ê; −1].
-        """
-        m = self._m
-        if m == self._B.shape[0]:
-            self._grow()
-        m1 = m + 1
-        B, M, S, Q = self._B, self._M, self._S, self._Q
-        B[m] = theta
-        M[m] = mean
-        S[m, :m1] = u
-        S[:m, m] = u[:m]
-        Q[m, :m1] = 0.0
-        Q[:m, m] = 0.0
-        M[:m1] += u[:, None] * q
-        u = u * (1.0 / math.sqrt(denom))
-        S[:m1, :m1] -= u[:, None] * u
-        w = np.append(e_hat, -1.0) * (1.0 / math.sqrt(gamma))
-        Q[:m1, :m1] += w[:, None] * w
-        self._m = m1
-        self.n_added += 1
-
-    def _remove_lowest_score(self) -> None:
-        """Drop the basis point with the lowest ‖α_i‖/Q_ii (marginalise it out of m_B, Σ_B)."""
-        m = self._m
-        Q = self._Q[:m, :m]
-        alpha = Q @ self._M[:m]
-        q_diag = np.diag(Q)
-        i = int(np.argmin(np.einsum("ij,ij->i", alpha, alpha) / (q_diag * q_diag)))
-        q_col = Q[:, i] * (1.0 / math.sqrt(Q[i, i]))
-        Q -= q_col[:, None] * q_col
-        last = m - 1
-        if i != last:
-            self._B[i] = self._B[last]
-            self._M[i] = self._M[last]
-            for X in (self._S[:m, :m], Q):
-                X[i, :] = X[last, :]
-                X[:, i] = X[:, last]
-        self._m = last
-        self._invalidate()
+        self._m, added = sogp_jit.update(
+            self._B, self._M, self._S, self._Q, self._m, theta, x, self.kernel.amplitude,
+            self._inv_w, self.noise_var, self.eps_tol,
+            -1 if self.max_size is None else self.max_size, Q_GROWTH_MAX)
+        self.n_added += added
 
     # ------------------------------------------------------------------------ prediction
     def predict(self, theta: ArrayLike) -> tuple[FloatArray, float]:
         """Predictive mean (D,) and latent variance σ²(θ) [same for every output] at θ (n,)."""
-        theta = check_vector("theta", theta, self.input_dim)
-        k = self.kernel.cross(theta, self._B[: self._m])
-        var = self.kernel.amplitude + k @ self._C() @ k
-        return k @ self._alpha(), max(var, 0.0)
+        mu, _, var, _ = self._predict(theta, jacobian=False, variance=True)
+        return mu, var
 
     def predict_batch(self, thetas: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Predictive means (N×D) and variances (N,) at N inputs (N×n)."""
-        X = np.asarray(thetas, dtype=float)
+        X = np.ascontiguousarray(thetas, dtype=float)
         if X.ndim != 2 or X.shape[1] != self.input_dim:
             raise ValueError(f"thetas must have shape (N, {self.input_dim}), got {X.shape}")
         if not np.isfinite(X).all():
             raise ValueError("thetas contain NaN or Inf")
-        K = self.kernel(X, self._B[: self._m])
-        var = self.kernel.amplitude + np.einsum("ij,ij->i", K @ self._C(), K)
-        return K @ self._alpha(), np.maximum(var, 0.0)
+        alpha, C = self._derived()
+        mu, var = np.empty((X.shape[0], self.output_dim)), np.empty(X.shape[0])
+        sogp_jit.predict_batch(self._B[: self._m], alpha, C, self.kernel.amplitude,
+                               self._inv_w, X, mu, var)
+        return mu, var
 
     def mean_and_jacobian(self, theta: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """μ(θ) (D,) and its Jacobian dμ/dθ (D×n): the forward-model protocol of the inversion."""
-        theta = check_vector("theta", theta, self.input_dim)
-        alpha = self._alpha()
-        k, dk = self.kernel.cross_and_gradient(theta, self._B[: self._m])
-        return k @ alpha, alpha.T @ dk
+        mu, jac, _, _ = self._predict(theta, jacobian=True, variance=False)
+        return mu, jac
 
     def predict_with_gradients(
         self, theta: ArrayLike
     ) -> tuple[FloatArray, FloatArray, float, FloatArray]:
         """μ (D,), dμ/dθ (D×n), σ²(θ), dσ²/dθ (n,); dσ²/dθ = 2 (C k)ᵀ dk/dθ as k(θ, θ) = C."""
+        return self._predict(theta, jacobian=True, variance=True)
+
+    def _predict(
+        self, theta: ArrayLike, jacobian: bool, variance: bool
+    ) -> tuple[FloatArray, FloatArray, float, FloatArray]:
         theta = check_vector("theta", theta, self.input_dim)
-        alpha = self._alpha()
-        k, dk = self.kernel.cross_and_gradient(theta, self._B[: self._m])
-        Ck = self._C() @ k
-        var = self.kernel.amplitude + k @ Ck
-        if var <= 0.0:
-            return k @ alpha, alpha.T @ dk, 0.0, np.zeros(self.input_dim)
-        return k @ alpha, alpha.T @ dk, var, 2.0 * (Ck @ dk)
+        alpha, C = self._derived()
+        n, D = self.input_dim, self.output_dim
+        mu, jac, dvar = np.empty(D), np.empty((D, n) if jacobian else (0, 0)), np.empty(n)
+        var = sogp_jit.predict(self._B[: self._m], alpha, C, self.kernel.amplitude,
+                               self._inv_w, np.ascontiguousarray(theta), mu, jac, dvar,
+                               jacobian, variance)
+        return mu, jac, var, dvar
+
+    @property
+    def _inv_w(self) -> FloatArray:
+        return self.kernel.inverse_widths(self.input_dim)
+
+
+def _posterior_at_basis(K: FloatArray, C: FloatArray) -> FloatArray:
+    """Σ_B = K + K C K of the older (α, C) layout, projected onto the PSD cone (round-off of
+    order cond(K_B)·eps may leave it slightly indefinite)."""
+    S = K + K @ C @ K
+    w, V = np.linalg.eigh(0.5 * (S + S.T))
+    return (V * np.maximum(w, 0.0)) @ V.T

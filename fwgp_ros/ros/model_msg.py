@@ -8,7 +8,7 @@ from std_msgs.msg import Float64MultiArray
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.ros.array_blocks import LayoutError, pack, unpack
 
-MATRIX_BLOCKS = ("basis", "alpha", "C", "Q")
+MATRIX_BLOCKS = ("basis", "M", "S", "Q", "alpha", "C")  # alpha, C: the older layout (old bags)
 
 
 STAMP_BLOCK = "stamp"  # s: stamp of the newest sample learned (-1 before the first)

@@ -1,0 +1,33 @@
+"""The one place the package imports numba: compiled kernels are cached on disk, in a writable
+user directory.
+
+numba's ``cache=True`` writes next to the module by default, which an installed package may not
+allow; then every process would compile again (seconds) instead of loading the cache
+(milliseconds). ``NUMBA_CACHE_DIR`` is read when numba is first imported, so it is set here,
+before that import, unless the user set it: ``$XDG_CACHE_HOME/fwgp_ros/numba``, else
+``~/.cache/fwgp_ros/numba``. Every compiled module imports :func:`njit` from here.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+if "NUMBA_CACHE_DIR" not in os.environ:
+    _base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    os.environ["NUMBA_CACHE_DIR"] = str(Path(_base) / "fwgp_ros" / "numba")
+
+import numba
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+objmode = numba.objmode
+
+
+def njit(function: F) -> F:
+    """Compile ``function`` in nopython mode, cached on disk. No fastmath: the kernels must
+    round like the numpy references they are tested against; numpy's error model, so that a
+    division by zero gives inf/NaN (handled by the callers) instead of raising."""
+    return numba.njit(cache=True, error_model="numpy")(function)  # type: ignore[return-value]
