@@ -1,13 +1,16 @@
 """CG inversion: accuracy, branch and evaluation count on the true DH kinematics and on a learnt
-GP (against scipy's CG on the same problems), joint limits, unreachable targets, bad input."""
+GP (against scipy's CG on the same problems), joint limits, unreachable targets, bad input; the
+compiled solver against the numpy CG it replaced."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from gp_cases import Problem, around_rest, learn, on_path, problems, scipy_cg, stream
+from reference_cg import GpReference, ReferenceCG, dh_kinematics
 
 from fwgp_ros.ik.cg_inverse import CGInverse, IKResult, true_kinematics
+from fwgp_ros.ik.variance_penalty import inverted_model
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, THETA_REST, forward_kinematics
 from fwgp_ros.models.sogp import SparseOnlineGP
 
@@ -53,7 +56,7 @@ def test_inverts_the_true_kinematics() -> None:
 
 def test_inverts_a_learnt_gp(gp: SparseOnlineGP) -> None:
     cases = problems(np.random.default_rng(1), 1000, on_path, lambda t: gp.predict(t)[0])
-    check_inversions(gp.mean_and_jacobian, cases)
+    check_inversions(inverted_model(gp, 0.0)[0], cases)
 
 
 def test_converges_to_a_stationary_point_when_tolerance_is_zero() -> None:
@@ -192,3 +195,56 @@ def test_penalty_residuals_add_to_f_but_not_to_the_residual() -> None:
     assert result.residual == pytest.approx(np.linalg.norm(target - x), rel=1e-9)
     with pytest.raises(ValueError, match="model returned"):
         CGInverse().solve(penalized, target, THETA_REST)  # penalties not declared
+
+
+# ---------------------------------------------------------- the compiled solver vs numpy's
+def reference_cases(gp: SparseOnlineGP, kind: str) -> tuple[object, object, int, list[Problem]]:
+    """(compiled model, numpy reference model, penalties, problems) of one kind of model.
+
+    With the variance penalty the reference CG inverts the compiled model itself: σ² = C + kᵀ C k
+    cancels to ~1e-8 of |C| ~ 1e8, so two summation orders of kᵀ C k differ by ~1e-10 in √β·σ
+    and CG amplifies that along the flat null space. The prediction itself is checked against
+    numpy in test_sogp.py, to that conditioning."""
+    rng = np.random.default_rng(11)
+    if kind == "dh":
+        return true_kinematics, dh_kinematics, 0, problems(rng, 300, around_rest,
+                                                           forward_kinematics)
+    beta = 1e-4 if kind == "gp_penalty" else 0.0
+    compiled, penalties = inverted_model(gp, beta)
+    return (compiled, compiled if beta else GpReference(gp), penalties,
+            problems(rng, 300, on_path, lambda t: gp.predict(t)[0]))
+
+
+def recording(model, points: list[np.ndarray]):
+    """``model`` as a Python callable that records every θ it is evaluated at."""
+    def call(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        points.append(np.array(theta))
+        return model(theta)
+    return call
+
+
+@pytest.mark.parametrize("kind", ["dh", "gp", "gp_penalty"])
+@pytest.mark.parametrize("settings", [{"max_evals": 20}, {"max_evals": 10, "trust_radius": 0.02}])
+def test_compiled_solver_makes_the_numpy_references_evaluations(
+    gp: SparseOnlineGP, kind: str, settings: dict
+) -> None:
+    """Same evaluation counts, iterations and outcome, and the same iterates to 1e-10, as the
+    numpy CG it replaced (test/reference_cg.py) on numpy models; every evaluated θ compared
+    through recording callables (the compiled CG's Python path) on a part of the problems."""
+    compiled, reference, penalties, cases = reference_cases(gp, kind)
+    budget = {"max_evals": settings["max_evals"]}
+    radius = settings.get("trust_radius", np.inf)
+    ours_solver, ref_solver = CGInverse(**budget), ReferenceCG(**budget)
+    for i, case in enumerate(cases):
+        args = (case.x_desired, case.theta_current, penalties, radius)
+        ours, ref = ours_solver.solve(compiled, *args), ref_solver.solve(reference, *args)
+        assert (ours.n_evals, ours.iterations, ours.converged) == (
+            ref.n_evals, ref.iterations, ref.converged), i
+        np.testing.assert_allclose(ours.theta, ref.theta, rtol=0, atol=1e-10)
+        assert ours.residual == pytest.approx(ref.residual, rel=1e-6, abs=1e-12)
+        if i % 10 == 0:
+            seen, seen_ref = [], []
+            ours_solver.solve(recording(compiled, seen), *args)
+            ref_solver.solve(recording(reference, seen_ref), *args)
+            assert len(seen) == len(seen_ref) == ref.n_evals
+            np.testing.assert_allclose(seen, seen_ref, rtol=0, atol=1e-10)

@@ -8,6 +8,7 @@ import itertools
 import numpy as np
 import pytest
 from gp_cases import assert_identical, learn, near_path, stream
+from reference_cg import GpReference
 
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.sogp import SparseOnlineGP
@@ -173,6 +174,21 @@ def test_predictive_gradients_match_central_differences(width: object) -> None:
         assert var > 1e-4
         fd_var = central_difference(lambda t: gp.predict(t)[1], theta)
         assert np.linalg.norm(fd_var - dvar) <= 1e-6 * np.linalg.norm(dvar)
+
+
+@pytest.mark.parametrize("width", [0.7, np.array([0.5, 0.9, 0.7, 1.2, 0.6, 0.8, 1.0])])
+def test_compiled_prediction_matches_numpy(width: object) -> None:
+    """μ, dμ/dθ, σ², dσ²/dθ of the compiled kernel against numpy on the same α, C and basis
+    (test/reference_cg.py), to round-off scaled by |α|, |C| (the cancellation in kᵀα, kᵀCk)."""
+    gp = learn(SparseOnlineGP(7, 3, SquaredExponential(1.0, width), max_size=25), *stream(4000))
+    reference = GpReference(gp)
+    a_scale, c_scale = np.abs(gp.alpha).sum(axis=0).max(), np.abs(gp.C).sum()
+    for theta in near_path(np.random.default_rng(12), 50, 0.1)[0]:
+        ours, ref = gp.predict_with_gradients(theta), reference.predict_with_gradients(theta)
+        np.testing.assert_allclose(ours[0], ref[0], rtol=0, atol=1e-14 * a_scale)
+        np.testing.assert_allclose(ours[1], ref[1], rtol=0, atol=1e-14 * a_scale)
+        assert ours[2] == pytest.approx(ref[2], rel=0, abs=1e-14 * c_scale)
+        np.testing.assert_allclose(ours[3], ref[3], rtol=0, atol=1e-14 * c_scale)
 
 
 def test_batch_prediction_equals_pointwise(trained: SparseOnlineGP) -> None:

@@ -5,8 +5,14 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from reference_cg import dh_kinematics
 
-from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, forward_kinematics
+from fwgp_ros.kinematics.wam_dh import (
+    JOINT_LOWER,
+    JOINT_UPPER,
+    forward_kinematics,
+    position_jacobian,
+)
 from sim_bridge import mjcf
 from sim_bridge.wam import WamSim
 
@@ -24,6 +30,16 @@ def test_tool_site_equals_dh_forward_kinematics(model: str) -> None:
         mujoco.mj_kinematics(sim.model, sim.data)
         errors.append(np.linalg.norm(sim.tool_position() - forward_kinematics(q)))
     assert max(errors) < 1e-6
+
+
+def test_compiled_dh_kinematics_match_numpy() -> None:
+    """The compiled flange position and Jacobian against the numpy DH chain (reference_cg.py)."""
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        q = rng.uniform(JOINT_LOWER, JOINT_UPPER)
+        x, jac = dh_kinematics(q)
+        np.testing.assert_allclose(forward_kinematics(q), x, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(position_jacobian(q), jac, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize("filename", sorted(mjcf.MODEL_FILES))
