@@ -5,7 +5,10 @@
    task (mostly projected updates), and the novel samples of more jittered data on their own
    (add a point, remove the lowest score).
 2. One inversion of the GP at the same sizes: the tracking step (x_d = μ of the next 2 ms sample,
-   warm start at the current one) and the test's problem (θ* = θ_current + U(±0.05 rad)).
+   warm start at the current one) and the test's problem (θ* = θ_current + U(±0.05 rad)), by the
+   compiled solver and, side by side on the same problems, by the numpy reference it replaced
+   (test/reference_cg.py: the numpy CG on a numpy GP), with the largest difference of their
+   solutions and the fraction of problems solved in the same number of evaluations.
 3. Our CG against scipy.optimize.minimize(method="CG") on the same problems (true DH kinematics
    and the m = 25 GP): evaluations and time, scipy counted up to its first evaluation within
    the same tolerance, all in this run.
@@ -13,7 +16,8 @@
 
     python bench/bench_gp.py [--problems 500] [--json out.json] [--profile]
 
-Goals: update <= 0.1 ms and inversion <= 0.2 ms median at m = 25.
+Goals at m = 25: update p50 <= 15 µs; inversion p50 <= 30 µs and p99 <= 100 µs tracking,
+p50 <= 50 µs on the ±0.05 rad problem; the reference's evaluations and iterates (1e-10).
 """
 
 from __future__ import annotations
@@ -49,15 +53,20 @@ from gp_cases import (  # noqa: E402
     scipy_cg,
     stream,
 )
+from reference_cg import GpReference, ReferenceCG  # noqa: E402
 
 from fwgp_ros.ik.cg_inverse import CGInverse, true_kinematics  # noqa: E402
+from fwgp_ros.ik.variance_penalty import inverted_model  # noqa: E402
 from fwgp_ros.kinematics.wam_dh import forward_kinematics  # noqa: E402
 from fwgp_ros.models.sogp import SparseOnlineGP  # noqa: E402
 
 SIZES = (15, 25, 50)
-GOAL_UPDATE_US = 100.0
-GOAL_INVERSION_US = 200.0
+GOAL_UPDATE_US = 15.0
+GOAL_TRACKING_US = (30.0, 100.0)  # p50, p99
+GOAL_PERTURBED_US = 50.0  # p50
 SOLVER = CGInverse()
+REFERENCE = ReferenceCG()
+Cases = list[tuple[np.ndarray, np.ndarray]]
 
 
 def percentiles(samples: list[float]) -> dict[str, float]:
@@ -100,29 +109,41 @@ def time_updates(
     return {**percentiles(times), "n": len(times)}
 
 
-def bench_inversions(model: Callable, cases: list[tuple[np.ndarray, np.ndarray]]) -> dict[str, Any]:
-    times, evals, residuals = [], [], []
+def time_inversions(solver: Any, model: Callable, cases: Cases) -> tuple[list, dict[str, Any]]:
+    """The results and the figures of one solver on the cases."""
+    times, results = [], []
     for x_d, theta in cases:
         t0 = time.perf_counter()
-        result = SOLVER.solve(model, x_d, theta)
+        results.append(solver.solve(model, x_d, theta))
         times.append(1e6 * (time.perf_counter() - t0))
-        evals.append(result.n_evals)
-        residuals.append(result.residual)
+    evals = [r.n_evals for r in results]
+    residuals = np.array([r.residual for r in results])
+    return results, {"us": percentiles(times), "evals": percentiles(evals),
+                     "within_0.1mm": float(np.mean(residuals < 1e-4))}
+
+
+def bench_inversions(gp: SparseOnlineGP, cases: Cases) -> dict[str, Any]:
+    """The compiled solver on the compiled GP against the numpy reference on the numpy GP."""
+    time_inversions(SOLVER, inverted_model(gp, 0.0)[0], cases[:20])  # warm up
+    ours, compiled = time_inversions(SOLVER, inverted_model(gp, 0.0)[0], cases)
+    theirs, reference = time_inversions(REFERENCE, GpReference(gp), cases)
     return {
-        "us": percentiles(times),
-        "evals": percentiles(evals),
-        "within_0.1mm": float(np.mean(np.array(residuals) < 1e-4)),
+        **compiled,
+        "reference": reference,
+        "time_ratio_median": reference["us"]["median"] / compiled["us"]["median"],
+        "same_evals": float(np.mean([a.n_evals == b.n_evals for a, b in zip(ours, theirs)])),
+        "max_theta_diff": float(max(np.abs(a.theta - b.theta).max() for a, b in zip(ours, theirs))),
     }
 
 
-def tracking_cases(gp: SparseOnlineGP, n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+def tracking_cases(gp: SparseOnlineGP, n: int) -> Cases:
     """x_d = μ(θ(t + 2 ms)) from θ(t): one control period of the figure eight."""
     t = np.random.default_rng(1).uniform(0.0, 4.0, n)
     now, then = joint_path(t), joint_path(t + 1.0 / RATE)
     return [(gp.predict(b)[0], a) for a, b in zip(now, then, strict=True)]
 
 
-def perturbed_cases(cases: list[Problem]) -> list[tuple[np.ndarray, np.ndarray]]:
+def perturbed_cases(cases: list[Problem]) -> Cases:
     return [(c.x_desired, c.theta_current) for c in cases]
 
 
@@ -160,11 +181,13 @@ def learning_curve() -> list[dict[str, float]]:
     return curve
 
 
-def profile_inversion(gp: SparseOnlineGP, cases: list[tuple[np.ndarray, np.ndarray]]) -> str:
+def profile_inversion(gp: SparseOnlineGP, cases: Cases) -> str:
+    """Where the Python side of the compiled inversion spends its time."""
+    model = inverted_model(gp, 0.0)[0]
     profiler = cProfile.Profile()
     profiler.enable()
     for x_d, theta in cases:
-        SOLVER.solve(gp.mean_and_jacobian, x_d, theta)
+        SOLVER.solve(model, x_d, theta)
     profiler.disable()
     out = io.StringIO()
     pstats.Stats(profiler, stream=out).sort_stats("tottime").print_stats(12)
@@ -188,11 +211,9 @@ def main() -> None:
             "update_add_remove": time_updates(
                 SparseOnlineGP.from_state(gp.state()), *jittered_stream(3000, 100 + m), True
             ),
-            "inversion_tracking": bench_inversions(
-                gp.mean_and_jacobian, tracking_cases(gp, args.problems)
-            ),
+            "inversion_tracking": bench_inversions(gp, tracking_cases(gp, args.problems)),
             "inversion_perturbed": bench_inversions(
-                gp.mean_and_jacobian,
+                gp,
                 perturbed_cases(
                     problems(rng, args.problems, on_path, lambda t, gp=gp: gp.predict(t)[0])
                 ),
@@ -204,7 +225,7 @@ def main() -> None:
             true_kinematics, problems(rng, args.problems, around_rest, forward_kinematics)
         ),
         "gp_m25": compare_with_scipy(
-            gp25.mean_and_jacobian,
+            inverted_model(gp25, 0.0)[0],
             problems(rng, args.problems, on_path, lambda t: gp25.predict(t)[0]),
         ),
     }
@@ -217,28 +238,32 @@ def main() -> None:
 
 
 def report(figures: dict[str, Any]) -> None:
-    print("GP update and inversion [µs], median / p99; evaluations median / p99")
-    print(
-        f"{'m':>3} | {'update':>13} | {'add+remove':>13} | {'inv. tracking':>13} {'evals':>7} "
-        f"| {'inv. ±0.05 rad':>14} {'evals':>7}"
-    )
+    def pair(d: dict[str, float], fmt: str = ".0f") -> str:
+        return f"{d['median']:{fmt}} / {d['p99']:{fmt}}"
+
+    print("GP update [µs], median / p99")
+    print(f"{'m':>3} | {'update':>13} | {'add+remove':>13}")
     for m, row in figures["sizes"].items():
-        up, ar = row["update"], row["update_add_remove"]
-        tr, pe = row["inversion_tracking"], row["inversion_perturbed"]
-
-        def pair(d: dict[str, float], fmt: str = ".0f") -> str:
-            return f"{d['median']:{fmt}} / {d['p99']:{fmt}}"
-
-        print(
-            f"{m:>3} | {pair(up, '.1f'):>13} | {pair(ar):>13} | {pair(tr['us']):>13} "
-            f"{pair(tr['evals']):>7} | {pair(pe['us']):>14} {pair(pe['evals']):>7}"
-        )
+        print(f"{m:>3} | {pair(row['update'], '.1f'):>13} | {pair(row['update_add_remove']):>13}")
+    print("\nGP inversion [µs] and evaluations, median / p99: compiled vs numpy reference")
+    print(f"{'m':>3} {'problem':>9} | {'compiled':>11} {'evals':>7} | {'reference':>11} "
+          f"{'evals':>7} | {'speed-up':>8} | same evals | max |Δθ|")
+    for m, row in figures["sizes"].items():
+        for name in ("tracking", "perturbed"):
+            c = row[f"inversion_{name}"]
+            r = c["reference"]
+            print(f"{m:>3} {name:>9} | {pair(c['us']):>11} {pair(c['evals']):>7} | "
+                  f"{pair(r['us']):>11} {pair(r['evals']):>7} | {c['time_ratio_median']:7.1f}x"
+                  f" | {100 * c['same_evals']:9.1f}% | {c['max_theta_diff']:.1e}")
     m25 = figures["sizes"][25]
+    tr, pe = m25["inversion_tracking"], m25["inversion_perturbed"]
     print(
-        f"goals at m = 25: update {m25['update']['median']:.1f} µs "
-        f"(<= {GOAL_UPDATE_US:.0f}), inversion {m25['inversion_tracking']['us']['median']:.0f} µs"
-        f" tracking / {m25['inversion_perturbed']['us']['median']:.0f} µs ±0.05 rad "
-        f"(<= {GOAL_INVERSION_US:.0f})"
+        f"goals at m = 25: update p50 {m25['update']['median']:.1f} µs (<= {GOAL_UPDATE_US:.0f});"
+        f" tracking p50 {tr['us']['median']:.0f} µs (<= {GOAL_TRACKING_US[0]:.0f}), p99 "
+        f"{tr['us']['p99']:.0f} µs (<= {GOAL_TRACKING_US[1]:.0f}); ±0.05 rad p50 "
+        f"{pe['us']['median']:.0f} µs (<= {GOAL_PERTURBED_US:.0f}); reference's evaluations on "
+        f"{100 * min(tr['same_evals'], pe['same_evals']):.1f} % of the problems, iterates within "
+        f"{max(tr['max_theta_diff'], pe['max_theta_diff']):.1e} rad"
     )
     print("\nours vs scipy CG, same problems (θ* = θ_current + U(±0.05 rad), tol 0.05 mm)")
     for name, c in figures["vs_scipy"].items():
