@@ -10,6 +10,7 @@ No middleware, no wall clock: a run depends only on its configuration and seed.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -127,7 +128,8 @@ class ClosedLoop:
             if self.pipelined:
                 self.reference.add(t_d, target)
             for key, value in (("t", t), ("desired", x_d), ("actual", actual),
-                               ("end_effector", self.sim.tool_position()),
+                               ("end_effector", actual if self.tracked == "end_effector"
+                                else self.sim.tool_position()),
                                ("measured", measured), ("q", q), ("qd", qd),
                                ("effort", self.sim.applied_torque), ("target", target),
                                ("torque", tau)):
@@ -150,12 +152,15 @@ class ClosedLoop:
 
     @staticmethod
     def _diverged(q: FloatArray, qd: FloatArray, target: FloatArray) -> str:
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))
-                and np.all(np.isfinite(target))):
+        """Why the run must stop, or ''; numpy-lean, as it runs every period."""
+        finite = math.isfinite(q @ q + qd @ qd + target @ target)  # finite unless NaN/Inf/huge
+        if not finite and not (np.isfinite(q).all() and np.isfinite(qd).all()
+                               and np.isfinite(target).all()):
             return "NaN or Inf in the joints or the target"
-        if np.max(np.abs(qd)) > DIVERGED_SPEED:
-            return f"a joint at {np.max(np.abs(qd)):.0f} rad/s"
-        past = float(np.max(np.maximum(JOINT_LOWER - q, q - JOINT_UPPER)))
+        speed = float(np.abs(qd).max())
+        if speed > DIVERGED_SPEED:
+            return f"a joint at {speed:.0f} rad/s"
+        past = float(np.maximum(JOINT_LOWER - q, q - JOINT_UPPER).max())
         if past > DIVERGED_PAST_LIMIT:
             return f"a joint {past:.2f} rad past its limit"
         return ""

@@ -142,9 +142,9 @@ class CGInverse:
         if lower.ndim != 1 or lower.size == 0:
             raise ValueError(f"lower must be a non-empty vector, got shape {lower.shape}")
         n = lower.shape[0]
-        self._lower = np.ascontiguousarray(check_vector("lower", lower, n))
-        self._upper = np.ascontiguousarray(check_vector("upper", upper, n))
-        self._rest = np.ascontiguousarray(check_vector("theta_rest", theta_rest, n))
+        self._lower = check_vector("lower", lower, n)
+        self._upper = check_vector("upper", upper, n)
+        self._rest = check_vector("theta_rest", theta_rest, n)
         if not np.all(self._lower < self._upper):
             raise ValueError("every lower joint limit must be below its upper limit")
         if not (math.isfinite(lam) and lam >= 0.0):
@@ -176,8 +176,8 @@ class CGInverse:
         x_d = np.asarray(x_desired, dtype=float)
         if x_d.ndim != 1 or x_d.size == 0:
             raise ValueError(f"x_desired must be a non-empty vector, got shape {x_d.shape}")
-        x_d = np.ascontiguousarray(check_vector("x_desired", x_d, x_d.shape[0]))
-        theta0 = np.ascontiguousarray(check_vector("theta_current", theta_current, n))
+        x_d = check_vector("x_desired", x_d, x_d.shape[0])
+        theta0 = check_vector("theta_current", theta_current, n)
         if not trust_radius > 0:
             raise ValueError(f"trust_radius must be > 0, got {trust_radius}")
         q = x_d.shape[0] + int(penalties)
@@ -185,22 +185,26 @@ class CGInverse:
             if (model.outputs, model.inputs) != (q, n):
                 raise ValueError(f"model returned x ({model.outputs},), J ({model.outputs}, "
                                  f"{model.inputs}); expected ({q},), ({q}, {n})")
-            kernel = model
+            theta, evals, rr, converged, iterations = self._solve(model, x_d, theta0,
+                                                                  trust_radius)
         else:
-            kernel = _python_kind(q)
-        outer = getattr(_python_model, "model", None)
-        _python_model.model = model  # what the kernel's Python evaluations call (reentrant)
-        try:
-            theta, evals, rr, converged, iterations = _solve(
-                kernel.kind, kernel.table, kernel.basis, kernel.alpha, kernel.C,
-                kernel.amplitude, kernel.inv_w, kernel.scale, x_d, theta0, self._lower,
-                self._upper, float(trust_radius), self._rest, self.lam, self.max_evals,
-                self.tol, self.gtol, q)
-        finally:
-            _python_model.model = outer
+            outer = getattr(_python_model, "model", None)
+            _python_model.model = model  # what the kernel's evaluations call (reentrant)
+            try:
+                theta, evals, rr, converged, iterations = self._solve(
+                    _python_kind(q), x_d, theta0, trust_radius)
+            finally:
+                _python_model.model = outer
         if evals == 0:
             raise ValueError("forward model is not finite at theta_current")
         return IKResult(theta, evals, math.sqrt(rr), converged, iterations)
+
+    def _solve(self, model: KernelModel, x_d: FloatArray, theta0: FloatArray,
+               trust_radius: float) -> tuple[FloatArray, int, float, bool, int]:
+        return _solve(model.kind, model.table, model.basis, model.alpha, model.C,
+                      model.amplitude, model.inv_w, model.scale, x_d, theta0, self._lower,
+                      self._upper, float(trust_radius), self._rest, self.lam, self.max_evals,
+                      self.tol, self.gtol, model.outputs)
 
 
 # ------------------------------------------------------------------------ compiled kernel

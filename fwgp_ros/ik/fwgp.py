@@ -2,10 +2,11 @@
 pipeline in one object, for the headless loop.
 
 It is the same composition the two nodes make over ``fwgp/model``: the sparse online GP
-learns every observed (θ, x) pair; every ``publish_period`` of sample time a copy of it is
-"published" (rebuilt from its state, as the IK node rebuilds it from the message); the
-inversion uses the model in force at the state's stamp (:class:`DelayedModels`, as the IK
-node does in lockstep), and the target is rate-limited (:class:`RateLimitedIK`).
+learns every observed (θ, x) pair; every ``publish_period`` of sample time a snapshot of it is
+"published" — the model CG inverts, derived from the GP's arrays; the IK node derives the same,
+bit for bit, from the message, since the state round-trips exactly — the inversion uses the
+model in force at the state's stamp (:class:`DelayedModels`, as the IK node does in lockstep),
+and the target is rate-limited (:class:`RateLimitedIK`).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from fwgp_ros.ik.cg_inverse import ForwardModel
+from fwgp_ros.ik.cg_inverse import KernelModel
 from fwgp_ros.ik.delayed_model import DelayedModels
 from fwgp_ros.ik.rate_limited import RateLimitedIK
 from fwgp_ros.ik.variance_penalty import inverted_model
@@ -21,7 +22,7 @@ from fwgp_ros.kinematics.wam_dh import plausible_joints
 from fwgp_ros.models.sogp import SparseOnlineGP
 
 FloatArray = NDArray[np.float64]
-Prepared = tuple[SparseOnlineGP, ForwardModel, int]
+Prepared = tuple[int, KernelModel, int]  # basis size, what CG inverts, penalty residuals
 
 
 class FwgpIK:
@@ -46,8 +47,7 @@ class FwgpIK:
         self._publish(-1.0)  # the untrained model, as the learner publishes at start
 
     def _publish(self, stamp: float) -> None:
-        model = SparseOnlineGP.from_state(self.gp.state())
-        self.delayed.add(stamp, (model, *inverted_model(model, self.beta)))
+        self.delayed.add(stamp, (self.gp.size, *inverted_model(self.gp, self.beta)))
 
     def observe(self, t: float, q: FloatArray, qd: FloatArray, x: FloatArray) -> None:
         self.state_stamp = t
@@ -69,7 +69,7 @@ class FwgpIK:
         taken = self.delayed.take(self.state_stamp)
         if taken is not None:
             self.in_force = taken
-        if self.in_force is None or self.in_force[0].size == 0:
+        if self.in_force is None or self.in_force[0] == 0:
             self.last_evals = 0
             return self.ik.hold(q)
         _, forward, penalties = self.in_force
@@ -78,7 +78,7 @@ class FwgpIK:
         return self.ik.hold(q)
 
     def figures(self) -> dict[str, float]:
-        size = 0 if self.in_force is None else self.in_force[0].size
+        size = 0 if self.in_force is None else self.in_force[0]
         return {"basis_size": self.gp.size, "basis_in_force": size,
                 "basis_added": self.gp.n_added, "ik_evals": self.last_evals,
                 "restarts": self.ik.restarts, "rejected_updates": self.rejected_updates}

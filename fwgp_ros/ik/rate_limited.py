@@ -52,7 +52,7 @@ class RateLimitedIK:
     ) -> IKResult:
         """Invert ``model`` at ``x_desired`` from the current joints ``q``; move the target."""
         result = self.solver.solve(model, x_desired, q, penalties, self.trust_radius)
-        stuck = np.max(np.abs(result.theta - q), initial=0.0) < 1e-9
+        stuck = np.abs(result.theta - q).max() < 1e-9
         if stuck and result.residual > self.restart_residual and self.restart_sigma > 0:
             self.restarts += 1
             start = q + self.rng.normal(0.0, self.restart_sigma, q.shape)
@@ -60,5 +60,6 @@ class RateLimitedIK:
             result = IKResult(retry.theta, result.n_evals + retry.n_evals, retry.residual,
                               retry.converged, result.iterations + retry.iterations)
         start = self.hold(q)
-        self.target = start + np.clip(result.theta - start, -self.max_step, self.max_step)
+        self.target = start + np.minimum(np.maximum(result.theta - start, -self.max_step),
+                                         self.max_step)  # np.clip's result, without its overhead
         return result

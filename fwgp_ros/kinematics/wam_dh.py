@@ -108,9 +108,10 @@ _NO_JACOBIAN = np.empty((0, 7))
 
 
 SAMPLE_LIMIT_SLACK = 0.05  # rad: a sample this far outside a joint limit is a sensor glitch
+_SAMPLE_LOWER = JOINT_LOWER - SAMPLE_LIMIT_SLACK
+_SAMPLE_UPPER = JOINT_UPPER + SAMPLE_LIMIT_SLACK
 
 
 def plausible_joints(theta: np.ndarray) -> bool:
     """Whether a measured posture can be learned from (the arm cannot be far past a stop)."""
-    return bool(np.all(theta >= JOINT_LOWER - SAMPLE_LIMIT_SLACK)
-                and np.all(theta <= JOINT_UPPER + SAMPLE_LIMIT_SLACK))
+    return bool(((theta >= _SAMPLE_LOWER) & (theta <= _SAMPLE_UPPER)).all())

@@ -82,8 +82,9 @@ STATE_KEYS = (
 
 
 def check_vector(name: str, value: ArrayLike, n: int) -> FloatArray:
-    """``value`` as a float vector of shape (n,); ValueError naming the problem otherwise."""
-    v = np.asarray(value, dtype=float)
+    """``value`` as a contiguous float vector of shape (n,) (as the compiled kernels take it);
+    ValueError naming the problem otherwise."""
+    v = np.ascontiguousarray(value, dtype=float)
     if v.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
     if not (math.isfinite(v @ v) or np.isfinite(v).all()):  # v @ v: one call on the hot path
@@ -309,7 +310,7 @@ class SparseOnlineGP:
         n, D = self.input_dim, self.output_dim
         mu, jac, dvar = np.empty(D), np.empty((D, n) if jacobian else (0, 0)), np.empty(n)
         var = sogp_jit.predict(self._B[: self._m], alpha, C, self.kernel.amplitude,
-                               self._inv_w, np.ascontiguousarray(theta), mu, jac, dvar,
+                               self._inv_w, theta, mu, jac, dvar,
                                jacobian, variance)
         return mu, jac, var, dvar
 
