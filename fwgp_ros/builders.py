@@ -16,6 +16,7 @@ from fwgp_ros.ik.rate_limited import RateLimitedIK
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.trajectories.commander import ShapeDefaults
+from fwgp_ros.warm_up import warm_up
 
 FloatArray = NDArray[np.float64]
 Params = dict[str, Any]
@@ -23,6 +24,7 @@ Params = dict[str, Any]
 
 def sparse_gp(p: Params) -> SparseOnlineGP:
     """``forward_model_learner``'s untrained GP; ValueError for a bad kernel width."""
+    warm_up()
     width = p["kernel_width"]
     if len(width) not in (1, 7):
         raise ValueError(f"parameter 'kernel_width': {len(width)} values, expected 1 or 7")
@@ -35,6 +37,7 @@ def sparse_gp(p: Params) -> SparseOnlineGP:
 def rate_limited_ik(p: Params, period: float, lower: FloatArray,
                     upper: FloatArray) -> RateLimitedIK:
     """``ik_optimizer``'s inversion."""
+    warm_up()
     solver = CGInverse(lam=p["regularization"], theta_rest=p["theta_rest"], lower=lower,
                        upper=upper, max_evals=p["max_evals"], tol=p["tolerance"])
     return RateLimitedIK(solver, np.array(p["max_joint_speed"]) * period,
@@ -43,6 +46,7 @@ def rate_limited_ik(p: Params, period: float, lower: FloatArray,
 
 
 def analytic_ik(p: Params, lower: FloatArray, upper: FloatArray) -> AnalyticIK:
+    warm_up()
     return AnalyticIK(np.array(p["max_joint_speed"]), gain=p["gain"],
                       nullspace_gain=p["nullspace_gain"], theta_rest=np.array(p["theta_rest"]),
                       lower=lower, upper=upper, epsilon=p["damping_threshold"],

@@ -1,5 +1,7 @@
 """Shared fixtures. Every test that starts ROS gets its own ROS_DOMAIN_ID so tests never
-see each other's nodes, and discovery stays on this machine."""
+see each other's nodes, and discovery stays on this machine. The numba kernels are compiled
+into their disk cache before the first test (~30 s on a cold cache, ~0.5 s warm), so that nodes
+started by tests load them instead of each compiling them at once."""
 
 from __future__ import annotations
 
@@ -20,10 +22,15 @@ from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.model_io import save_model
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.trajectories.commander import ShapeDefaults, TrajectoryCommander
+from fwgp_ros.warm_up import warm_up
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 _ids = itertools.count()
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    warm_up()
 
 
 @pytest.fixture

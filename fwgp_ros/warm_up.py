@@ -1,0 +1,35 @@
+"""Compile (or load from the disk cache) every numba kernel before a loop needs it.
+
+numba compiles a kernel at its first call: ~30 s for all of them on a 2-core machine the first
+time, ~0.5 s to load them from the cache (:mod:`fwgp_ros.jit`) afterwards. Done lazily, that
+first call would stall a node's control loop or a timed headless run; the builders
+(:mod:`fwgp_ros.builders`) call :func:`warm_up` when they build the objects, so it happens at
+start instead. Once per process.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+
+
+@cache
+def warm_up() -> None:
+    """One GP update, prediction and inversion of every model kind, on a throwaway model."""
+    from fwgp_ros.ik.cg_inverse import CGInverse, true_kinematics
+    from fwgp_ros.ik.variance_penalty import inverted_model
+    from fwgp_ros.kinematics.wam_dh import THETA_REST, forward_kinematics
+    from fwgp_ros.models.sogp import SparseOnlineGP
+
+    gp = SparseOnlineGP(7, 3, max_size=1)
+    for offset in (0.0, 0.1, 0.2):  # add, then add and remove
+        gp.update(THETA_REST + offset, forward_kinematics(THETA_REST + offset))
+    gp.predict(THETA_REST)
+    gp.predict_batch(THETA_REST[None, :])
+    target = forward_kinematics(THETA_REST + 0.05)
+    for beta in (0.0, 1e-4):
+        model, penalties = inverted_model(gp, beta)
+        CGInverse().solve(model, target, THETA_REST, penalties, trust_radius=0.1)
+    CGInverse().solve(true_kinematics, target, THETA_REST)
+    CGInverse().solve(lambda theta: true_kinematics(theta), target, np.array(THETA_REST))
