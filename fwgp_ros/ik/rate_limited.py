@@ -46,6 +46,7 @@ class RateLimitedIK:
         exploration_residual: float = 0.01,
         seed: int = 0,
         trust_radius: float = math.inf,
+        catch_up_speed: float = math.inf,
     ) -> None:
         if not (exploration_std >= 0 and exploration_tau > 0 and exploration_residual > 0
                 and period > 0):
@@ -60,6 +61,9 @@ class RateLimitedIK:
         # Double pole at ρ: var = drive² (1 − ρ)² (1 + ρ²) / (1 − ρ²)³ for x ← ρx + (1 − ρ)u.
         self.drive = exploration_std * math.sqrt((1 - rho * rho) ** 3 / (1 + rho * rho)) / (1 - rho)
         self.trust_radius = trust_radius
+        self.catch_up = catch_up_speed * period  # m per period beyond the desired point's step
+        self.x_previous: FloatArray | None = None
+        self.nominal: FloatArray | None = None  # the target without the excitation
         self.rng = np.random.default_rng(seed)
         self.noise = np.zeros(self.max_step.shape)  # the first lag's state
         self.excitation = np.zeros(self.max_step.shape)  # the second lag's state [rad]
@@ -78,8 +82,20 @@ class RateLimitedIK:
     ) -> IKResult:
         """Invert ``model`` at ``x_desired`` from the current joints ``q``; move the target."""
         start = self.hold(q)
+        nominal = start - self.applied if self.nominal is None else self.nominal
         result = self.solver.solve(model, x_desired, q - self.applied, penalties,
                                    self.trust_radius)
+        step = np.clip(result.theta - nominal, -self.max_step, self.max_step)
+        if math.isfinite(self.catch_up):
+            allowed = self.catch_up
+            if self.x_previous is not None:
+                allowed += float(np.linalg.norm(x_desired - self.x_previous))
+            _, J = model(nominal)
+            moved = float(np.linalg.norm(J[: x_desired.shape[0]] @ step))
+            if moved > allowed:
+                step *= allowed / moved
+        self.x_previous = np.array(x_desired, dtype=float)
+        self.nominal = nominal + step
         self.noise *= self.rho
         self.noise += self.drive * self.rng.standard_normal(self.noise.shape)
         self.excitation *= self.rho
@@ -87,6 +103,6 @@ class RateLimitedIK:
         gain = min(max(result.residual / self.residual_on - 1.0, 0.0), 1.0)
         self.applied = gain * self.excitation
         self.excited_steps += gain > 0.0
-        goal = np.clip(result.theta + self.applied, self.lower, self.upper)
+        goal = np.clip(self.nominal + self.applied, self.lower, self.upper)
         self.target = start + np.clip(goal - start, -self.max_step, self.max_step)
         return result
