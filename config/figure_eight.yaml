@@ -27,9 +27,10 @@
     max_basis_size: 25
 /**/ik_optimizer:
   ros__parameters:
-    regularization: 1.0e-5
+    regularization: 3.0e-4  # the paper: 1e-5; docs/generalisation.md, "The null space"
     max_evals: 10  # 16 seeds headless: median 4.7, worst 9.8 mm after 30 s (20 evals, 1e-3: 27.7)
     variance_penalty: 1.0e-4
+    catch_up_speed: 0.1  # m/s (docs/ball.md: faster targets whirl the ball)
 /**/torque_controller:
   ros__parameters:
     kp: [900.0, 900.0, 900.0, 900.0, 900.0, 900.0, 900.0]

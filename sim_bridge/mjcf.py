@@ -42,9 +42,15 @@ TORQUE_LIMITS = (150.0, 125.0, 40.0, 60.0, 5.0, 5.0, 2.0)
 
 TIMESTEP = 0.0005  # s: four physics sub-steps per 2 ms control period
 STRING_LENGTH = 0.20  # m, flange to ball centre
-STRING_DAMPING = 0.0  # N m s/rad, of the swing about the flange (docs/ball.md)
 BALL_MASS = 0.05  # kg, 0.26 % of the 19.5 kg moving mass
 BALL_RADIUS = 0.02  # m
+G = 9.81  # m/s^2
+# The free swing's quality factor (docs/ball.md): a released swing loses a quarter of its
+# amplitude each period (ratio exp(-pi/Q) = 0.73) and dies out to 5 % in about ten periods.
+STRING_QUALITY = 10.0
+BALL_INERTIA = BALL_MASS * STRING_LENGTH**2 + 0.4 * BALL_MASS * BALL_RADIUS**2  # about the flange
+SWING_FREQUENCY = (BALL_MASS * G * STRING_LENGTH / BALL_INERTIA) ** 0.5  # rad/s, small swings
+STRING_DAMPING = BALL_INERTIA * SWING_FREQUENCY / STRING_QUALITY  # N m s/rad, Q = I w0 / d
 
 
 def _fmt(values: np.ndarray | tuple[float, ...]) -> str:

@@ -9,6 +9,7 @@ from reference_cg import dh_kinematics
 
 from fwgp_ros.kinematics.wam_dh import (
     JOINT_LOWER,
+    JOINT_NAMES,
     JOINT_UPPER,
     forward_kinematics,
     position_jacobian,
@@ -93,9 +94,10 @@ def test_ball_hangs_below_the_flange_after_reset() -> None:
     )
 
 
-def test_ball_swings_with_the_pendulum_period() -> None:
-    sim = WamSim("ball")
-    q0 = sim.positions
+def free_swing(string_damping: float, seconds: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ball's sideways offset from the flange [m] over time [s] after a 4 degree release
+    from a still flange (the arm's joints made immovable by a huge armature)."""
+    sim = WamSim("ball", string_damping=string_damping)
     adr = sim.model.joint("string").qposadr[0]
     tilt = np.deg2rad(4.0)  # rotate the hanging string about the world y axis
     hang = sim.data.qpos[adr : adr + 4].copy()
@@ -108,14 +110,17 @@ def test_ball_swings_with_the_pendulum_period() -> None:
     mujoco.mju_mulQuat(tmp, inv, tmp)
     mujoco.mju_mulQuat(sim.data.qpos[adr : adr + 4], tmp, hang)
     mujoco.mj_forward(sim.model, sim.data)
-    kp, kd = 2000.0, 50.0
+    sim.model.dof_armature[[sim.model.joint(name).dofadr[0] for name in JOINT_NAMES]] = 1e9
     offsets, times = [], []
-    for _ in range(2500):  # 5 s, arm held by gravity compensation plus a stiff PD
-        tau = sim.gravity_torque() + kp * (q0 - sim.positions) - kd * sim.velocities
-        sim.step(tau)
+    for _ in range(round(seconds / sim.control_period)):
+        sim.step(sim.gravity_torque())
         offsets.append((sim.ball_position() - sim.tool_position())[0])
         times.append(sim.time)
-    x, t = np.array(offsets), np.array(times)
+    return np.array(offsets), np.array(times)
+
+
+def test_ball_swings_with_the_pendulum_period() -> None:
+    x, t = free_swing(0.0, 5.0)
     assert abs(x[0]) > 0.01, "the ball was not displaced"
     crossings = []
     for i in np.nonzero(np.sign(x[:-1]) != np.sign(x[1:]))[0]:
@@ -125,3 +130,17 @@ def test_ball_swings_with_the_pendulum_period() -> None:
     assert len(periods) >= 8
     print(f"pendulum period {np.median(periods):.4f} s, expected {expected:.4f} s")
     assert np.median(periods) == pytest.approx(expected, rel=0.02)
+
+
+def test_the_default_string_damps_the_free_swing_by_its_stated_quality_factor() -> None:
+    """docs/ball.md states the decay: amplitude ratio exp(-pi/Q) per period, Q = 10."""
+    x, t = free_swing(mjcf.STRING_DAMPING, 6.0)
+    peaks = [i for i in range(1, len(x) - 1) if x[i - 1] < x[i] >= x[i + 1] and x[i] > 0]
+    assert len(peaks) >= 5
+    ratios = x[peaks[1:5]] / x[peaks[0:4]]
+    quality = np.pi / -np.log(np.median(ratios))
+    print(f"amplitude ratio per period {np.median(ratios):.3f}: Q = {quality:.2f}, "
+          f"stated {mjcf.STRING_QUALITY}")
+    assert quality == pytest.approx(mjcf.STRING_QUALITY, rel=0.1)
+    undamped, _ = free_swing(0.0, 6.0)
+    assert np.abs(undamped[-500:]).max() > 0.8 * np.abs(undamped[:500]).max()  # Q = inf swings on

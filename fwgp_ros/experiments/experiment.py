@@ -27,10 +27,12 @@ from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
 from fwgp_ros.executables import EXECUTABLES
 from fwgp_ros.experiments import outcomes
+from fwgp_ros.experiments.cases import Case, ExperimentError, load_cases
 from fwgp_ros.experiments.closed_loop import ClosedLoop, Trace, World
 from fwgp_ros.experiments.progress import Progress
 from fwgp_ros.experiments.report import run_metrics
 from fwgp_ros.experiments.run_data import load_run
+from fwgp_ros.experiments.suite import run_suite
 from fwgp_ros.experiments.trace_bag import write_trace_bag
 from fwgp_ros.ik.base import IKMethod
 from fwgp_ros.ik.fwgp import FwgpIK
@@ -43,10 +45,6 @@ from sim_bridge.wam import WamSim, model_path
 
 EXPERIMENT_DIR = CONFIG_DIR / "experiments"
 METHODS = {"fwgp": "ik_optimizer", "lwpr": "lwpr_ik", "analytic": "analytic_ik"}
-
-
-class ExperimentError(ValueError):
-    """A config that cannot run: said before anything runs."""
 
 
 @dataclass
@@ -63,6 +61,8 @@ class Experiment:
     window: float = 10.0  # s, RMSE window (one cycle of the path)
     rmse_at: list[float] = field(default_factory=list)  # window ends reported [s]
     switch: float | None = None  # s, the task switch whose recovery is measured
+    cases: list[Case] = field(default_factory=list)  # a suite's paths (fwgp_ros.experiments.suite)
+    seeds: int = 1  # a suite's seeds per case: 0 … seeds − 1
     # world name → node → its parameters there (the world's node_parameters applied)
     world_params: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
 
@@ -137,7 +137,7 @@ def load_experiment(path: Path) -> Experiment:
     """The experiment in ``path``, checked; ExperimentError says what is wrong."""
     raw = _mapping(path, "an experiment")
     known = {"params", "worlds_file", "duration", "commands", "methods", "worlds", "model",
-             "tracked", "seed", "window", "rmse_at", "switch", "description"}
+             "tracked", "seed", "window", "rmse_at", "switch", "description", "cases", "seeds"}
     if unknown := sorted(set(raw) - known):
         raise ExperimentError(f"{path}: unknown key(s) {unknown}")
     try:
@@ -162,7 +162,9 @@ def _experiment(path: Path, raw: dict[str, Any]) -> Experiment:
         tracked=str(raw.get("tracked", "end_effector")), seed=int(raw.get("seed", 0)),
         window=float(raw.get("window", 10.0)),
         rmse_at=[float(x) for x in raw.get("rmse_at", [])],
-        switch=float(raw["switch"]) if raw.get("switch") is not None else None)
+        switch=float(raw["switch"]) if raw.get("switch") is not None else None,
+        cases=load_cases(raw["cases"], path) if "cases" in raw else [],
+        seeds=int(raw.get("seeds", 1)))
     for name in raw.get("worlds", ["ideal"]):
         if name not in worlds:
             raise ExperimentError(f"{path}: unknown world {name!r}, expected one of "
@@ -208,7 +210,9 @@ def check(exp: Experiment, path: Path) -> None:
         raise ExperimentError(f"{path}: window must be > 0 and every rmse_at in (0, duration]")
     commander = TrajectoryCommander(np.array([0.55, 0.0, 0.25]),
                                     builders.shape_defaults(exp.params["trajectory_commander"]))
-    for at, text in exp.commands:
+    if exp.seeds < 1:
+        raise ExperimentError(f"{path}: seeds must be >= 1, got {exp.seeds}")
+    for at, text in [*exp.commands, *((0.0, case.command) for case in exp.cases)]:
         try:
             commander.command(text, at)
         except CommandError as exc:
@@ -265,6 +269,13 @@ def build_loop(exp: Experiment, method: IKMethod, world: World) -> ClosedLoop:
         exp.params["trajectory_commander"]["lookahead"], ctl["lockstep_pipelined"])
     loop.commander = TrajectoryCommander(loop.tracked_point(), loop.commander.defaults)
     return loop
+
+
+def run_figures(exp: Experiment, method: str, world: World) -> dict[str, Any]:
+    """One run's figures, without a bag (a suite's run)."""
+    e = exp.in_world(world)
+    trace = build_loop(e, build_method(e, method), world).run(e.duration, e.commands)
+    return outcomes.summarise(e, trace)
 
 
 @dataclass
@@ -333,6 +344,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="only this world (repeatable; default: the config's)")
     parser.add_argument("--duration", type=float, help="override the duration [s]")
     parser.add_argument("--seed", type=int, help="override the seed")
+    parser.add_argument("--seeds", type=int, help="a suite: override its number of seeds")
+    parser.add_argument("--jobs", type=int, help="a suite: parallel runs (default: all cores)")
     parser.add_argument("-o", "--output", type=Path, default=Path("fwgp_experiments"),
                         help="results folder; one subfolder per experiment")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -369,6 +382,10 @@ def main(argv: list[str] | None = None) -> int:
                 exp.rmse_at = [t for t in exp.rmse_at if t <= args.duration]
             if args.seed is not None:
                 exp.seed = args.seed
+            if args.seeds is not None:
+                if not exp.cases or args.seeds < 1:
+                    raise ExperimentError(f"{exp.name}: --seeds needs a suite and >= 1")
+                exp.seeds = args.seeds
             if args.world:
                 known = {w.name: w for w in exp.worlds}
                 if bad := [w for w in args.world if w not in known]:
@@ -382,6 +399,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fwgp_experiment: {exc}", file=sys.stderr)
         return 2
     for exp in experiments:
+        if exp.cases:
+            run_suite(exp, args.output / exp.name, run_figures, args.jobs)
+            print(f"fwgp_experiment: {exp.name}: summary.md and rmse.png in "
+                  f"{args.output / exp.name}")
+            continue
         results = run(replace(exp), args.output / exp.name, exp.methods, exp.worlds, args.quiet)
         for r in results:
             print(outcomes.one_line(r.method, r.world, r.figures))

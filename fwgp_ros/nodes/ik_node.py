@@ -24,7 +24,7 @@ from fwgp_ros.ros.params import Param, non_negative, positive
 from fwgp_ros.ros.runner import run_node
 
 PARAMS = (
-    Param("regularization", 1e-5, "λ of the rest-posture term", (non_negative,)),
+    Param("regularization", 3e-4, "λ of the rest-posture term (the paper: 1e-5)", (non_negative,)),
     Param("variance_penalty", 1e-4, "β of the GP-variance term (0: the paper's F exactly)",
           (non_negative,)),
     Param("max_evals", 10, "evaluation budget of one inversion", (positive,)),
@@ -35,7 +35,7 @@ PARAMS = (
     Param("exploration_residual", 0.01, "m: the model's residual above which the excitation "
           "starts (full at twice it)", (positive,)),
     Param("seed", 0, "seed of the excitation", (non_negative,)),
-    Param("catch_up_speed", 1e9, "m/s: the target moves the tracked point, as the model "
+    Param("catch_up_speed", 0.1, "m/s: the target moves the tracked point, as the model "
           "predicts it, at most this much faster than the desired point moves", (positive,)),
     Param("trust_radius", 0.2, "rad: each solution stays this close to the current joints",
           (positive,)),

@@ -36,7 +36,7 @@
                   <geom type="capsule" fromto="0 0 -0.06 0 0 0" size="0.04" rgba="0.75 0.75 0.8 1"/>
                   <site name="tool" pos="0 0 0" size="0.01"/>
                   <body name="ball" pos="0 0 0">
-                    <joint name="string" type="ball" damping="0"/>
+                    <joint name="string" type="ball" damping="0.001403512736"/>
                     <inertial pos="0 0 -0.2" mass="0.05" diaginertia="8e-06 8e-06 8e-06"/>
                     <geom name="string" type="capsule" fromto="0 0 0 0 0 -0.2" size="0.002" rgba="0.9 0.9 0.9 1" mass="0"/>
                     <geom name="ball" type="sphere" pos="0 0 -0.2" size="0.02" rgba="0.9 0.2 0.2 1" mass="0"/>
