@@ -134,7 +134,7 @@ def test_ball_swings_with_the_pendulum_period() -> None:
 
 def test_the_default_string_damps_the_free_swing_by_its_stated_quality_factor() -> None:
     """docs/ball.md states the decay: amplitude ratio exp(-pi/Q) per period, Q = 10."""
-    x, t = free_swing(mjcf.STRING_DAMPING, 6.0)
+    x, _ = free_swing(mjcf.STRING_DAMPING, 6.0)
     peaks = [i for i in range(1, len(x) - 1) if x[i - 1] < x[i] >= x[i + 1] and x[i] > 0]
     assert len(peaks) >= 5
     ratios = x[peaks[1:5]] / x[peaks[0:4]]

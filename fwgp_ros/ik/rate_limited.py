@@ -85,13 +85,15 @@ class RateLimitedIK:
         nominal = start - self.applied if self.nominal is None else self.nominal
         result = self.solver.solve(model, x_desired, q - self.applied, penalties,
                                    self.trust_radius)
-        step = np.clip(result.theta - nominal, -self.max_step, self.max_step)
+        step = _clip(result.theta - nominal, -self.max_step, self.max_step)
         if math.isfinite(self.catch_up):
             allowed = self.catch_up
             if self.x_previous is not None:
-                allowed += float(np.linalg.norm(x_desired - self.x_previous))
+                dx = x_desired - self.x_previous
+                allowed += math.sqrt(dx @ dx)
             _, J = model(nominal)
-            moved = float(np.linalg.norm(J[: x_desired.shape[0]] @ step))
+            dx = J[: x_desired.shape[0]] @ step
+            moved = math.sqrt(dx @ dx)
             if moved > allowed:
                 step *= allowed / moved
         self.x_previous = np.array(x_desired, dtype=float)
@@ -103,6 +105,11 @@ class RateLimitedIK:
         gain = min(max(result.residual / self.residual_on - 1.0, 0.0), 1.0)
         self.applied = gain * self.excitation
         self.excited_steps += gain > 0.0
-        goal = np.clip(self.nominal + self.applied, self.lower, self.upper)
-        self.target = start + np.clip(goal - start, -self.max_step, self.max_step)
+        goal = _clip(self.nominal + self.applied, self.lower, self.upper)
+        self.target = start + _clip(goal - start, -self.max_step, self.max_step)
         return result
+
+
+def _clip(x: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """np.clip's result without its dispatch overhead (a third of this step's time)."""
+    return np.minimum(np.maximum(x, lo), hi)
