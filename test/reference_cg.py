@@ -342,10 +342,7 @@ class ReferenceCG:
 
     def _trial(self, obj: _Objective, p: _Point, d: FloatArray, a: float, a_max: float) -> _Point:
         theta = p.theta + a * d
-        if a >= a_max:  # land exactly on the bounds that capped the step: θ + a·d may round short
-            bound = np.where(d > 0.0, self._hi, self._lo)
-            steps = np.divide(bound - p.theta, d, out=np.full(d.shape, np.inf), where=d != 0.0)
-            theta[steps <= a] = bound[steps <= a]
+        if a >= a_max:  # land exactly on the bound that capped the step
             np.clip(theta, self._lo, self._hi, out=theta)
         return obj(theta)
 

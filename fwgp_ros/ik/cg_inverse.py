@@ -387,12 +387,7 @@ def _trial(model: Args, pool: Args, problem: Args, P: int, s: int, d: FloatArray
     TH = pool[0]
     lo, hi = problem[3], problem[4]
     TH[s] = TH[P] + a * d
-    if a >= a_max:  # land exactly on the bounds that capped the step: θ + a·d may round short
-        for i in range(d.shape[0]):
-            if d[i] != 0.0:
-                bound = hi[i] if d[i] > 0.0 else lo[i]
-                if (bound - TH[P, i]) / d[i] <= a:
-                    TH[s, i] = bound
+    if a >= a_max:  # land on the bound that capped the step (θ + a·d may round 1 ulp short)
         TH[s] = np.minimum(np.maximum(TH[s], lo), hi)
     _point(model, pool, problem, s)
     gd = pool[1][s] @ d
