@@ -8,6 +8,23 @@ figure_eight:
   nodes: [wam_sim, forward_model_learner, ik_optimizer, torque_controller, trajectory_commander,
           mcap_recorder]
   nice: {forward_model_learner: 10, mcap_recorder: 10}
+# Experiment B: the same nodes with the ball on the string as the tracked point.
+ball_slow:
+  params: figure_eight.yaml
+  nodes: [wam_sim, forward_model_learner, ik_optimizer, torque_controller, trajectory_commander,
+          mcap_recorder]
+  nice: {forward_model_learner: 10, mcap_recorder: 10}
+  parameters:
+    wam_sim: {model: ball, tracked_point: ball}
+    trajectory_commander: {initial_command: "{shape: circle, period: 24.0}"}
+ball_fast:
+  params: figure_eight.yaml
+  nodes: [wam_sim, forward_model_learner, ik_optimizer, torque_controller, trajectory_commander,
+          mcap_recorder]
+  nice: {forward_model_learner: 10, mcap_recorder: 10}
+  parameters:
+    wam_sim: {model: ball, tracked_point: ball}
+    trajectory_commander: {initial_command: "{shape: circle, period: 0.62}"}
 sim_only:
   params: figure_eight.yaml
   nodes: [wam_sim]

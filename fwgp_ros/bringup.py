@@ -88,6 +88,10 @@ def load_pipeline(
             n not in nodes or not isinstance(v, int) or isinstance(v, bool) or not 0 <= v <= 19
             for n, v in nice.items()):
         raise BringupError(f"pipeline {name!r}: 'nice' must map its nodes to integers 0…19")
+    parameters = entry.get("parameters", {})
+    if not isinstance(parameters, dict) or any(
+            n not in nodes or not isinstance(v, dict) for n, v in parameters.items()):
+        raise BringupError(f"pipeline {name!r}: 'parameters' must map its nodes to mappings")
     params = params_file or (config.parent / entry["params"] if "params" in entry else None)
     if params is not None and not params.is_file():
         raise BringupError(f"parameter file {params} does not exist")
@@ -100,10 +104,19 @@ def load_pipeline(
             args += ["--params-file", str(params)]
         if lockstep:
             args += ["-p", "mode:=lockstep"] if node == "wam_sim" else ["-p", "use_sim_time:=true"]
+        for key, value in parameters.get(node, {}).items():
+            args += ["-p", f"{key}:={_yaml_value(value)}"]
         for override in (overrides or {}).get(node, []):
             args += ["-p", override]
         specs.append(NodeSpec(node, args, nice.get(node, 0)))
     return specs
+
+
+def _yaml_value(value: Any) -> str:
+    """``value`` as the YAML that ``-p name:=value`` reads back as the same type (a string
+    that looks like a mapping stays a string)."""
+    text = yaml.safe_dump(value, default_flow_style=True, width=10**6)
+    return text.removesuffix("...\n").strip()
 
 
 @dataclass

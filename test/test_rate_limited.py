@@ -1,0 +1,79 @@
+"""The IK's target handling: rate limit, the excitation while the model cannot reach its target,
+and the catch-up limit (docs/generalisation.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fwgp_ros.ik.cg_inverse import CGInverse
+from fwgp_ros.ik.rate_limited import RateLimitedIK
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, THETA_REST
+
+PERIOD = 0.002
+A = np.array([[0.5, 0.2, 0.0, 0.1, 0.0, 0.05, 0.0],
+              [0.0, 0.4, 0.3, 0.0, 0.1, 0.0, 0.0],
+              [0.1, 0.0, 0.2, 0.5, 0.0, 0.1, 0.0]])  # J7 moves nothing, as on the WAM
+
+
+def linear(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x = A θ: a model CG inverts exactly."""
+    return A @ theta, A.copy()
+
+
+def make(**kwargs: float) -> RateLimitedIK:
+    solver = CGInverse(lam=0.0, max_evals=50, tol=1e-9)
+    return RateLimitedIK(solver, np.full(7, 1.0 * PERIOD), JOINT_LOWER, JOINT_UPPER, PERIOD,
+                         seed=3, **kwargs)
+
+
+def test_a_reachable_target_is_approached_without_excitation_at_the_rate_limit() -> None:
+    ik = make(catch_up_speed=np.inf)
+    q = THETA_REST.copy()
+    x_d = A @ q + np.array([0.01, 0.0, 0.0])  # reachable: the model's residual is 0
+    ik.step(linear, x_d, q)
+    assert ik.excited_steps == 0
+    assert np.abs(ik.target - q).max() == pytest.approx(1.0 * PERIOD)  # one period at 1 rad/s
+
+
+def test_an_unreachable_target_is_explored_with_the_stated_std_and_no_random_walk() -> None:
+    """A model that cannot reach x_d: the target carries the excitation, whose std is
+    exploration_std, and the nominal target does not drift with it (the next inversion starts
+    from the joints minus the excitation)."""
+    ik = make(exploration_std=0.02, exploration_tau=0.2, catch_up_speed=np.inf)
+
+    def flat(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros(3), np.zeros((3, 7))  # a model with no gradient: CG cannot move
+
+    q = THETA_REST.copy()
+    offsets = []
+    for _ in range(20000):  # 40 s, 200 correlation times
+        ik.step(flat, np.array([0.5, 0.5, 0.5]), q)
+        q = ik.target.copy()  # the arm follows its target exactly (the ideal world)
+        offsets.append(q - THETA_REST)
+    x = np.array(offsets[2000:])
+    assert ik.excited_steps == 20000
+    print(f"excitation std {x.std(axis=0).round(4)}, mean {x.mean(axis=0).round(4)}")
+    assert np.all(np.abs(x.std(axis=0) - 0.02) < 0.006)
+    assert np.abs(x.mean(axis=0)).max() < 0.01  # no random walk away from where it started
+
+
+def test_the_target_moves_the_point_no_faster_than_the_path_plus_the_catch_up_speed() -> None:
+    ik = make(exploration_std=0.0, catch_up_speed=0.1)
+    q = THETA_REST.copy()
+    x_d = A @ q + np.array([0.3, -0.2, 0.1])  # far: the rate limit alone would allow more
+    moved = []
+    for _ in range(50):
+        before = A @ ik.hold(q)
+        ik.step(linear, x_d, q)
+        moved.append(np.linalg.norm(A @ ik.target - before))
+        q = ik.target.copy()
+    assert max(moved) == pytest.approx(0.1 * PERIOD, rel=1e-6)  # x_d still: 0.1 m/s
+
+
+@pytest.mark.parametrize(("name", "value"), [("exploration_std", -0.1),
+                                             ("exploration_tau", 0.0),
+                                             ("exploration_residual", 0.0)])
+def test_bad_excitation_settings_are_refused(name: str, value: float) -> None:
+    with pytest.raises(ValueError, match="exploration"):
+        make(**{name: value})
