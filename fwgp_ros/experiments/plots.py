@@ -45,7 +45,11 @@ def _path(run: RunData, metrics: dict[str, Any], out: Path) -> str:
         d = run.desired[(run.desired[:, 0] >= start) & (run.desired[:, 0] <= stop)]
         x = run.actual[(run.actual[:, 0] >= start) & (run.actual[:, 0] <= stop)]
         ax.plot(d[:, 1 + a], d[:, 1 + b], "k--", lw=1.2, label="desired")
-        ax.plot(x[:, 1 + a], x[:, 1 + b], "C3", lw=1.0, label="actual")
+        if run.flange.size:
+            f = run.flange[(run.flange[:, 0] >= start) & (run.flange[:, 0] <= stop)]
+            ax.plot(f[:, 1 + a], f[:, 1 + b], "C0", lw=0.8, label="flange")
+        ax.plot(x[:, 1 + a], x[:, 1 + b], "C3", lw=1.0,
+                label="ball" if run.flange.size else "actual")
         ax.set_title(f"{run.label}: {title} ({start:.0f}–{stop:.0f} s)")
         ax.set_xlabel(f"{'xyz'[a]} [m]")
         ax.set_aspect("equal", adjustable="datalim")
@@ -53,6 +57,22 @@ def _path(run: RunData, metrics: dict[str, Any], out: Path) -> str:
     axes[0].set_ylabel(f"{'xyz'[b]} [m]")
     axes[0].legend(loc="best")
     name = f"path_{_safe(run.label)}.png"
+    _save(fig, out / name)
+    return name
+
+
+def _heights(run: RunData, out: Path) -> str:
+    """Ball and flange height over time against the path's (the paper's Fig. 3 b)."""
+    fig, ax = plt.subplots(figsize=(10, 3.5))
+    ax.plot(run.desired[:, 0], run.desired[:, 3], "k--", lw=1.0, label="desired")
+    ax.plot(run.flange[:, 0], run.flange[:, 3], "C0", lw=0.8, label="flange")
+    ax.plot(run.actual[:, 0], run.actual[:, 3], "C3", lw=0.8, label="ball")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("z [m]")
+    ax.set_title(f"{run.label}: heights")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    name = f"heights_{_safe(run.label)}.png"
     _save(fig, out / name)
     return name
 
@@ -128,6 +148,7 @@ def _bars(metrics: dict[str, dict[str, Any]], out: Path) -> str:
 def write_plots(runs: list[RunData], metrics: dict[str, dict[str, Any]], out: Path) -> list[str]:
     """Write every plot into ``out``; return the file names."""
     names = [_path(run, metrics[run.label], out) for run in runs]
+    names += [_heights(run, out) for run in runs if run.flange.size]
     return [*names, _rmse_over_time(metrics, out), _basis(runs, out), _ik_hist(metrics, out),
             _bars(metrics, out)]
 

@@ -30,6 +30,7 @@ class RunData:
     basis: np.ndarray  # (K, 2): t [s], basis size
     diagnostics: dict[str, list[tuple[float, dict[str, str]]]] = field(default_factory=dict)
     trajectory: dict[str, Any] = field(default_factory=dict)  # the last active command
+    flange: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))  # when the ball is tracked
 
     @property
     def duration(self) -> float:
@@ -43,6 +44,8 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
     topics = {"desired": f"{ns}/task_space/desired", "actual": f"{ns}/task_space/{tracked}",
               "model": f"{ns}/fwgp/model", "status": f"{ns}/trajectory/status",
               "diagnostics": "/diagnostics"}
+    if tracked != "end_effector":
+        topics["flange"] = f"{ns}/task_space/end_effector"
     for key in ("desired", "actual"):
         if topics[key] not in reader.topics:
             raise BagError(f"{reader.folder}: no {topics[key]} in the bag, so no tracking error "
@@ -53,7 +56,7 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
     for m in reader.messages([t for t in topics.values() if t in reader.topics]):
         kind = by_topic[m.topic]
         msg = decode(m.type, m.data)
-        if kind in ("desired", "actual"):
+        if kind in ("desired", "actual", "flange"):
             rows[kind].append((from_stamp(msg.header.stamp), msg.point.x, msg.point.y,
                                msg.point.z))
             if kind == "desired":
@@ -75,6 +78,8 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
     t0 = desired[0, 0]
     desired[:, 0] -= t0
     actual[:, 0] -= t0
+    flange = np.array(rows["flange"], dtype=float).reshape(-1, 4)
+    flange[:, 0] -= t0
 
     def on_axis(log_times: np.ndarray) -> np.ndarray:
         return np.interp(log_times, clock[:, 0], clock[:, 1]) - t0
@@ -85,7 +90,8 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
     for name, entries in diag_rows.items():
         times = on_axis(np.array([t for t, _ in entries]))
         diagnostics[name] = [(float(t), values) for t, (_, values) in zip(times, entries)]
-    return RunData(label, desired, actual, model, diagnostics, _last_trajectory(rows["status"]))
+    return RunData(label, desired, actual, model, diagnostics, _last_trajectory(rows["status"]),
+                   flange)
 
 
 def _last_trajectory(statuses: list[str]) -> dict[str, Any]:

@@ -1,0 +1,48 @@
+"""The generalisation suite: the runner's suites, and FWGP on paths it was not tuned on
+(docs/generalisation.md)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from fwgp_ros.experiments import experiment
+from fwgp_ros.experiments.experiment import EXPERIMENT_DIR, load_experiment, run_figures
+
+SUITE = EXPERIMENT_DIR / "generalisation.yaml"
+REGRESSION_BOUNDS_MM = {}  # case → bound on its RMSE at 20 s, ideal world, seed 0 (see below)
+
+
+def test_a_suite_runs_every_case_and_seed_and_writes_its_table_and_plot(tmp_path: Path) -> None:
+    config = tmp_path / "tiny.yaml"
+    config.write_text(
+        f"params: {EXPERIMENT_DIR.parent / 'figure_eight.yaml'}\n"
+        f"worlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\n"
+        "duration: 2.0\nrmse_at: [2.0]\nmethods: [fwgp, analytic]\nworlds: [ideal]\nseeds: 2\n"
+        "cases:\n  a: '{shape: circle, radius: 0.05, period: 1.0}'\n"
+        "  b: '{shape: figure_eight, size: [0.1, 0.1], plane: xz, period: 2.0}'\n")
+    assert experiment.main([str(config), "-o", str(tmp_path), "--quiet", "--jobs", "2"]) == 0
+    summary = json.loads((tmp_path / "tiny" / "summary.json").read_text())
+    runs = {(r["case"], r["seed"], r["method"]) for r in summary["runs"]}
+    assert runs == {(c, s, m) for c in "ab" for s in (0, 1) for m in ("fwgp", "analytic")}
+    assert summary["cases"]["a"]["window_s"] == 1.0  # each case's window is its own period
+    table = (tmp_path / "tiny" / "summary.md").read_text()
+    assert "| a | 1 |" in table and "| b | 2 |" in table
+    assert (tmp_path / "tiny" / "rmse.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ("cases: {a: '{shape: circle}'}", "must give its period"),
+    ("cases: {a: '{shape: blob, period: 3}'}", "unknown shape"),
+    ("cases: []", "'cases' must map"),
+    ("cases: {a: '{shape: circle, period: 3}'}\nseeds: 0", "seeds must be >= 1"),
+])
+def test_a_bad_suite_names_its_problem(change: str, message: str, tmp_path: Path) -> None:
+    config = tmp_path / "bad.yaml"
+    config.write_text(f"params: {EXPERIMENT_DIR.parent / 'figure_eight.yaml'}\n"
+                      f"worlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\nduration: 1.0\n{change}\n")
+    with pytest.raises(experiment.ExperimentError, match=message):
+        load_experiment(config)
