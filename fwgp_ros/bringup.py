@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import json
 import os
 import signal
 import subprocess
@@ -90,8 +91,10 @@ def load_pipeline(
         raise BringupError(f"pipeline {name!r}: 'nice' must map its nodes to integers 0…19")
     parameters = entry.get("parameters", {})
     if not isinstance(parameters, dict) or any(
-            n not in nodes or not isinstance(v, dict) for n, v in parameters.items()):
-        raise BringupError(f"pipeline {name!r}: 'parameters' must map its nodes to mappings")
+            n not in nodes or not isinstance(v, dict)
+            or any(isinstance(x, dict) for x in v.values()) for n, v in parameters.items()):
+        raise BringupError(f"pipeline {name!r}: 'parameters' must map its nodes to mappings of "
+                           "parameter values")
     params = params_file or (config.parent / entry["params"] if "params" in entry else None)
     if params is not None and not params.is_file():
         raise BringupError(f"parameter file {params} does not exist")
@@ -113,10 +116,9 @@ def load_pipeline(
 
 
 def _yaml_value(value: Any) -> str:
-    """``value`` as the YAML that ``-p name:=value`` reads back as the same type (a string
-    that looks like a mapping stays a string)."""
-    text = yaml.safe_dump(value, default_flow_style=True, width=10**6)
-    return text.removesuffix("...\n").strip()
+    """``value`` as the YAML that ``-p name:=value`` reads back as the same type: JSON, so a
+    string stays a string even when it looks like a number or a mapping."""
+    return json.dumps(value)
 
 
 @dataclass

@@ -4,6 +4,7 @@ headless runner, so both run exactly the same thing (the dicts are what
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -42,7 +43,8 @@ def rate_limited_ik(p: Params, period: float, lower: FloatArray,
                        upper=upper, max_evals=p["max_evals"], tol=p["tolerance"])
     return RateLimitedIK(solver, np.array(p["max_joint_speed"]) * period, lower, upper, period,
                          p["exploration_std"], p["exploration_tau"], p["exploration_residual"],
-                         p["seed"], p["trust_radius"], p["catch_up_speed"])
+                         p["seed"], p["trust_radius"],
+                         p["catch_up_speed"] or math.inf)
 
 
 def analytic_ik(p: Params, lower: FloatArray, upper: FloatArray) -> AnalyticIK:

@@ -109,3 +109,17 @@ def test_a_killed_bringup_leaves_no_orphan(spawn, pipelines: Path) -> None:
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=5)
     assert wait_for(lambda: not any(alive(k) for k in kids), 5), "orphaned nodes"
+
+
+def test_a_pipeline_sets_node_parameters_with_their_types_kept(tmp_path: Path) -> None:
+    pipelines = tmp_path / "pipelines.yaml"
+    pipelines.write_text(
+        "p:\n  nodes: [wam_sim, trajectory_commander]\n  parameters:\n"
+        "    wam_sim: {model: ball, string_damping: 0.002}\n"
+        "    trajectory_commander: {initial_command: '{shape: circle, period: 24.0}'}\n"
+        "bad:\n  nodes: [wam_sim]\n  parameters: {wam_sim: {model: {a: 1}}}\n")
+    specs = {s.executable: s.argv() for s in load_pipeline("p", pipelines)}
+    assert "model:=\"ball\"" in specs["wam_sim"] and "string_damping:=0.002" in specs["wam_sim"]
+    assert 'initial_command:="{shape: circle, period: 24.0}"' in specs["trajectory_commander"]
+    with pytest.raises(BringupError, match="parameter values"):
+        load_pipeline("bad", pipelines)

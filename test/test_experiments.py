@@ -164,3 +164,24 @@ def test_what_only_a_node_checks_is_refused_before_the_first_run(tmp_path: Path,
     assert experiment.main([str(config), "-o", str(tmp_path / "out")]) == 2
     assert "fwgp in the ideal world" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+# Experiment B, slow circle, 4 min, last turn: seeds 0-3 in both worlds measured 8.6-39.3 mm
+# (ideal seed 0: 9.2 mm; docs/ball.md); before the catch-up limit and lambda = 3e-4 every run
+# ended at 255-354 mm with the ball whirling at the flange's height.
+BALL_SLOW_BOUND = 0.040  # m, the worst measured seed
+STRING_LENGTH_TOLERANCE = 0.02  # m: the flange above the ball by the string's length
+
+
+def test_fwgp_learns_the_slow_ball_circle_with_the_ball_hanging_below_the_flange() -> None:
+    exp = load_experiment(EXPERIMENT_DIR / "ball_slow.yaml")
+    ideal = next(w for w in exp.worlds if w.name == "ideal")
+    f = experiment.run_figures(exp, "fwgp", ideal)
+    last = f["rmse_at_mm"]["240"]
+    e = f["end_effector"]
+    print(f"ball RMSE over the last turn {last:.2f} mm; flange above the ball "
+          f"{e['flange_height_m'] - e['ball_height_m']:.3f} m; basis {f['basis_final']}")
+    assert not f["diverged"]
+    assert last < 1e3 * BALL_SLOW_BOUND
+    assert abs(e["flange_height_m"] - e["ball_height_m"] - 0.2) < STRING_LENGTH_TOLERANCE
+    assert f["basis_final"] <= 25

@@ -4,16 +4,13 @@
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from fwgp_ros.experiments import experiment
-from fwgp_ros.experiments.experiment import EXPERIMENT_DIR, load_experiment, run_figures
+from fwgp_ros.experiments.experiment import EXPERIMENT_DIR, load_experiment
 
-SUITE = EXPERIMENT_DIR / "generalisation.yaml"
-REGRESSION_BOUNDS_MM = {}  # case → bound on its RMSE at 20 s, ideal world, seed 0 (see below)
 
 
 def test_a_suite_runs_every_case_and_seed_and_writes_its_table_and_plot(tmp_path: Path) -> None:

@@ -35,5 +35,3 @@ def load_cases(raw: Any, where: Path) -> list[Case]:
             raise ExperimentError(f"{where}: case {name!r} must give its period (> 0)")
         cases.append(Case(str(name), str(text), float(period)))
     return cases
-
-

@@ -102,7 +102,10 @@ def markdown(summary: dict[str, Any]) -> str:
     for method in methods:
         for world in worlds:
             for at in summary["rmse_at"]:
-                v = np.concatenate([cells[k] for k in cells if k[1:] == (method, world, at)])
+                found = [cells[k] for k in cells if k[1:] == (method, world, at)]
+                if not found:
+                    continue
+                v = np.concatenate(found)
                 lines.append(f"- {method} {world} at {at} s: median {_mm(np.median(v))}, "
                              f"worst {_mm(v.max())} mm, {int(np.sum(~np.isfinite(v)))} lost "
                              f"of {v.size}")

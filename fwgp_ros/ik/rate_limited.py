@@ -52,6 +52,8 @@ class RateLimitedIK:
                 and period > 0):
             raise ValueError("exploration_std must be >= 0; exploration_tau, "
                              "exploration_residual and period > 0")
+        if not (catch_up_speed > 0 and trust_radius > 0):
+            raise ValueError("catch_up_speed and trust_radius must be > 0 (inf: no limit)")
         self.solver = solver
         self.max_step = np.asarray(max_step, dtype=float)
         self.lower, self.upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
@@ -72,9 +74,13 @@ class RateLimitedIK:
         self.excited_steps = 0
 
     def hold(self, q: FloatArray) -> FloatArray:
-        """The target to hold: the posture found at the first call, then the last target."""
-        if self.target is None:
+        """The target to hold: the posture found at the first call, then the last target —
+        unless the joints are farther from it than one trust region (the arm was reset or
+        moved by hand): then the posture they are in, so the arm is not dragged back."""
+        if self.target is None or np.abs(q - self.target).max() > self.trust_radius:
             self.target = np.array(q, dtype=float)
+            self.nominal = self.x_previous = None
+            self.applied = np.zeros(self.target.shape)
         return self.target
 
     def step(

@@ -36,7 +36,8 @@ PARAMS = (
           "starts (full at twice it)", (positive,)),
     Param("seed", 0, "seed of the excitation", (non_negative,)),
     Param("catch_up_speed", 0.1, "m/s: the target moves the tracked point, as the model "
-          "predicts it, at most this much faster than the desired point moves", (positive,)),
+          "predicts it, at most this much faster than the desired point moves (0: no limit)",
+          (non_negative,)),
     Param("trust_radius", 0.2, "rad: each solution stays this close to the current joints",
           (positive,)),
     Param("lockstep_model_delay", 0.03, "lockstep: s of sample time between a state and the "
