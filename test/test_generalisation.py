@@ -12,7 +12,6 @@ from fwgp_ros.experiments import experiment
 from fwgp_ros.experiments.experiment import EXPERIMENT_DIR, load_experiment
 
 
-
 def test_a_suite_runs_every_case_and_seed_and_writes_its_table_and_plot(tmp_path: Path) -> None:
     config = tmp_path / "tiny.yaml"
     config.write_text(
