@@ -4,12 +4,20 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from fwgp_ros.experiments import experiment
-from fwgp_ros.experiments.experiment import EXPERIMENT_DIR, load_experiment
+from fwgp_ros.experiments.cases import Case
+from fwgp_ros.experiments.experiment import EXPERIMENT_DIR, load_experiment, run_figures
+from fwgp_ros.experiments.suite import case_experiment
+
+SUITE = EXPERIMENT_DIR / "generalisation.yaml"
+# RMSE at 20 s, ideal world: the suite's 8 seeds measured 4.6-13.4 mm (seed 0: 13.3 mm; the
+# previous release 202 mm for good); the bound is twice the worst seed.
+REGRESSION_BOUNDS_MM = {"eight_xz_right": 27.0}
 
 
 def test_a_suite_runs_every_case_and_seed_and_writes_its_table_and_plot(tmp_path: Path) -> None:
@@ -42,3 +50,21 @@ def test_a_bad_suite_names_its_problem(change: str, message: str, tmp_path: Path
                       f"worlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\nduration: 1.0\n{change}\n")
     with pytest.raises(experiment.ExperimentError, match=message):
         load_experiment(config)
+
+
+def case(name: str) -> Case:
+    return next(c for c in load_experiment(SUITE).cases if c.name == name)
+
+
+@pytest.mark.parametrize("name", sorted(REGRESSION_BOUNDS_MM))
+def test_fwgp_finds_its_way_on_paths_that_used_to_trap_it(name: str) -> None:
+    """The cases the previous release lost for good in the ideal world (docs/generalisation.md:
+    168-202 mm for ever, the arm on a curve of joint space), seed 0, their first 20 s."""
+    exp = replace(case_experiment(load_experiment(SUITE), case(name), 0), duration=20.0,
+                  rmse_at=[20.0])
+    ideal = next(w for w in exp.worlds if w.name == "ideal")
+    f = run_figures(exp, "fwgp", ideal)
+    print(f"{name}: RMSE at 20 s {f['rmse_at_mm']['20']:.2f} mm, bound "
+          f"{REGRESSION_BOUNDS_MM[name]} mm")
+    assert not f["diverged"]
+    assert f["rmse_at_mm"]["20"] < REGRESSION_BOUNDS_MM[name]
