@@ -48,6 +48,8 @@ RECOVERED = 0.03  # m: tracking has recovered once the error stays below this (t
 QUIET_AFTER = 0.5  # wall s after the sim's kill from which no torque may reach the test (the
 # controller stops after its 0.05 s state_timeout; the rest is delivery on a loaded machine)
 SETTLE = 3.0  # s of sim time before a fault: the 1 s blend onto the eight, then tracking
+REJOIN = 6.0  # s of sim after a restarted node's first message to be back on the path: the
+# IK's target gains on the desired point at most catch_up_speed (0.1 m/s), from up to ~0.3 m
 WALL_LIMIT = 120.0  # s: no phase of a test may take longer than this
 
 
@@ -215,7 +217,8 @@ def test_killed_ik_makes_the_controller_hold_and_a_restarted_one_tracks_again(
                          "the restarted IK's first joint_command")
         wall_start = time.monotonic() - started
         resumed = first_after(watch.targets, killed + 0.5)
-        watch.run_until(pipeline, resumed + 2.0, killed=("ik_optimizer",), extra=(replacement,))
+        watch.run_until(pipeline, resumed + REJOIN, killed=("ik_optimizer",),
+                        extra=(replacement,))
         recovery = watch.recovery(resumed)
         watch.assert_safe()
         assert_clean_logs(log, replacement)
@@ -340,7 +343,7 @@ def test_killed_controller_leaves_the_arm_to_the_sims_hold_and_a_restarted_one_t
         watch.spin_until(lambda: len(watch.commands) > n_commands,
                          "the restarted controller's first torque")
         resumed = watch.sim_time()
-        watch.run_until(pipeline, resumed + 2.0, killed=("torque_controller",),
+        watch.run_until(pipeline, resumed + REJOIN, killed=("torque_controller",),
                         extra=(replacement,))
         recovery = watch.recovery(resumed)
         watch.assert_safe()
@@ -426,7 +429,7 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
         watch.spin_until(lambda: watch.sim_time() > killed + 0.5, "the restarted sim's state")
         resumed = watch.sim_time()
         n_commands = len(watch.commands)
-        watch.run_until(pipeline, resumed + 3.0, killed=("wam_sim",), extra=(replacement,))
+        watch.run_until(pipeline, resumed + REJOIN, killed=("wam_sim",), extra=(replacement,))
         recovery = watch.recovery(resumed)
         watch.assert_safe()
         assert_clean_logs(log, replacement)
@@ -435,7 +438,7 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
     print(f"\nsim killed (realtime; error before {1e3 * before:.1f} mm): {len(during)} torques "
           f"sent from {QUIET_AFTER} s after the kill; the restarted sim's state "
           f"{resumed - killed:.2f} s after the last; {commanded_again} torques in its first "
-          f"3 s; tracking within {1e3 * RECOVERED:.0f} mm {recovery:.3f} s after it came "
+          f"{REJOIN:g} s; tracking within {1e3 * RECOVERED:.0f} mm {recovery:.3f} s after it came "
           f"back; worst error after it {1e3 * watch.max_error(resumed):.1f} mm")
     assert "joint_states stale: not commanding" in text
     assert not during, "the controller kept commanding a dead simulator"
