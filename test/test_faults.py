@@ -45,8 +45,11 @@ MODELS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 STOP_COMPLIANCE = 0.03  # rad a joint may sink into its soft stop (as in test_pipeline.py)
 RECOVERED = 0.03  # m: tracking has recovered once the error stays below this (the
 # issue's tracking bound, as in test_pipeline.py; before a fault it is 5–25 mm here)
-QUIET_AFTER = 0.5  # wall s after the sim's kill from which no torque may reach the test (the
-# controller stops after its 0.05 s state_timeout; the rest is delivery on a loaded machine)
+QUIET_AFTER = 0.5  # system-clock s after the sim's kill from which the controller's own count of
+# torques sent may not grow (it stops after its 0.05 s state_timeout; the rest is its backlog of
+# states on a loaded machine)
+HOLD_SEEN = 0.2  # s of sim time without torques after which the sim must report its hold (its
+# command_timeout is 0.05 s)
 SETTLE = 3.0  # s of sim time before a fault: the 1 s blend onto the eight, then tracking
 REJOIN = 6.0  # s of sim after a restarted node's first message to be back on the path: the
 # IK's target gains on the desired point at most catch_up_speed (0.1 m/s), from up to ~0.3 m
@@ -94,6 +97,7 @@ class Watch:
             name = status.name.split(":")[0].split("/")[-1]
             values = {kv.key: kv.value for kv in status.values}
             values["message"] = status.message
+            values["stamp"] = str(from_stamp(msg.header.stamp))
             self.diag.setdefault(name, []).append(values)
 
     def sim_time(self) -> float:
@@ -330,14 +334,19 @@ def test_killed_controller_leaves_the_arm_to_the_sims_hold_and_a_restarted_one_t
         watch.run_until(pipeline, SETTLE)
         kill(pipeline, "torque_controller")
         killed = watch.sim_time()
-        n_diag = len(watch.diag.get("wam_sim", []))
         wall = time.monotonic()
         watch.run_until(pipeline, killed + 0.8, killed=("torque_controller",))
         wall = time.monotonic() - wall
         held = watch.moved(killed + 0.7)
-        watch.spin_until(lambda: len(watch.diag.get("wam_sim", [])) > n_diag + 1,
-                         "diagnostics of the sim")
-        sim_problem = watch.diag["wam_sim"][-1]["message"]
+
+        def later_reports() -> list[str]:
+            """The sim's diagnostics from sim time it ran without torques (lockstep: it can
+            be at most a few periods ahead of the states the test has seen)."""
+            return [d["message"] for d in watch.diag.get("wam_sim", [])
+                    if float(d["sim_time_s"]) > killed + HOLD_SEEN]
+
+        watch.spin_until(lambda: bool(later_reports()), "diagnostics of the sim")
+        sim_problem = later_reports()[0]
         n_commands = len(watch.commands)
         replacement = restart(spawn, specs["torque_controller"])
         watch.spin_until(lambda: len(watch.commands) > n_commands,
@@ -413,18 +422,25 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
     """Realtime: the controller's state watchdog is about wall time; a lockstep simulator
     would restart its clock at 0, which the other nodes ignore as old stamps."""
     watch = Watch(probe)
-    with running_pipeline(ros_env, tmp_path, trained_model, lockstep=False) as (
+    with running_pipeline(ros_env, tmp_path, trained_model, lockstep=False,
+                          overrides={"torque_controller": ["diagnostics_period:=0.5"]}) as (
             pipeline, specs, log):
         watch.spin_until(lambda: bool(watch.state_t), "the first state")
         start = watch.state_t[0]
         watch.run_until(pipeline, start + SETTLE + 1.0)
         before = watch.max_error(watch.sim_time() - 1.0)
         kill(pipeline, "wam_sim")
-        killed_wall = time.monotonic()
+        killed_clock = time.time()  # realtime: the controller's diagnostics bear system time
         killed = watch.sim_time()
-        probe.spin_for(1.0)
+
+        def stale_reports() -> list[dict[str, str]]:
+            return [d for d in watch.diag.get("torque_controller", [])
+                    if float(d["stamp"]) > killed_clock + QUIET_AFTER]
+
+        watch.spin_until(lambda: len(stale_reports()) >= 2, "the controller's diagnostics")
         assert not {n for n in pipeline.exited() if n != "wam_sim"}, pipeline.exited()
-        during = [c for t, c in watch.commands if t > killed_wall + QUIET_AFTER]
+        reports = stale_reports()
+        during = int(reports[-1]["torques_sent"]) - int(reports[0]["torques_sent"])
         replacement = restart(spawn, specs["wam_sim"])
         watch.spin_until(lambda: watch.sim_time() > killed + 0.5, "the restarted sim's state")
         resumed = watch.sim_time()
@@ -435,11 +451,13 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
         assert_clean_logs(log, replacement)
         commanded_again = len(watch.commands) - n_commands
     text = log.read_text()
-    print(f"\nsim killed (realtime; error before {1e3 * before:.1f} mm): {len(during)} torques "
-          f"sent from {QUIET_AFTER} s after the kill; the restarted sim's state "
+    print(f"\nsim killed (realtime; error before {1e3 * before:.1f} mm): {during} torques "
+          f"sent between the controller's reports {QUIET_AFTER} s and more after the kill; "
+          f"{reports[-1]['message']!r}; the restarted sim's state "
           f"{resumed - killed:.2f} s after the last; {commanded_again} torques in its first "
           f"{REJOIN:g} s; tracking within {1e3 * RECOVERED:.0f} mm {recovery:.3f} s after it came "
           f"back; worst error after it {1e3 * watch.max_error(resumed):.1f} mm")
     assert "joint_states stale: not commanding" in text
-    assert not during, "the controller kept commanding a dead simulator"
+    assert "joint_states stale: not commanding" in reports[-1]["message"]
+    assert during == 0, "the controller kept commanding a dead simulator"
     assert commanded_again > 500

@@ -81,7 +81,7 @@ class TorqueControllerNode(PeriodicNode):
         self.latencies: list[float] = []  # state stamp → its torque published [s]
         self.counts = {"holds": 0, "state_stale_periods": 0, "saturated_periods": 0,
                        "bad_states": 0, "bad_commands": 0, "limited_commands": 0,
-                       "stamp_restarts": 0}
+                       "stamp_restarts": 0, "torques_sent": 0}
         self.pub = self.create_publisher(Float64MultiArray, "effort_controller/commands",
                                          qos.COMMAND)
         self.subscribe(JointState, "joint_states", self.on_state,
@@ -98,7 +98,7 @@ class TorqueControllerNode(PeriodicNode):
         stamp = from_stamp(msg.header.stamp)
         if (self.lockstep and stamp == self.state_stamp and self.commanded_stamp == stamp
                 and self.last_torque is not None):
-            self.pub.publish(self.last_torque)  # the simulator still waits: ours was lost
+            self.send_torque(self.last_torque)  # the simulator still waits: ours was lost
         if self.state_stamp is not None and restarted(stamp, self.state_stamp):
             self.stamps_restarted("joint_states", stamp, self.state_stamp)
             self.state_stamp = self.commanded_stamp = None
@@ -201,10 +201,14 @@ class TorqueControllerNode(PeriodicNode):
         if saturated:
             self.counts["saturated_periods"] += 1
         self.last_torque = Float64MultiArray(data=tau.tolist())
-        self.pub.publish(self.last_torque)
+        self.send_torque(self.last_torque)
         self.commanded_stamp = self.state_stamp
         if not self.lockstep:  # in lockstep the clock stands still (and lags up to clock_period)
             self.latencies.append(self.now() - self.state_stamp)
+
+    def send_torque(self, torque: Float64MultiArray) -> None:
+        self.pub.publish(torque)
+        self.counts["torques_sent"] += 1
 
     def node_diagnostics(
         self, loop: dict[str, float]
