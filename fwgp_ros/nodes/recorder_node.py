@@ -51,6 +51,8 @@ PARAMS = (
     Param("discovery_period", 0.5, "s between looks for new topics and publishers", (positive,)),
     Param("diagnostics_period", 1.0, "s between /diagnostics messages", (positive,)),
 )
+# String-array parameters, unset by default (a Param needs a typed default).
+LIST_PARAMS = {"topics": "topics to record (unset: discover all)"}
 SERVICE_PERIOD = 0.1  # s between passes of the executor (parameter services)
 
 
@@ -72,8 +74,7 @@ class McapRecorderNode(LoopingNode):
         self.p = p
         topics = self.declare_parameter(
             "topics", Parameter.Type.STRING_ARRAY,
-            ParameterDescriptor(description="topics to record (unset: discover all)",
-                                read_only=True)).value
+            ParameterDescriptor(description=LIST_PARAMS["topics"], read_only=True)).value
         self.configured = {self.resolve_topic_name(t) for t in topics or []}
         self.excluded = set(p["exclude_topics"])
         self.global_topics = set(p["global_topics"])

@@ -1,0 +1,114 @@
+"""The parameter tables of the node docs, rendered from the nodes' own schemas.
+
+Each node declares its parameters once, as ``Param`` lists (``PARAMS`` in its module; the
+string-array ones in ``LIST_PARAMS``); the docs must not drift from them, so their tables are
+generated. ``python -m fwgp_ros.docs_params`` rewrites every block between
+``<!-- params:NAME -->`` and ``<!-- /params -->`` in ``docs/``; ``--check`` only reports the
+blocks that differ (``test/test_docs.py`` runs the same check). Importing this module starts
+no ROS: it imports the node modules, which only define classes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import re
+import sys
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from fwgp_ros.executables import EXECUTABLES
+from fwgp_ros.ros.params import Param
+from fwgp_ros.ros.periodic import LOOP_PARAMS
+
+LOOP = "loop"  # the block name of the parameters every looping node shares
+BLOCK = re.compile(r"(<!-- params:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /params -->)",
+                   re.DOTALL)
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+
+
+def schemas() -> dict[str, list[tuple[str, str, str]]]:
+    """Block name → rows (name, default, description): every node executable, plus ``loop``."""
+    out = {LOOP: [_row(p) for p in LOOP_PARAMS]}
+    owners: list[Iterable[Param]] = []
+    for name, module_name in EXECUTABLES.items():
+        module = importlib.import_module(module_name)
+        params: Iterable[Param] | None = getattr(module, "PARAMS", None)
+        if params is None or any(params is seen for seen in owners):
+            continue  # a command-line tool, not a node (or one reusing a node's schema)
+        owners.append(params)
+        rows = [_row(p) for p in params]
+        rows += [(n, "unset", text) for n, text in getattr(module, "LIST_PARAMS", {}).items()]
+        out[name] = rows
+    return out
+
+
+def _row(p: Param) -> tuple[str, str, str]:
+    return p.name, format_value(p.default), p.description
+
+
+def format_value(value: Any) -> str:
+    """A default as it is written in a parameter file or with ``-p name:=value``."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '""' if value == "" else value
+    if isinstance(value, list | tuple):
+        items = [format_value(v) for v in value]
+        if len(items) > 1 and len(set(items)) == 1:
+            return f"[{items[0]}] × {len(items)}"
+        return "[" + ", ".join(items) + "]"
+    return repr(value)
+
+
+def render(rows: list[tuple[str, str, str]]) -> str:
+    """The Markdown table of ``rows``."""
+    lines = ["| parameter | default | description |", "|---|---|---|"]
+    lines += [f"| `{n}` | `{d}` | {_escaped(text)} |" for n, d, text in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _escaped(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def update(text: str, tables: dict[str, str]) -> str:
+    """``text`` with every parameter block replaced by its generated table."""
+
+    def replace(match: re.Match[str]) -> str:
+        name = match["name"]
+        if name not in tables:
+            raise KeyError(f"no parameter schema named {name!r} (known: {sorted(tables)})")
+        return match.group(1) + tables[name] + match.group(4)
+
+    return BLOCK.sub(replace, text)
+
+
+def blocks(text: str) -> list[str]:
+    """The names of the parameter blocks in ``text``."""
+    return [m["name"] for m in BLOCK.finditer(text)]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("docs", nargs="?", type=Path, default=DOCS, help="docs folder")
+    parser.add_argument("--check", action="store_true",
+                        help="change nothing; exit 1 if a table differs from the schema")
+    args = parser.parse_args(argv)
+    tables = {name: render(rows) for name, rows in schemas().items()}
+    stale = []
+    for path in sorted(args.docs.rglob("*.md")):
+        text = path.read_text()
+        new = update(text, tables)
+        if new != text:
+            stale.append(path)
+            if not args.check:
+                path.write_text(new)
+    for path in stale:
+        print(f"{'stale' if args.check else 'updated'}: {path}")
+    return 1 if args.check and stale else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
