@@ -11,7 +11,7 @@ lets it run for ``--duration`` s, stops it with SIGINT and then reports:
 
     python bench/bench_recorder.py [--duration 30] [--json out.json]
 
-Goals (issue 5): 0 lost on every topic; FACTS.md measured ≈ 45 % of a core for 5 topics.
+Goals (issue 5): 0 lost on every topic; an early prototype measured ≈ 45 % of a core for 5 topics.
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@
     rate_hz: 500.0
     command_timeout: 0.05
     measurement_noise_std: 0.0
-    # Torque bounds of the WAM in the seed authors' lab (see README, "Torque limits").
+    # Torque bounds of the WAM in the seed authors' lab (docs/robot.md, "Torque limits").
     torque_limits: [150.0, 125.0, 40.0, 60.0, 5.0, 5.0, 2.0]
     hold_damping: [30.0, 30.0, 10.0, 10.0, 1.0, 1.0, 0.05]
     hold_stiffness: [100.0, 100.0, 30.0, 30.0, 3.0, 3.0, 0.5]

@@ -1,7 +1,8 @@
 """Process faults (issue 8): each node of the figure-eight pipeline is SIGKILLed mid-run and,
 where the issue says so, restarted with the arguments the pipeline gave it. Every test checks
 that the arm never exceeds its torque or joint limits, that no surviving node dies or logs a
-traceback, and measures how long tracking takes to recover (printed; README "Fault matrix").
+traceback, and measures how long tracking takes to recover (printed; docs/testing.md, "Fault
+matrix").
 
 The pipeline runs in lockstep (simulated time: CPU-independent) except where the fault is
 about wall-clock watchdogs. The learner starts from a model learned headless for 20 s, so the

@@ -8,7 +8,7 @@ again and track once the link is back.
 The test process stays in the host namespace. An observer on each side prints the messages it
 sees as JSON lines stamped with CLOCK_MONOTONIC, which network namespaces share, so their
 times compare with the test's own; the one beside the simulator sees the arm while the link is
-down. Numbers are printed (README "Fault matrix").
+down. Numbers are printed (docs/testing.md, "Fault matrix").
 """
 
 from __future__ import annotations

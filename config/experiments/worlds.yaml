@@ -1,4 +1,4 @@
-# The two worlds every experiment runs in (README, "Two worlds").
+# The two worlds every experiment runs in (docs/experiments.md, "Two worlds").
 # ideal: the simulator is exactly the controller's model, and the measurement is exact.
 ideal: {}
 # realistic: closer to the seed's real WAM. What the controller's model does not know:

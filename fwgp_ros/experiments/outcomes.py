@@ -2,7 +2,7 @@
 bases added by a task switch and the time to recover from it, and for the ball where the
 end-effector goes. Also their table.
 
-Definitions (README, "Experiments"): the RMSE "at t" is over the window [t − window, t) —
+Definitions (docs/experiments.md): the RMSE "at t" is over the window [t − window, t) —
 one cycle of the path; recovery after a switch at t_s is the settling time: from t_s to the end of
 the last 0.5 s window [t − 0.5 s, t) whose RMSE exceeds max(2 × the RMSE of the cycle before
 the switch, 5 mm) (0 if none does; None if the run ends unsettled).

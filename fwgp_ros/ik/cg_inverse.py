@@ -170,7 +170,7 @@ class CGInverse:
 
         ``penalties``: how many penalty residuals the model appends to x (e.g. √β·σ(θ)).
         ``trust_radius`` [rad]: the solution stays within it of θ_current on every joint — a
-        learned model is only trusted near the data the arm is gathering (README).
+        learned model is only trusted near the data the arm is gathering (docs/algorithms.md).
         """
         n = self._lower.shape[0]
         x_d = np.asarray(x_desired, dtype=float)

@@ -2,9 +2,9 @@
 
 F(θ) = ‖x_d − μ(θ)‖² + λ·½‖θ − θ_rest‖² + β·σ²(θ). The paper's F has β = 0; then nothing stops
 the inversion from trusting the GP where it only extrapolates, in the four null-space
-dimensions of a 7-joint arm tracking a 3-D point, and the arm wanders (README, "Variance
-penalty"). The term enters CG as one more residual, √β·σ(θ), with target 0 (evaluated by the
-compiled CG itself: :class:`~fwgp_ros.ik.cg_inverse.KernelModel`).
+dimensions of a 7-joint arm tracking a 3-D point, and the arm wanders (docs/algorithms.md,
+"Variance penalty"). The term enters CG as one more residual, √β·σ(θ), with target 0
+(evaluated by the compiled CG itself: :class:`~fwgp_ros.ik.cg_inverse.KernelModel`).
 """
 
 from __future__ import annotations

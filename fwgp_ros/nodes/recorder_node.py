@@ -7,9 +7,9 @@ later. Each topic is subscribed with a QoS that matches all its publishers at th
 finish the bag (last chunk, summary, metadata.yaml); after a SIGKILL, ``bag_recover``.
 
 The recorder is one of several processes sharing two cores at 500 Hz, so it stays out of the
-executor's per-callback path (≈ 0.3 ms each, FACTS.md): its raw subscriptions sit in a callback
-group that the executor never waits on, and its own loop, ``rate_hz`` times a second, takes
-everything queued on every subscription in one go and appends the bytes to the bag.
+executor's per-callback path (≈ 0.3 ms each, docs/benchmarks.md): its raw subscriptions sit in
+a callback group that the executor never waits on, and its own loop, ``rate_hz`` times a
+second, takes everything queued on every subscription in one go and appends the bytes to the bag.
 """
 
 from __future__ import annotations

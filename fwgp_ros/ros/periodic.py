@@ -3,9 +3,10 @@
 ``realtime``: tick on absolute wall-clock deadlines (zero-order hold on the latest inputs).
 With ``loop: drain`` (the default) the loop sleeps until the deadline, then takes every queued
 message of its subscriptions itself and hands it to their callbacks — no executor in the hot
-path, whose per-callback overhead is the limit at 500 Hz (FACTS.md); the executor still serves
-services and parameter requests every ``SERVICE_PERIOD``. ``loop: executor`` serves everything
-through ``spin_once`` while waiting (the comparison in bench/bench_pipeline.py).
+path, whose per-callback overhead is the limit at 500 Hz (docs/benchmarks.md); the executor
+still serves services and parameter requests every ``SERVICE_PERIOD``. ``loop: executor``
+serves everything through ``spin_once`` while waiting (the comparison in
+bench/bench_pipeline.py).
 ``lockstep``: tick once per trigger (a new input sample the node calls :meth:`trigger` for),
 optionally giving up after ``trigger_timeout`` wall seconds, so results do not depend on the
 machine's speed. With ``loop: drain`` the lockstep loop waits on one wait set over all the

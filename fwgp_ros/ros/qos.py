@@ -1,4 +1,4 @@
-"""QoS per kind of stream (ARCHITECTURE.md).
+"""QoS per kind of stream (docs/architecture.md has the table of every topic).
 
 Publishers are reliable so that every subscriber matches them: the control loop subscribes
 best effort with depth 1 (the latest value is all it wants), the recorder reliably with a deep
