@@ -1,34 +1,41 @@
-"""The README is the user's manual: every executable and every parameter is in it."""
+"""The README is the landing page: every executable is in it, with a link to where it is
+documented, and every page of docs/ is one click away. The reference itself lives in docs/
+(test_docs.py holds it to the code)."""
 
 from __future__ import annotations
 
-import importlib
+import re
 from pathlib import Path
 
 import pytest
 
 from fwgp_ros.executables import EXECUTABLES
-from fwgp_ros.ros.params import Param
 
-README = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / "README.md").read_text()
+LINKS = {m.split("#")[0] for m in re.findall(r"\]\(([^)\s]+)\)", README)}
 
 
 @pytest.mark.parametrize("name", sorted(EXECUTABLES))
 def test_every_executable_is_documented(name: str) -> None:
-    assert f"`{name}`" in README
+    row = next((line for line in README.splitlines() if line.startswith(f"| `{name}` |")), None)
+    assert row is not None, f"{name} has no row in the README's table of executables"
+    assert re.search(r"\]\(docs/[^)]+\)", row), f"{name}'s row links to no docs page"
 
 
-def node_params() -> list[tuple[str, str]]:
-    found = []
-    modules = [*sorted(EXECUTABLES.items()), ("every loop", "fwgp_ros.ros.periodic")]
-    for name, module_name in modules:
-        module = importlib.import_module(module_name)
-        for attr in vars(module).values():
-            if isinstance(attr, tuple) and attr and all(isinstance(p, Param) for p in attr):
-                found += [(name, p.name) for p in attr]
-    return found
+@pytest.mark.parametrize("page", sorted(p.relative_to(ROOT).as_posix()
+                                        for p in (ROOT / "docs").glob("*.md")))
+def test_every_docs_page_is_linked_from_the_readme(page: str) -> None:
+    assert page in LINKS, f"README does not link to {page}"
 
 
-@pytest.mark.parametrize(("executable", "param"), node_params())
-def test_every_parameter_is_documented(executable: str, param: str) -> None:
-    assert f"| `{param}` |" in README, f"{executable} parameter {param} missing from README"
+def test_the_node_index_links_to_every_node_page() -> None:
+    index = (ROOT / "docs" / "nodes" / "README.md").read_text()
+    for page in sorted((ROOT / "docs" / "nodes").glob("*.md")):
+        if page.name != "README.md":
+            assert f"]({page.name})" in index, f"docs/nodes/README.md does not link {page.name}"
+
+
+def test_the_readme_is_a_landing_page() -> None:
+    """About 150 lines (issue 18): the manual is in docs/, not here."""
+    assert len(README.splitlines()) <= 180
