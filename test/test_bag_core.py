@@ -4,7 +4,9 @@ schedule, and the command-line tools on bad input."""
 from __future__ import annotations
 
 import itertools
+import os
 import shutil
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -237,6 +239,30 @@ def test_recovery_salvages_every_complete_chunk_of_a_torn_file(tmp_path) -> None
         msgs = list(reader.messages([f"/topic_{k}"]))
         assert [m.data for m in msgs] == [serialize_message(sample(type_name, i))
                                           for i in range(len(msgs))]
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027])
+def test_bag_files_get_the_mode_open_gives_under_the_umask(tmp_path, umask) -> None:
+    """A written and a recovered bag: every file 0666 less the umask, as rosbag2 writes them
+    (0644 under the usual 022). metadata.yaml was 0600, unreadable to anyone but the recorder's
+    user."""
+    old = os.umask(umask)
+    try:
+        write_bag(tmp_path / "bag", n=20)
+        torn = tmp_path / "torn"
+        writer = write_bag(torn, n=400, close=False)
+        cut = torn / writer.file_name
+        cut.write_bytes(cut.read_bytes()[:-1000])
+        recover(torn)
+    finally:
+        os.umask(old)
+    for folder in (tmp_path / "bag", torn):
+        assert stat.S_IMODE(folder.stat().st_mode) == 0o777 & ~umask
+        names = sorted(p.name for p in folder.iterdir())
+        assert "metadata.yaml" in names and any(n.endswith(".mcap") for n in names), names
+        for path in folder.iterdir():
+            assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask, (
+                f"{path}: {oct(stat.S_IMODE(path.stat().st_mode))}")
 
 
 def playback_of(times_ms: list[float], names: list[str], **options: object) -> Playback:

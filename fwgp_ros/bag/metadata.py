@@ -127,11 +127,29 @@ class BagInfo:
         }}
 
 
+def _umask() -> int:
+    """The process's umask, read without changing it (``os.umask`` can only set it, and a
+    set-and-restore would race with files other threads create meanwhile)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except OSError:
+        pass
+    old = os.umask(0o022)
+    os.umask(old)
+    return old
+
+
 def write_metadata(folder: Path, info: BagInfo) -> None:
-    """Write ``folder/metadata.yaml`` atomically (a reader never sees half of it)."""
+    """Write ``folder/metadata.yaml`` atomically (a reader never sees half of it), with the mode
+    ``open()`` gives the MCAP file beside it (0644 under the usual umask): mkstemp's 0600 would
+    let only the recording user read a bag that others must open."""
     text = to_yaml(info.to_dict())
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".metadata.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "w") as f:
             f.write(text)
         os.replace(tmp, folder / METADATA_FILE)
