@@ -24,9 +24,9 @@ from typing import IO, Any
 import yaml
 
 from fwgp_ros.executables import EXECUTABLES
+from fwgp_ros.share import DataNotFoundError, config_dir
 from fwgp_ros.signals import stop_on_signals
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 PR_SET_PDEATHSIG = 1
 
 
@@ -61,15 +61,26 @@ class NodeSpec:
         return [sys.executable, "-m", EXECUTABLES[self.executable], *self.arguments]
 
 
+def default_pipelines() -> Path:
+    """The package's pipelines.yaml, source or installed; BringupError if it cannot be found."""
+    try:
+        return config_dir() / "pipelines.yaml"
+    except DataNotFoundError as exc:
+        raise BringupError(str(exc)) from exc
+
+
 def load_pipeline(
     name: str,
-    config: Path = CONFIG_DIR / "pipelines.yaml",
+    config: Path | None = None,
     namespace: str = "",
     lockstep: bool = False,
     params_file: Path | None = None,
     overrides: dict[str, list[str]] | None = None,
 ) -> list[NodeSpec]:
-    """The nodes of pipeline ``name`` with their ROS arguments; BringupError if malformed."""
+    """The nodes of pipeline ``name`` with their ROS arguments; BringupError if malformed.
+    ``config`` defaults to the package's pipelines.yaml (:mod:`fwgp_ros.share`)."""
+    if config is None:
+        config = default_pipelines()
     try:
         pipelines = yaml.safe_load(config.read_text())
     except (OSError, yaml.YAMLError) as exc:
@@ -189,7 +200,8 @@ class Pipeline:
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="fwgp_bringup", description=__doc__.splitlines()[0])
     parser.add_argument("pipeline", help="pipeline name in the pipelines file")
-    parser.add_argument("--pipelines", type=Path, default=CONFIG_DIR / "pipelines.yaml")
+    parser.add_argument("--pipelines", type=Path,
+                        help="pipelines file (default: config/pipelines.yaml of the package)")
     parser.add_argument("--params", type=Path, help="parameter file instead of the pipeline's")
     parser.add_argument("--namespace", default="", help="ROS namespace (one per robot)")
     parser.add_argument("--lockstep", action="store_true",

@@ -21,7 +21,7 @@ from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from fwgp_ros.bringup import CONFIG_DIR, BringupError, Pipeline, load_pipeline, signal_name
+from fwgp_ros.bringup import BringupError, Pipeline, load_pipeline, signal_name
 from fwgp_ros.experiments import report
 from fwgp_ros.metrics import tracking_errors, window_rmse
 from fwgp_ros.ros.messages import from_stamp
@@ -88,7 +88,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="fwgp_demo", description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="seconds to run (60)")
     parser.add_argument("--pipeline", default="figure_eight", help="pipeline to run")
-    parser.add_argument("--pipelines", type=Path, default=CONFIG_DIR / "pipelines.yaml")
+    parser.add_argument("--pipelines", type=Path,
+                        help="pipelines file (default: config/pipelines.yaml of the package)")
     parser.add_argument("--lockstep", action="store_true",
                         help="sim in lockstep: simulated seconds, independent of the CPU")
     parser.add_argument("--window", type=float, default=5.0, help="progress window [s]")

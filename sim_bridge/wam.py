@@ -10,11 +10,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, THETA_REST
+from fwgp_ros.share import models_dir
 from sim_bridge.mjcf import STRING_DAMPING
 
 FloatArray = NDArray[np.float64]
 
-MODEL_DIR = Path(__file__).resolve().parent / "models"
 MODEL_FILES = {"end_effector": "wam7.xml", "ball": "wam7_ball.xml"}
 CONTROL_PERIOD = 0.002  # s, 500 Hz
 
@@ -23,7 +23,7 @@ def model_path(model: str) -> Path:
     """Path of the MJCF file for ``model`` ('end_effector' or 'ball')."""
     if model not in MODEL_FILES:
         raise ValueError(f"unknown model {model!r}, expected one of {sorted(MODEL_FILES)}")
-    return MODEL_DIR / MODEL_FILES[model]
+    return models_dir() / MODEL_FILES[model]
 
 
 def _quat_from_z_to(v: FloatArray) -> FloatArray:

@@ -9,7 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from fwgp_ros.bringup import CONFIG_DIR, BringupError, load_pipeline
+from fwgp_ros.bringup import BringupError, load_pipeline
+from fwgp_ros.share import config_dir
+
+CONFIG_DIR = config_dir()
 
 
 def children(pid: int) -> list[int]:

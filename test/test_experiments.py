@@ -12,12 +12,14 @@ import pytest
 
 from fwgp_ros.experiments import experiment
 from fwgp_ros.experiments.experiment import (
-    EXPERIMENT_DIR,
     ExperimentError,
     build_loop,
     build_method,
     load_experiment,
 )
+from fwgp_ros.share import experiments_dir
+
+EXPERIMENT_DIR = experiments_dir()
 
 # Headless, ideal world, 20-30 s: FWGP 3.3-31.3 mm over seeds 0-15 (seed 0: 3.4 mm), analytic
 # 0.36 mm, LWPR 22 mm; the bound (seed 0 is run) is twice the worst gap of 14 of the 16 seeds.

@@ -11,8 +11,11 @@ import pytest
 
 from fwgp_ros.experiments import experiment
 from fwgp_ros.experiments.cases import Case
-from fwgp_ros.experiments.experiment import EXPERIMENT_DIR, load_experiment, run_figures
+from fwgp_ros.experiments.experiment import load_experiment, run_figures
 from fwgp_ros.experiments.suite import case_experiment
+from fwgp_ros.share import experiments_dir
+
+EXPERIMENT_DIR = experiments_dir()
 
 SUITE = EXPERIMENT_DIR / "generalisation.yaml"
 # RMSE at 20 s, ideal world: the suite's 8 seeds measured 4.6-13.4 mm (seed 0: 13.3 mm; the

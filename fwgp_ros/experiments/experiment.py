@@ -22,7 +22,6 @@ import yaml
 
 from fwgp_ros import builders
 from fwgp_ros.bag.reader import BagReader
-from fwgp_ros.bringup import CONFIG_DIR
 from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
 from fwgp_ros.executables import EXECUTABLES
@@ -40,10 +39,10 @@ from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
 from fwgp_ros.ros.model_msg import model_to_msg
 from fwgp_ros.ros.params import ParameterError, resolve
 from fwgp_ros.ros.periodic import LOOP_PARAMS
+from fwgp_ros.share import DataNotFoundError, experiments_dir
 from fwgp_ros.trajectories.commander import CommandError, TrajectoryCommander
 from sim_bridge.wam import WamSim, model_path
 
-EXPERIMENT_DIR = CONFIG_DIR / "experiments"
 METHODS = {"fwgp": "ik_optimizer", "lwpr": "lwpr_ik", "analytic": "analytic_ik"}
 
 
@@ -336,7 +335,7 @@ def run(exp: Experiment, out: Path, methods: list[str], worlds: list[World],
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="fwgp_experiment", description=__doc__.split("\n\n")[0])
     parser.add_argument("experiments", nargs="*",
-                        help=f"names in {EXPERIMENT_DIR} or paths to configs")
+                        help="names in the package's config/experiments, or paths to configs")
     parser.add_argument("--all", action="store_true", help="every experiment in the folder")
     parser.add_argument("--method", action="append", choices=sorted(METHODS),
                         help="only this method (repeatable; default: the config's)")
@@ -352,23 +351,37 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def known_experiments() -> tuple[Path, list[str]]:
+    """The package's experiment folder and the names in it; ExperimentError if none is found
+    (an empty list would only say "expected one of []")."""
+    try:
+        folder = experiments_dir()
+    except DataNotFoundError as exc:
+        raise ExperimentError(str(exc)) from exc
+    names = sorted(p.stem for p in folder.glob("*.yaml") if p.stem != "worlds")
+    if not names:
+        raise ExperimentError(f"no experiment configs in {folder}")
+    return folder, names
+
+
 def resolve_path(name: str) -> Path:
     path = Path(name)
     if path.suffix in (".yaml", ".yml") and path.exists():
         return path
-    candidate = EXPERIMENT_DIR / f"{name}.yaml"
+    folder, known = known_experiments()
+    candidate = folder / f"{name}.yaml"
     if candidate.exists():
         return candidate
-    known = sorted(p.stem for p in EXPERIMENT_DIR.glob("*.yaml") if p.stem != "worlds")
-    raise ExperimentError(f"unknown experiment {name!r}, expected one of {known} or a path")
+    raise ExperimentError(f"unknown experiment {name!r} in {folder}, expected one of {known} or "
+                          "a path")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     names = args.experiments
-    if args.all:
-        names = sorted(p.stem for p in EXPERIMENT_DIR.glob("*.yaml") if p.stem != "worlds")
     try:
+        if args.all:
+            names = known_experiments()[1]
         if args.all and args.experiments:
             raise ExperimentError("name experiments or give --all, not both")
         if not names:
