@@ -1,6 +1,8 @@
-"""Proof that fwgp_ros is a real ROS 2 package: colcon builds it into the standard install
-layout, and an executable resolved the way ``ros2 run`` does it (ament index prefix +
-``lib/fwgp_ros/<exe>``) starts, publishes and stops cleanly on SIGTERM.
+"""Proof that fwgp_ros is a real ROS 2 package: colcon builds it (without --symlink-install) into
+the standard install layout, an executable resolved the way ``ros2 run`` does it (ament index
+prefix + ``lib/fwgp_ros/<exe>``) starts, publishes and stops cleanly on SIGTERM, and the
+installed ``fwgp_bringup``, ``fwgp_experiment`` and ``fwgp_report`` find their config in the
+share directory and run: installed = source.
 
 The workspace is built once per module from a copy of the working tree (so the build never
 writes into the repo). colcon runs as ``python -m colcon`` with this interpreter, so the test
@@ -9,16 +11,20 @@ needs only the test environment, not its bin directory on PATH.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
+import stat
 import subprocess
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
 
 REPO = Path(__file__).resolve().parent.parent
@@ -26,6 +32,10 @@ PACKAGE = "fwgp_ros"
 BUILD_TIMEOUT_S = 180.0
 STARTUP_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 2.0
+WARM_UP_TIMEOUT_S = 200.0  # numba compiles the installed copy's kernels: ~40 s on 2 busy cores
+BRINGUP_S = 12.0  # wall seconds of the lockstep pipeline: ~3 s of sim time on 2 cores
+RUN_TIMEOUT_S = 60.0
+MIN_SIM_STEPS = 500  # joint_states in the bag: at least 1 s of sim at 500 Hz
 COPY_IGNORE = shutil.ignore_patterns(
     ".venv", ".git", "build", "install", "log", "__pycache__", "*.egg-info", ".pytest_cache",
     ".ruff_cache",
@@ -77,9 +87,10 @@ def test_colcon_build_installs_the_ros_layout(workspace: Path) -> None:
     assert (share / "package.xml").is_file()
     assert (share / "models" / "wam7.xml").is_file()
     assert (share / "models" / "wam7_ball.xml").is_file()
-    configs = sorted(p.name for p in (share / "config").glob("*.yaml"))
-    assert configs == sorted(p.name for p in (REPO / "config").glob("*.yaml"))
-    assert configs, "no config/*.yaml installed"
+    for sub in ("config", "config/experiments", "launch"):
+        installed = sorted(p.name for p in (share / sub).glob("*.*"))
+        assert installed == sorted(p.name for p in (REPO / sub).glob("*.*")), sub
+        assert installed, f"nothing installed in share/{PACKAGE}/{sub}"
     site = _site_packages(prefix)
     for pkg in ("fwgp_ros", "sim_bridge"):
         assert (site / pkg / "__init__.py").is_file(), f"python package {pkg} not installed"
@@ -153,3 +164,99 @@ def test_ros2_run_style_resolution_starts_wam_sim(
         if proc.poll() is None:  # only the process this test started
             proc.kill()
             proc.wait(timeout=5)
+
+
+def _installed_env(workspace: Path, env: Mapping[str, str]) -> dict[str, str]:
+    """``env`` as ``source install/setup.bash`` leaves it, with only the install space on
+    PYTHONPATH, and numba's cache in the workspace (the installed modules are other files than
+    the source tree's, so they get their own cache entries, deleted with the workspace)."""
+    install = workspace / "install" / PACKAGE
+    out = dict(env)
+    out["AMENT_PREFIX_PATH"] = str(install)
+    out["PYTHONPATH"] = str(_site_packages(install))
+    out["NUMBA_CACHE_DIR"] = str(workspace / "numba_cache")
+    return out
+
+
+def _run(argv: list[str], cwd: Path, env: Mapping[str, str], log: Path,
+         timeout: float = RUN_TIMEOUT_S) -> tuple[int, str]:
+    """Run to the end with a bounded time and the usual umask; exit code and output."""
+    with log.open("wb") as out:
+        try:
+            code = subprocess.run(argv, cwd=cwd, env=dict(env), stdout=out,
+                                  stderr=subprocess.STDOUT, timeout=timeout, umask=0o022,
+                                  check=False).returncode
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"{argv} did not finish in {timeout} s:\n"
+                        f"{log.read_text(errors='replace')}")
+    return code, log.read_text(errors="replace")
+
+
+@pytest.fixture(scope="module")
+def installed(workspace: Path) -> Path:
+    """The install prefix, with the installed copy's numba kernels compiled once, so that the
+    nodes started next load them in ~0.5 s instead of each compiling them at once for ~40 s."""
+    code, output = _run([sys.executable, "-c", "from fwgp_ros.warm_up import warm_up; warm_up()"],
+                        workspace, _installed_env(workspace, os.environ),
+                        workspace / "warm_up.log", WARM_UP_TIMEOUT_S)
+    assert code == 0, output
+    return workspace / "install" / PACKAGE
+
+
+def test_installed_code_reads_the_share_directory(workspace: Path, installed: Path) -> None:
+    env = _installed_env(workspace, os.environ)
+    where = subprocess.run(
+        [sys.executable, "-c", "import fwgp_ros, sim_bridge.wam as w; from fwgp_ros import share; "
+         "print(fwgp_ros.__file__); print(share.config_dir()); print(w.model_path('ball'))"],
+        cwd=workspace, env=env, capture_output=True, text=True, timeout=30, check=True,
+    ).stdout.split()
+    share = installed / "share" / PACKAGE
+    assert Path(where[0]).is_relative_to(_site_packages(installed)), where
+    assert where[1:] == [str(share / "config"), str(share / "models" / "wam7_ball.xml")]
+    # Without the workspace sourced there is no share directory: say so, not "one of []".
+    env.pop("AMENT_PREFIX_PATH")
+    code, output = _run([str(installed / "lib" / PACKAGE / "fwgp_experiment"), "figure_eight"],
+                        workspace, env, workspace / "unsourced.log")
+    assert code == 2, output
+    assert "source the workspace's install/setup.bash" in output, output
+
+
+def test_installed_bringup_runs_the_pipeline_in_lockstep_and_fwgp_report_reads_its_bag(
+    workspace: Path, installed: Path, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    env = _installed_env(workspace, ros_env)
+    exe = installed / "lib" / PACKAGE
+    code, output = _run([str(exe / "fwgp_bringup"), "figure_eight", "--lockstep", "--duration",
+                         str(BRINGUP_S)], tmp_path, env, tmp_path / "bringup.log")
+    assert code == 0, output
+    assert "SIGKILL" not in output and "[bringup] all nodes stopped" in output, output
+    bags = sorted(tmp_path.glob("fwgp_bag_*"))
+    assert len(bags) == 1, (bags, output)
+    reader = BagReader(bags[0])
+    steps = reader.topics["/joint_states"].message_count
+    assert steps >= MIN_SIM_STEPS, f"{steps} joint_states in {BRINGUP_S} s:\n{output}"
+    for path in [bags[0], *bags[0].iterdir()]:  # readable by every user, as rosbag2 writes it
+        mode = stat.S_IMODE(path.stat().st_mode)
+        assert mode == (0o755 if path.is_dir() else 0o644), f"{path}: {oct(mode)}"
+
+    code, output = _run([str(exe / "fwgp_report"), str(bags[0]), "-o", str(tmp_path / "report"),
+                         "--labels", "fwgp"], tmp_path, env, tmp_path / "report.log")
+    assert code == 0, output
+    run = json.loads((tmp_path / "report" / "report.json").read_text())["runs"]["fwgp"]
+    assert run["samples"] >= MIN_SIM_STEPS / 2 and run["duration_s"] >= 1.0, run
+    assert run["rmse_mm"] > 0, run
+    assert (tmp_path / "report" / "report.md").is_file()
+
+
+def test_installed_experiment_runs_a_named_config(
+    workspace: Path, installed: Path, ros_env: dict[str, str], tmp_path: Path,
+) -> None:
+    code, output = _run([str(installed / "lib" / PACKAGE / "fwgp_experiment"), "figure_eight",
+                         "--method", "fwgp", "--world", "ideal", "--duration", "5", "-o",
+                         str(tmp_path / "out"), "--quiet"],
+                        tmp_path, _installed_env(workspace, ros_env), tmp_path / "exp.log")
+    assert code == 0, output
+    summary = json.loads((tmp_path / "out" / "figure_eight" / "summary.json").read_text())
+    run = summary["runs"]["fwgp/ideal"]
+    assert run["report_final_rmse_mm"] > 0, summary  # its bag was read back
+    assert BagReader(tmp_path / "out" / "figure_eight" / "fwgp_ideal").message_count > 0
