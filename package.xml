@@ -8,26 +8,29 @@
   <maintainer email="fwgp-ros@example.org">fwgp_ros developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every import of the nodes, launch files and tools that has a rosdep key for Jazzy
+       (Ubuntu 24.04). mujoco, mcap, numba/llvmlite (python3-numba has no key for noble) and a
+       matplotlib as new as the tested one come from PyPI: requirements/runtime.txt. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <!-- mujoco and mcap have no rosdep keys in Jazzy: installed from PyPI (requirements.txt). -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
+  <!-- scipy: the reference CG the tests compare the inversion with. The other test tools
+       (pytest-timeout, rosbags, colcon for test_packaging): requirements/test.txt. -->
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-scipy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

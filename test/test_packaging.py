@@ -260,3 +260,52 @@ def test_installed_experiment_runs_a_named_config(
     run = summary["runs"]["fwgp/ideal"]
     assert run["report_final_rmse_mm"] > 0, summary  # its bag was read back
     assert BagReader(tmp_path / "out" / "figure_eight" / "fwgp_ideal").message_count > 0
+
+
+# What the code imports → where it comes from on a Jazzy install: a rosdep key (ROS packages
+# are their own key), or a pin in requirements/runtime.txt (no key for noble).
+ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml",
+               "matplotlib": "python3-matplotlib"}
+PYPI_ONLY = {"mujoco": "mujoco", "mcap": "mcap", "numba": "numba", "zstandard": "mcap"}
+
+
+def _imported_top_level_modules() -> set[str]:
+    import ast
+
+    found: set[str] = set()
+    files = [*(REPO / "fwgp_ros").rglob("*.py"), *(REPO / "sim_bridge").rglob("*.py"),
+             *(REPO / "launch").glob("*.py")]
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                found |= {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                found.add(node.module.split(".")[0])
+    return found - set(sys.stdlib_module_names) - {"fwgp_ros", "sim_bridge"}
+
+
+def _pins(name: str) -> dict[str, str]:
+    lines = (REPO / "requirements" / name).read_text().splitlines()
+    pins = [ln.split("#")[0].strip() for ln in lines if ln.split("#")[0].strip()]
+    assert all("==" in p for p in pins), f"requirements/{name}: every version pinned: {pins}"
+    return {p.split("==")[0].split("[")[0].lower(): p.split("==")[1] for p in pins}
+
+
+def test_package_xml_and_runtime_requirements_cover_every_import() -> None:
+    from catkin_pkg.package import parse_package
+
+    package = parse_package(str(REPO / "package.xml"))
+    imported = _imported_top_level_modules()
+    unknown = imported - set(PYPI_ONLY) - set(ROSDEP_KEYS) - {
+        m for m in imported if m.endswith(("_msgs", "_srvs", "_interfaces"))} - {
+        "rclpy", "ament_index_python", "launch", "launch_ros"}
+    assert not unknown, f"imports with no known source on a Jazzy install: {unknown}"
+    keys = {ROSDEP_KEYS.get(m, m) for m in imported - set(PYPI_ONLY)}
+    assert sorted(d.name for d in package.exec_depends) == sorted(keys)
+    runtime = _pins("runtime.txt")
+    assert {PYPI_ONLY[m] for m in imported & set(PYPI_ONLY)} <= set(runtime)
+    # A Jazzy user installs runtime.txt on top of apt's ROS, numpy and PyYAML: none of those.
+    assert not [n for n in runtime if n.startswith("ros-") or n in ("numpy", "pyyaml", "scipy")]
+    wheels, test = _pins("ros-wheels.txt"), _pins("test.txt")
+    assert not (set(runtime) & set(wheels) or set(runtime) & set(test) or set(wheels) & set(test))
+    assert "scipy" in test and "python3-scipy" in {d.name for d in package.test_depends}
