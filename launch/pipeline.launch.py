@@ -1,7 +1,9 @@
 """The whole pipeline on a full ROS 2 install: ``ros2 launch fwgp_ros pipeline.launch.py``.
 
-Same nodes and parameters as ``fwgp_bringup <pipeline>``, read from config/pipelines.yaml.
-Arguments: ``pipeline`` (default figure_eight), ``namespace``, ``lockstep`` (true/false).
+Same nodes and parameters as ``fwgp_bringup <pipeline>``, read from config/pipelines.yaml: the
+pipeline's parameter file, then its per-node ``parameters`` (e.g. ball_slow's ball model).
+Arguments: ``pipeline`` (default figure_eight), ``namespace`` (default: none; leave it out rather
+than give it empty, which ros2 launch refuses), ``lockstep`` (true/false).
 """
 
 from pathlib import Path
@@ -12,6 +14,7 @@ from launch import LaunchContext, LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 
 
 def nodes(context: LaunchContext) -> list[Node]:
@@ -26,9 +29,12 @@ def nodes(context: LaunchContext) -> list[Node]:
         extra = {}
         if lockstep:
             extra = {"mode": "lockstep"} if executable == "wam_sim" else {"use_sim_time": True}
+        # A string stays a string: launch_ros would read "{shape: circle}" as a YAML mapping.
+        pipeline_params = {k: ParameterValue(v, value_type=str) if isinstance(v, str) else v
+                           for k, v in entry.get("parameters", {}).get(executable, {}).items()}
         nice = entry.get("nice", {}).get(executable, 0)
         launched.append(Node(package="fwgp_ros", executable=executable, namespace=namespace,
-                             parameters=[*params, extra], output="screen",
+                             parameters=[*params, extra, pipeline_params], output="screen",
                              prefix=f"nice -n {nice}" if nice else None))
     return launched
 
