@@ -43,7 +43,7 @@ def rate_limited_ik(p: Params, period: float, lower: FloatArray,
                        upper=upper, max_evals=p["max_evals"], tol=p["tolerance"])
     return RateLimitedIK(solver, np.array(p["max_joint_speed"]) * period, lower, upper, period,
                          p["exploration_std"], p["exploration_tau"], p["exploration_residual"],
-                         p["seed"], p["trust_radius"],
+                         p["exploration_max_gain"], p["seed"], p["trust_radius"],
                          p["catch_up_speed"] or math.inf)
 
 

@@ -42,22 +42,24 @@ class RateLimitedIK:
         upper: FloatArray,
         period: float,
         exploration_std: float = 0.02,
-        exploration_tau: float = 0.2,
+        exploration_tau: float = 1.0,
         exploration_residual: float = 0.01,
+        exploration_max_gain: float = 3.0,
         seed: int = 0,
         trust_radius: float = math.inf,
         catch_up_speed: float = math.inf,
     ) -> None:
         if not (exploration_std >= 0 and exploration_tau > 0 and exploration_residual > 0
-                and period > 0):
+                and exploration_max_gain >= 1 and period > 0):
             raise ValueError("exploration_std must be >= 0; exploration_tau, "
-                             "exploration_residual and period > 0")
+                             "exploration_residual and period > 0; exploration_max_gain >= 1")
         if not (catch_up_speed > 0 and trust_radius > 0):
             raise ValueError("catch_up_speed and trust_radius must be > 0 (inf: no limit)")
         self.solver = solver
         self.max_step = np.asarray(max_step, dtype=float)
         self.lower, self.upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
         self.residual_on = exploration_residual
+        self.max_gain = exploration_max_gain
         rho = math.exp(-period / exploration_tau)
         self.rho = rho
         # Double pole at ρ: var = drive² (1 − ρ)² (1 + ρ²) / (1 − ρ²)³ for x ← ρx + (1 − ρ)u.
@@ -108,7 +110,7 @@ class RateLimitedIK:
         self.noise += self.drive * self.rng.standard_normal(self.noise.shape)
         self.excitation *= self.rho
         self.excitation += (1.0 - self.rho) * self.noise
-        gain = min(max(result.residual / self.residual_on - 1.0, 0.0), 1.0)
+        gain = min(max(result.residual / self.residual_on - 1.0, 0.0), self.max_gain)
         self.applied = gain * self.excitation
         self.excited_steps += gain > 0.0
         goal = _clip(self.nominal + self.applied, self.lower, self.upper)

@@ -20,7 +20,7 @@ from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.array_blocks import LayoutError
 from fwgp_ros.ros.model_msg import msg_to_model
-from fwgp_ros.ros.params import Param, non_negative, positive
+from fwgp_ros.ros.params import Param, at_least_one, non_negative, positive
 from fwgp_ros.ros.runner import run_node
 
 PARAMS = (
@@ -31,9 +31,11 @@ PARAMS = (
     Param("tolerance", 5e-5, "residual [m] at which an inversion stops", (positive,)),
     Param("exploration_std", 0.02, "std [rad] per joint of the excitation added while the "
           "model cannot reach its target (0: none)", (non_negative,)),
-    Param("exploration_tau", 0.2, "correlation time [s] of the excitation", (positive,)),
+    Param("exploration_tau", 1.0, "correlation time [s] of the excitation", (positive,)),
     Param("exploration_residual", 0.01, "m: the model's residual above which the excitation "
-          "starts (full at twice it)", (positive,)),
+          "starts (exploration_std at twice it)", (positive,)),
+    Param("exploration_max_gain", 3.0, "the excitation grows with the residual up to this "
+          "multiple of exploration_std", (at_least_one,)),
     Param("seed", 0, "seed of the excitation", (non_negative,)),
     Param("catch_up_speed", 0.1, "m/s: the target moves the tracked point, as the model "
           "predicts it, at most this much faster than the desired point moves (0: no limit)",
