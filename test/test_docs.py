@@ -18,8 +18,6 @@ ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 PAGES = [ROOT / "README.md", *sorted(DOCS.rglob("*.md"))]
 NODE_INDEX = DOCS / "nodes" / "README.md"
-# Written on another branch (packaging, issue 18); linked before it lands.
-PENDING = {DOCS / "install.md"}
 
 
 def page_id(path: Path) -> str:
@@ -108,8 +106,6 @@ def test_relative_links_resolve_inside_the_repository(path: Path) -> None:
         target, _, anchor = link.partition("#")
         resolved = (path.parent / target).resolve() if target else path
         assert resolved.is_relative_to(ROOT), f"{page_id(path)}: {link} leaves the repository"
-        if resolved in PENDING and not resolved.exists():
-            continue
         assert resolved.exists(), f"{page_id(path)}: {link} points to nothing"
         if anchor and resolved.suffix == ".md":
             assert anchor in anchors(resolved), f"{page_id(path)}: no heading for {link}"

@@ -36,11 +36,19 @@ def test_a_reachable_target_is_approached_without_excitation_at_the_rate_limit()
     assert np.abs(ik.target - q).max() == pytest.approx(1.0 * PERIOD)  # one period at 1 rad/s
 
 
-def test_an_unreachable_target_is_explored_with_the_stated_std_and_no_random_walk() -> None:
-    """A model that cannot reach x_d: the target carries the excitation, whose std is
-    exploration_std, and the nominal target does not drift with it (the next inversion starts
-    from the joints minus the excitation)."""
-    ik = make(exploration_std=0.02, exploration_tau=0.2, catch_up_speed=np.inf)
+@pytest.mark.parametrize(("x_desired", "std"), [
+    ([0.02, 0.0, 0.0], 0.02),  # residual twice exploration_residual: exploration_std
+    ([0.03, 0.0, 0.0], 0.04),  # three times: twice the std
+    ([0.5, 0.5, 0.5], 0.06),  # far: exploration_max_gain (3) times the std
+])
+def test_an_unreachable_target_is_explored_in_proportion_to_the_residual_without_random_walk(
+    x_desired: list[float], std: float
+) -> None:
+    """A model that cannot reach x_d: the target carries the excitation, whose std grows with
+    the model's residual, and the nominal target does not drift with it (the next inversion
+    starts from the joints minus the excitation)."""
+    ik = make(exploration_std=0.02, exploration_tau=0.2, exploration_residual=0.01,
+              exploration_max_gain=3.0, catch_up_speed=np.inf)
 
     def flat(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(3), np.zeros((3, 7))  # a model with no gradient: CG cannot move
@@ -48,14 +56,14 @@ def test_an_unreachable_target_is_explored_with_the_stated_std_and_no_random_wal
     q = THETA_REST.copy()
     offsets = []
     for _ in range(20000):  # 40 s, 200 correlation times
-        ik.step(flat, np.array([0.5, 0.5, 0.5]), q)
+        ik.step(flat, np.array(x_desired), q)
         q = ik.target.copy()  # the arm follows its target exactly (the ideal world)
         offsets.append(q - THETA_REST)
     x = np.array(offsets[2000:])
     assert ik.excited_steps == 20000
     print(f"excitation std {x.std(axis=0).round(4)}, mean {x.mean(axis=0).round(4)}")
-    assert np.all(np.abs(x.std(axis=0) - 0.02) < 0.006)
-    assert np.abs(x.mean(axis=0)).max() < 0.01  # no random walk away from where it started
+    assert np.all(np.abs(x.std(axis=0) - std) < 0.3 * std)
+    assert np.abs(x.mean(axis=0)).max() < 0.5 * std  # no random walk away from the start
 
 
 def test_the_target_moves_the_point_no_faster_than_the_path_plus_the_catch_up_speed() -> None:
@@ -73,7 +81,8 @@ def test_the_target_moves_the_point_no_faster_than_the_path_plus_the_catch_up_sp
 
 @pytest.mark.parametrize(("name", "value"), [("exploration_std", -0.1),
                                              ("exploration_tau", 0.0),
-                                             ("exploration_residual", 0.0)])
+                                             ("exploration_residual", 0.0),
+                                             ("exploration_max_gain", 0.5)])
 def test_bad_excitation_settings_are_refused(name: str, value: float) -> None:
     with pytest.raises(ValueError, match="exploration"):
         make(**{name: value})

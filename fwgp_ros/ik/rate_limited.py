@@ -11,13 +11,15 @@ it either, and the model, right along the path it has seen and blind across it, 
 way to x_d (docs/generalisation.md: an eight in the xz plane stayed at 200 mm, the arm on a
 curve of joint space). Closed-loop identification needs persistent excitation. While the model's
 own residual at its solution, ‖x_d − μ(θ*)‖, exceeds ``exploration_residual`` (the model says it
-cannot reach x_d), a seeded smooth random signal is added to the solution, fully from twice that
-residual: per joint, white noise through two first-order lags of time constant
-``exploration_tau``, scaled to a stationary std of ``exploration_std``, so its speed and
-acceleration stay far below the arm's limits. Once the model reaches its targets it is off and
-costs no accuracy. The next inversion starts from the joints minus the excitation applied, so
-it never accumulates into a random walk of the null space (measured: 32 bases added in 30 s
-instead of 1993). It also moves the untrained arm off its single basis point, the stationary
+cannot reach x_d), a seeded smooth random signal is added to the solution: per joint, white
+noise through two first-order lags of time constant ``exploration_tau``, scaled to a stationary
+std of ``exploration_std`` at twice that residual and growing with it up to
+``exploration_max_gain`` times that, so a model far off its target moves the arm far enough
+for new basis points, while its speed and acceleration stay far below the arm's limits (and,
+slow, it does not pump a hanging ball, whose own frequency is 1.1 Hz). Once the model reaches
+its targets it is off and costs no accuracy. The next inversion starts from the joints minus
+the excitation applied, so it never accumulates into a random walk of the null space
+(measured: 32 bases added in 30 s instead of 1993). It also moves the untrained arm off its single basis point, the stationary
 point where CG cannot start.
 """
 
