@@ -19,8 +19,8 @@ for new basis points, while its speed and acceleration stay far below the arm's 
 slow, it does not pump a hanging ball, whose own frequency is 1.1 Hz). Once the model reaches
 its targets it is off and costs no accuracy. The next inversion starts from the joints minus
 the excitation applied, so it never accumulates into a random walk of the null space
-(measured: 32 bases added in 30 s instead of 1993). It also moves the untrained arm off its single basis point, the stationary
-point where CG cannot start.
+(measured: 32 bases added in 30 s instead of 1993). It also moves the untrained arm off its
+single basis point, the stationary point where CG cannot start.
 """
 
 from __future__ import annotations
