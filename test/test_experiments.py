@@ -21,9 +21,9 @@ from fwgp_ros.share import experiments_dir
 
 EXPERIMENT_DIR = experiments_dir()
 
-# Headless, ideal world, 20-30 s: FWGP 3.3-31.3 mm over seeds 0-15 (seed 0: 3.4 mm), analytic
-# 0.36 mm, LWPR 22 mm; the bound (seed 0 is run) is twice the worst gap of 14 of the 16 seeds.
-FWGP_OVER_ANALYTIC_BOUND = 0.020  # m
+# Headless, ideal world, 20-30 s: FWGP 3.2-9.1 mm over seeds 0-15 (seed 0: 3.2 mm), analytic
+# 0.36 mm, LWPR 22 mm; the bound (seed 0 is run) is twice the worst seed's gap.
+FWGP_OVER_ANALYTIC_BOUND = 0.018  # m
 
 
 def short(name: str, duration: float) -> experiment.Experiment:
@@ -168,10 +168,10 @@ def test_what_only_a_node_checks_is_refused_before_the_first_run(tmp_path: Path,
     assert not (tmp_path / "out").exists()
 
 
-# Experiment B, slow circle, 4 min, last turn: seeds 0-3 in both worlds measured 8.6-39.3 mm
-# (ideal seed 0: 9.2 mm; docs/ball.md); before the catch-up limit and lambda = 3e-4 every run
+# Experiment B, slow circle, 4 min, last turn: seeds 0-3 in both worlds measured 7.4-27.5 mm
+# (ideal seed 0: 7.6 mm; docs/ball.md); before the catch-up limit and lambda = 3e-4 every run
 # ended at 255-354 mm with the ball whirling at the flange's height.
-BALL_SLOW_BOUND = 0.040  # m, the worst measured seed
+BALL_SLOW_BOUND = 0.030  # m, the worst measured seed
 STRING_LENGTH_TOLERANCE = 0.02  # m: the flange above the ball by the string's length
 
 
