@@ -17,7 +17,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
-from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosgraph_msgs.msg import Clock
@@ -38,6 +37,7 @@ from fwgp_ros.bag.reader import BagMessage, BagReader
 from fwgp_ros.bag.recovery import recover
 from fwgp_ros.bag.replay import Playback, ReplayError, ReplayOptions, parse_remaps
 from fwgp_ros.bag.writer import BagWriter
+from fwgp_ros.ros.cdr import serialize
 from fwgp_ros.ros.message_types import decode
 
 PIPELINE_TYPES = [
@@ -83,7 +83,7 @@ def write_bag(folder: Path, n: int = 200, chunk_size: int = 4096, compression: s
     for i in range(n):
         for k, (t, c) in enumerate(channels.items()):
             time = T0 + i * 2_000_000 + k
-            writer.write(c, serialize_message(sample(t, i)), time, time - 500, i + 1)
+            writer.write(c, serialize(sample(t, i)), time, time - 500, i + 1)
     if close:
         writer.close()
     return writer
@@ -237,7 +237,7 @@ def test_recovery_salvages_every_complete_chunk_of_a_torn_file(tmp_path) -> None
         assert sum(c.msgcount for c in bag.connections) == expected
     for k, type_name in enumerate(PIPELINE_TYPES):  # each topic: a prefix of what was written
         msgs = list(reader.messages([f"/topic_{k}"]))
-        assert [m.data for m in msgs] == [serialize_message(sample(type_name, i))
+        assert [m.data for m in msgs] == [serialize(sample(type_name, i))
                                           for i in range(len(msgs))]
 
 

@@ -16,13 +16,13 @@ from typing import Any
 import numpy as np
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64MultiArray, String
 
 from fwgp_ros.bag.metadata import offer
 from fwgp_ros.bag.writer import BagWriter
 from fwgp_ros.experiments.closed_loop import Trace
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.ros.cdr import serialize
 from fwgp_ros.ros.messages import diagnostic_status, joint_state, point_stamped, to_stamp
 
 RELIABLE = [offer("reliable", "volatile", "keep_last", 10)]
@@ -54,7 +54,7 @@ def write_trace_bag(folder: Path, trace: Trace, node: str, commands: list[tuple[
 
         def write(name: str, t: float, msg: Any) -> None:
             ns = round(t * 1e9)
-            bag.write(ch[name], serialize_message(msg), ns, ns)
+            bag.write(ch[name], serialize(msg), ns, ns)  # the wire's bytes (ros/cdr.py)
 
         for at, text in commands:
             write("trajectory/status", at, String(data=json.dumps(
