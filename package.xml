@@ -12,6 +12,7 @@
        (Ubuntu 24.04). mujoco, mcap, numba/llvmlite (python3-numba has no key for noble) and a
        matplotlib as new as the tested one come from PyPI: requirements/runtime.txt. -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosidl_parser</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -15,11 +15,18 @@ from launch_ros.actions import Node
 def generate_launch_description() -> LaunchDescription:
     share = Path(get_package_share_directory("fwgp_ros"))
     return LaunchDescription([
-        DeclareLaunchArgument("config", default_value=str(share / "config" / "figure_eight.yaml")),
-        DeclareLaunchArgument("namespace", default_value=""),
+        DeclareLaunchArgument(
+            "config", default_value=str(share / "config" / "figure_eight.yaml"),
+            description="parameter file for wam_sim (its parameters: docs/nodes/wam_sim.md)"),
+        DeclareLaunchArgument(
+            "namespace", default_value="",
+            description="namespace of the node and its topics (leave it out for the root "
+                        "namespace: an empty 'namespace:=' is refused by ros2 launch)"),
         Node(
             package="fwgp_ros",
             executable="wam_sim",
+            name="wam_sim",
+            exec_name="wam_sim",
             namespace=LaunchConfiguration("namespace"),
             parameters=[LaunchConfiguration("config")],
             output="screen",

@@ -298,7 +298,7 @@ def test_package_xml_and_runtime_requirements_cover_every_import() -> None:
     imported = _imported_top_level_modules()
     unknown = imported - set(PYPI_ONLY) - set(ROSDEP_KEYS) - {
         m for m in imported if m.endswith(("_msgs", "_srvs", "_interfaces"))} - {
-        "rclpy", "ament_index_python", "launch", "launch_ros"}
+        "rclpy", "rosidl_parser", "ament_index_python", "launch", "launch_ros"}
     assert not unknown, f"imports with no known source on a Jazzy install: {unknown}"
     keys = {ROSDEP_KEYS.get(m, m) for m in imported - set(PYPI_ONLY)}
     assert sorted(d.name for d in package.exec_depends) == sorted(keys)
@@ -309,3 +309,37 @@ def test_package_xml_and_runtime_requirements_cover_every_import() -> None:
     wheels, test = _pins("ros-wheels.txt"), _pins("test.txt")
     assert not (set(runtime) & set(wheels) or set(runtime) & set(test) or set(wheels) & set(test))
     assert "scipy" in test and "python3-scipy" in {d.name for d in package.test_depends}
+
+
+def _calls(tree: Any, name: str) -> list[Any]:
+    import ast
+
+    return [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+            and isinstance(n.func, ast.Name) and n.func.id == name]
+
+
+def test_launch_files_describe_every_argument_and_label_every_node_by_its_name() -> None:
+    """``launch`` is not installed here, so the files are checked as code: they compile, every
+    ``DeclareLaunchArgument`` has a description (``ros2 launch --show-args``), and every
+    ``Node`` has ``name`` and ``exec_name``, the label of its output lines (a niced node
+    would otherwise show as ``[nice-N]``)."""
+    import ast
+
+    files = sorted((REPO / "launch").glob("*.launch.py"))
+    assert [f.name for f in files] == ["pipeline.launch.py", "wam_sim.launch.py"]
+    for path in files:
+        tree = ast.parse(path.read_text(), str(path))
+        compile(tree, str(path), "exec")
+        arguments = _calls(tree, "DeclareLaunchArgument")
+        assert arguments, path.name
+        for call in arguments:
+            keywords = {k.arg: k.value for k in call.keywords}
+            name = ast.literal_eval(call.args[0])
+            assert "description" in keywords, f"{path.name}: {name} has no description"
+            description = ast.literal_eval(keywords["description"])
+            assert isinstance(description, str) and len(description) > 20, (path.name, name)
+        nodes = _calls(tree, "Node")
+        assert nodes, path.name
+        for call in nodes:
+            keywords = {k.arg for k in call.keywords}
+            assert {"name", "exec_name"} <= keywords, f"{path.name}: {ast.unparse(call)}"
