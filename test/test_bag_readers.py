@@ -125,3 +125,15 @@ def test_every_topic_of_a_demo_bag_reads_in_rosbags_and_mcap_ros2(spawn, tmp_pat
     for topic in ("/joint_states", "/joint_command", "/task_space/desired",
                   "/effort_controller/commands", "/diagnostics", "/clock"):
         assert counts.get(topic, 0) > 0, (topic, counts)
+    # A healthy lockstep run: no ERROR, and a WARN only while a node waits for its first
+    # inputs at startup (docs/architecture.md, Diagnostics); lockstep has no deadline misses.
+    with Reader(bag) as reader:
+        diagnostics = [c for c in reader.connections if c.topic == "/diagnostics"]
+        statuses = [s for c, _t, raw in reader.messages(connections=diagnostics)
+                    for s in STORE.deserialize_cdr(raw, c.msgtype).status]
+    assert statuses
+    assert all(s.level < DiagnosticStatus.ERROR[0] for s in statuses), \
+        [s.message for s in statuses if s.level]
+    startup = ("no model yet: holding", "no recent effort command: holding", "no samples yet")
+    assert all(s.message in startup for s in statuses if s.level), \
+        [s.message for s in statuses if s.level]

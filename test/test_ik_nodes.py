@@ -126,3 +126,8 @@ def test_ik_optimizer_inverts_a_model_and_keeps_it_when_a_bad_one_arrives(probe,
         kv.key == "bad_models" and int(kv.value) >= 1
         for d in diags for s in d.status if "ik_optimizer" in s.name for kv in s.values), 5)
     assert "ignored fwgp/model" in proc.log.read_text()
+    # The window the bad model came in is ERROR, the rejection named (docs/architecture.md).
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    assert any(s.level == DiagnosticStatus.ERROR and "1 bad_models" in s.message
+               for d in diags for s in d.status if "ik_optimizer" in s.name)

@@ -19,6 +19,7 @@ CASES = [
     ("ik_optimizer", "max_joint_speed:=[1.0]", "max_joint_speed"),
     ("torque_controller", "kp:=[1.0, 2.0]", "kp"),
     ("torque_controller", "state_timeout:=abc", "state_timeout"),
+    ("torque_controller", "diagnostics_miss_warn:=1.5", "diagnostics_miss_warn"),
     ("trajectory_commander", 'initial_command:="{shape: spiral}"', "initial_command"),
     ("trajectory_commander", "size:=[0.4, -0.5]", "size"),
     ("trajectory_commander", "loop:=fast", "loop"),

@@ -135,3 +135,44 @@ def test_loop_stats_count_misses_and_report_input_age_only_when_there_is_one() -
     assert figures["period_p50_ms"] == pytest.approx(2.0)
     assert figures["input_age_p50_ms"] == pytest.approx(2.5)
     assert figures["input_age_max_ms"] == pytest.approx(4.0)
+
+
+def test_diagnostics_levels_come_from_the_documented_thresholds() -> None:
+    """A second of 500 Hz with the odd miss is OK; over 1 % of the ticks (the default
+    ``diagnostics_miss_warn``) is WARN in realtime only; a rejected input is ERROR."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from fwgp_ros.health import DEFAULT_MISS_WARN, ERROR, OK, WARN, Error, level
+    from fwgp_ros.health import loop_problems as loop
+    from fwgp_ros.health import rejected_problems as rejected
+    from fwgp_ros.ros.messages import diagnostic_status
+
+    clock = [0.0]
+    stats = LoopStats(0.002, now=lambda: clock[0])
+    for k in range(500):  # 1 s at 500 Hz; ticks 100 and 300 end past their slot
+        slot = 0.002 * k
+        clock[0] = slot
+        started = stats.tick_started()
+        clock[0] = slot + (0.005 if k in (100, 300) else 0.0005)
+        stats.tick_finished(started, slot)
+    healthy = stats.summary()
+    assert healthy["deadline_misses"] == 2
+    assert loop(healthy, lockstep=False, miss_warn=DEFAULT_MISS_WARN) == []
+    behind = {**healthy, "deadline_misses": 6.0}  # 1.2 % of 500
+    assert loop(behind, lockstep=False, miss_warn=0.01) == [
+        "6 of 500 ticks missed their deadline (1.2 % > 1 %)"]
+    assert loop(behind, lockstep=True, miss_warn=0.01) == []  # lockstep has no deadlines
+    assert loop({**healthy, "deadline_misses": 5.0}, False, 0.01) == []  # exactly 1 %: OK
+    assert loop(healthy, False, 0.0) != []  # 0: any miss warns, as before
+
+    assert rejected({"bad_states": 0}) == []
+    errors = rejected({"bad_states": 3, "bad_desired": 1})
+    assert errors == ["invalid input rejected: 1 bad_desired, 3 bad_states"]
+    assert level([]) == OK and level(["joint_command stale: holding"]) == WARN
+    assert level(["joint_command stale: holding", *errors]) == ERROR
+    assert level([Error("x")]) == ERROR
+    status = diagnostic_status("/n: loop", "n", {"ticks": 500}, [])
+    assert status.level == DiagnosticStatus.OK and status.message == "OK"
+    status = diagnostic_status("/n: loop", "n", {}, loop(behind, False, 0.01))
+    assert status.level == DiagnosticStatus.WARN and "1.2 %" in status.message
+    assert diagnostic_status("/n: loop", "n", {}, errors).level == DiagnosticStatus.ERROR

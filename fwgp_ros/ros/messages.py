@@ -10,6 +10,8 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from sensor_msgs.msg import JointState
 
+from fwgp_ros.health import level
+
 
 def to_stamp(seconds: float) -> Time:
     sec = int(np.floor(seconds))
@@ -54,11 +56,12 @@ def point_stamped(stamp: Time, frame_id: str, xyz: np.ndarray) -> PointStamped:
 def diagnostic_status(
     name: str, hardware_id: str, figures: Mapping[str, float | int | str], problems: Sequence[str]
 ) -> DiagnosticStatus:
-    """OK when ``problems`` is empty, else WARN with the problems as the message."""
+    """OK when ``problems`` is empty, else WARN, or ERROR if one is a :class:`health.Error`;
+    the problems are the message."""
     status = DiagnosticStatus()
     status.name = name
     status.hardware_id = hardware_id
-    status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
+    status.level = bytes([level(problems)])
     status.message = "; ".join(problems) if problems else "OK"
     status.values = [
         KeyValue(key=k, value=f"{v:.6g}" if isinstance(v, float) else str(v))

@@ -67,6 +67,10 @@ def at_least_one(v: Any) -> str | None:
     return None if _finite(v) and v >= 1 else "must be a finite number >= 1"
 
 
+def fraction(v: Any) -> str | None:
+    return None if _finite(v) and 0 <= v <= 1 else "must be a number in [0, 1]"
+
+
 def one_of(*options: str) -> Check:
     def check(v: Any) -> str | None:
         return None if v in options else f"must be one of {list(options)}"

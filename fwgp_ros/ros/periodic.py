@@ -33,14 +33,18 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
+from fwgp_ros.health import DEFAULT_MISS_WARN, loop_problems, rejected_problems
 from fwgp_ros.ros.messages import diagnostic_status
-from fwgp_ros.ros.params import Param, declare, one_of, positive
+from fwgp_ros.ros.params import Param, declare, fraction, one_of, positive
 from fwgp_ros.ros.runner import LoopingNode, spin_until
 from fwgp_ros.timing import DeadlineClock, LoopStats
 
 LOOP_PARAMS = (
     Param("rate_hz", 500.0, "loop rate [Hz] in realtime mode", (positive,)),
     Param("diagnostics_period", 1.0, "s between /diagnostics messages", (positive,)),
+    Param("diagnostics_miss_warn", DEFAULT_MISS_WARN,
+          "realtime: WARN when more than this fraction of a diagnostics window's ticks missed "
+          "their deadline", (fraction,)),
     Param("loop", "drain", "realtime loop: drain (take messages in the loop) or executor",
           (one_of("drain", "executor"),)),
 )
@@ -84,6 +88,7 @@ class PeriodicNode(LoopingNode):
         loop = declare(self, LOOP_PARAMS)
         self.period = 1.0 / loop["rate_hz"]
         self.diagnostics_period = loop["diagnostics_period"]
+        self.miss_warn = loop["diagnostics_miss_warn"]
         self.drain_loop = loop["loop"] == "drain"
         self.lockstep = bool(self.get_parameter("use_sim_time").value)
         # id(sub) → (sub, its callback) of every subscription the loop takes from itself
@@ -91,6 +96,7 @@ class PeriodicNode(LoopingNode):
         self._drained_group = DrainedByOwner()
         self.stats = LoopStats(self.period)
         self.counts: dict[str, int] = {}  # the node's event counters, for its diagnostics
+        self.rejected: dict[str, int] = {}  # inputs rejected in this diagnostics window
         self.trigger_timeouts = 0
         self.input_stamp: float | None = None  # node clock [s] of the newest driving input
         self.slot = 0.0  # time.monotonic() [s] of the current tick's slot (realtime: deadline)
@@ -145,6 +151,7 @@ class PeriodicNode(LoopingNode):
         """Count an ignored input in ``self.counts`` and log why, at most once a second per
         counter."""
         self.counts[counter] = self.counts.get(counter, 0) + 1
+        self.rejected[counter] = self.rejected.get(counter, 0) + 1
         self.throttled("error", f"ignored {topic}: {reason}", key=counter)
 
     def throttled(
@@ -271,8 +278,9 @@ class PeriodicNode(LoopingNode):
             "mode": "lockstep" if self.lockstep else "realtime", **figures,
             "dropped_periods": dropped, "trigger_timeouts": self.trigger_timeouts,
         }
-        if figures["deadline_misses"] > 0 and not self.lockstep:
-            problems = [*problems, f"{int(figures['deadline_misses'])} deadline misses"]
+        problems = [*rejected_problems(self.rejected), *problems,
+                    *loop_problems(figures, self.lockstep, self.miss_warn)]
+        self.rejected = {}
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [diagnostic_status(f"{self.get_fully_qualified_name()}: loop",
