@@ -41,3 +41,44 @@ def test_a_malformed_command_line_is_one_line(spawn) -> None:
     assert proc.wait(timeout=20) == 2
     out = proc.log.read_text()
     assert "wam_sim: bad command line" in out and "Traceback" not in out
+
+
+def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_domain_id) -> None:
+    """In-process, as ``ros2 param set`` does it: the controller's gains and torque limits
+    change the running law; a bad value is refused with the startup check's reason; a
+    parameter used once at startup is read-only and its descriptor says why."""
+    import numpy as np
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from fwgp_ros.nodes.controller_node import TorqueControllerNode
+
+    rclpy.init(domain_id=ros_domain_id)
+    try:
+        node = TorqueControllerNode()
+        try:
+            done = node.set_parameters([Parameter("kp", value=[400.0] * 7),
+                                        Parameter("torque_limits", value=[10.0] * 7)])
+            assert all(r.successful for r in done), done
+            np.testing.assert_array_equal(node.law.kp, [400.0] * 7)
+            np.testing.assert_array_equal(node.law.torque_limits, [10.0] * 7)
+            assert node.p["kp"] == [400.0] * 7
+
+            short = node.set_parameters([Parameter("kd", value=[1.0] * 6)])[0]
+            assert not short.successful and "must have 7 elements, has 6" in short.reason
+            negative = node.set_parameters([Parameter("kd", value=[-1.0] * 7)])[0]
+            assert not negative.successful and "every element must be >= 0" in negative.reason
+            np.testing.assert_array_equal(node.law.kd, [60.0] * 7)  # unchanged
+            assert list(node.get_parameter("kd").value) == [60.0] * 7
+
+            for name, value in (("mass_scale", [2.0] * 7), ("rate_hz", 100.0)):
+                refused = node.set_parameters([Parameter(name, value=value)])[0]
+                assert not refused.successful and "read-only" in refused.reason, name
+                descriptor = node.describe_parameter(name)
+                assert descriptor.read_only and "restart the node" in \
+                    descriptor.additional_constraints
+            assert not node.describe_parameter("kp").read_only
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown()

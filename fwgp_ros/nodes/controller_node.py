@@ -38,10 +38,12 @@ from sim_bridge.mjcf import TORQUE_LIMITS
 from sim_bridge.wam import model_path
 
 PARAMS = (
-    Param("kp", [900.0] * 7, "position gains [1/s^2] of the error dynamics",
-          (length(7), all_non_negative)),
-    Param("kd", [60.0] * 7, "velocity gains [1/s]", (length(7), all_non_negative)),
-    Param("torque_limits", list(TORQUE_LIMITS), "torque bounds [N m]", (length(7), all_positive)),
+    Param("kp", [900.0] * 7, "position gains [1/s^2] of the error dynamics (live)",
+          (length(7), all_non_negative), live=True),
+    Param("kd", [60.0] * 7, "velocity gains [1/s] (live)", (length(7), all_non_negative),
+          live=True),
+    Param("torque_limits", list(TORQUE_LIMITS), "torque bounds [N m] (live)",
+          (length(7), all_positive), live=True),
     Param("mass_scale", [1.0] * 7, "scale of each link's mass and inertia in the model",
           (length(7), all_positive)),
     Param("velocity_filter_tau", 0.01, "low-pass time constant [s] of q̇_d", (positive,)),
@@ -61,7 +63,7 @@ PARAMS = (
 class TorqueControllerNode(PeriodicNode):
     def __init__(self) -> None:
         super().__init__("torque_controller")
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, self.on_parameter_set)
         self.p = p
         self.trigger_timeout = p["lockstep_timeout"]
         self.law = ComputedTorque(model_path("end_effector"), np.array(p["kp"]),
@@ -205,6 +207,11 @@ class TorqueControllerNode(PeriodicNode):
         self.commanded_stamp = self.state_stamp
         if not self.lockstep:  # in lockstep the clock stands still (and lags up to clock_period)
             self.latencies.append(self.now() - self.state_stamp)
+
+    def on_parameter_set(self, name: str, value: list[float]) -> None:
+        """A live gain or limit (``ros2 param set``): the next torque uses it."""
+        setattr(self.law, name, np.array(value, dtype=float))  # kp, kd, torque_limits
+        self.get_logger().info(f"{name} set to {value}")
 
     def send_torque(self, torque: Float64MultiArray) -> None:
         self.pub.publish(torque)

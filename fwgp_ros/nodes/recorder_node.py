@@ -32,7 +32,7 @@ from fwgp_ros.bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE, BagWriter
 from fwgp_ros.ros.bag_qos import matches, offer_of, recording_profile
 from fwgp_ros.ros.message_types import message_class
 from fwgp_ros.ros.messages import diagnostic_status
-from fwgp_ros.ros.params import Param, ParameterError, declare, one_of, positive
+from fwgp_ros.ros.params import READ_ONLY, Param, ParameterError, declare, one_of, positive
 from fwgp_ros.ros.periodic import DrainedByOwner
 from fwgp_ros.ros.runner import LoopingNode, run_node
 from fwgp_ros.timing import DeadlineClock, LoopStats
@@ -74,7 +74,8 @@ class McapRecorderNode(LoopingNode):
         self.p = p
         topics = self.declare_parameter(
             "topics", Parameter.Type.STRING_ARRAY,
-            ParameterDescriptor(description=LIST_PARAMS["topics"], read_only=True)).value
+            ParameterDescriptor(description=LIST_PARAMS["topics"], read_only=True,
+                                additional_constraints=READ_ONLY)).value
         self.configured = {self.resolve_topic_name(t) for t in topics or []}
         self.excluded = set(p["exclude_topics"])
         self.global_topics = set(p["global_topics"])

@@ -26,7 +26,14 @@ from fwgp_ros.bag.replay import Playback, ReplayError, ReplayOptions, parse_rema
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.bag_qos import replay_profile
 from fwgp_ros.ros.message_types import message_class
-from fwgp_ros.ros.params import Param, ParameterError, declare, non_negative, positive
+from fwgp_ros.ros.params import (
+    READ_ONLY,
+    Param,
+    ParameterError,
+    declare,
+    non_negative,
+    positive,
+)
 from fwgp_ros.ros.runner import LoopingNode, run_node
 
 PARAMS = (
@@ -59,7 +66,8 @@ class BagReplayNode(LoopingNode):
         self.p = p
         lists = {name: self.declare_parameter(
             name, Parameter.Type.STRING_ARRAY,
-            ParameterDescriptor(description=text, read_only=True)).value or []
+            ParameterDescriptor(description=text, read_only=True,
+                                additional_constraints=READ_ONLY)).value or []
             for name, text in LIST_PARAMS.items()}
         if not p["bag"]:
             raise ParameterError("parameter 'bag': give the bag folder to play")

@@ -1,6 +1,10 @@
-"""Parameters declared with descriptors and validated once at startup.
+"""Parameters declared with descriptors and validated at startup, and live where that is safe.
 
-A bad value must stop the node with a message naming the parameter, not crash it later.
+A bad value must stop the node with a message naming the parameter, not crash it later. A
+``live`` parameter (a gain, a limit: what a node reads afresh on every tick) may be changed with
+``ros2 param set``; the same checks refuse a bad value with the reason, and the node's
+``on_change`` applies a good one. Every other parameter is read-only, because the node built
+something from it at startup (a model, a filter, a subscription); its descriptor says so.
 """
 
 from __future__ import annotations
@@ -10,11 +14,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 Check = Callable[[Any], str | None]
+OnChange = Callable[[str, Any], None]
+READ_ONLY = "read-only: used once at startup; restart the node to change it"
 
 
 class ParameterError(ValueError):
@@ -27,13 +34,19 @@ class Param:
     default: Any
     description: str
     checks: tuple[Check, ...] = ()
+    live: bool = False  # settable at runtime (the node must then apply it: ``on_change``)
 
 
-def declare(node: Node, params: Sequence[Param]) -> dict[str, Any]:
-    """Declare ``params`` read-only on ``node`` and return their validated values."""
+def declare(node: Node, params: Sequence[Param],
+            on_change: OnChange | None = None) -> dict[str, Any]:
+    """Declare ``params`` on ``node`` and return their validated values. The ``live`` ones
+    can be set later: a good value is stored in the returned dict, then ``on_change(name,
+    value)`` is called; the others are read-only."""
     values: dict[str, Any] = {}
     for p in params:
-        descriptor = ParameterDescriptor(description=p.description, read_only=True)
+        descriptor = ParameterDescriptor(
+            description=p.description, read_only=not p.live,
+            additional_constraints="settable at runtime" if p.live else READ_ONLY)
         try:
             value = node.declare_parameter(p.name, p.default, descriptor).value
         except (InvalidParameterTypeException, ParameterException) as exc:
@@ -44,7 +57,32 @@ def declare(node: Node, params: Sequence[Param]) -> dict[str, Any]:
         if isinstance(p.default, list | tuple) and value is not None:
             value = list(value)
         values[p.name] = _checked(p, value, "")
+    live = {p.name: p for p in params if p.live}
+    if live:
+        node.add_on_set_parameters_callback(
+            lambda changed: _set_live(changed, live, values, on_change))
     return values
+
+
+def _set_live(changed: list[Parameter], live: dict[str, Param], values: dict[str, Any],
+              on_change: OnChange | None) -> SetParametersResult:
+    """All of ``changed`` that are in ``live`` pass their checks, then apply; or none does.
+    rclpy has already refused read-only parameters and changes of type."""
+    accepted: dict[str, Any] = {}
+    for param in changed:
+        p = live.get(param.name)
+        if p is None:
+            continue  # another group's parameter: its own callback judges it
+        value = list(param.value) if isinstance(p.default, list | tuple) else param.value
+        try:
+            accepted[p.name] = _checked(p, value, "")
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+    for name, value in accepted.items():
+        values[name] = value
+        if on_change is not None:
+            on_change(name, value)
+    return SetParametersResult(successful=True)
 
 
 def _checked(p: Param, value: Any, where: str) -> Any:
