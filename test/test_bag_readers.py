@@ -124,7 +124,7 @@ def test_every_topic_of_a_demo_bag_reads_in_rosbags_and_mcap_ros2(spawn, tmp_pat
     counts = read_with_both(bag)
     for topic in ("/joint_states", "/joint_command", "/task_space/desired",
                   "/effort_controller/commands", "/diagnostics", "/clock"):
-        assert counts.get(topic, 0) > 0, (topic, counts)
+        assert counts.get(topic, 0) > 0, (topic, counts, proc.log.read_text()[-3000:])
     # A healthy lockstep run: no ERROR, and a WARN only while a node waits for its first
     # inputs at startup (docs/architecture.md, Diagnostics); lockstep has no deadline misses.
     with Reader(bag) as reader:
