@@ -14,7 +14,6 @@ second, takes everything queued on every subscription in one go and appends the 
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +34,7 @@ from fwgp_ros.ros.messages import diagnostic_status
 from fwgp_ros.ros.params import READ_ONLY, Param, ParameterError, declare, one_of, positive
 from fwgp_ros.ros.periodic import DrainedByOwner
 from fwgp_ros.ros.runner import LoopingNode, run_node
+from fwgp_ros.signals import StopFlag
 from fwgp_ros.timing import DeadlineClock, LoopStats
 
 PARAMS = (
@@ -163,7 +163,7 @@ class McapRecorderNode(LoopingNode):
             if taken > self.max_batch:
                 self.max_batch = taken
 
-    def run(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
+    def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
         clock = DeadlineClock(1.0 / self.p["rate_hz"])
         now = time.monotonic()
         discover_due = serve_due = now

@@ -9,7 +9,6 @@ carries the bag's time, for nodes running with ``use_sim_time``. Progress is log
 
 from __future__ import annotations
 
-import threading
 import time
 
 from builtin_interfaces.msg import Time
@@ -35,6 +34,7 @@ from fwgp_ros.ros.params import (
     positive,
 )
 from fwgp_ros.ros.runner import LoopingNode, run_node
+from fwgp_ros.signals import StopFlag
 
 PARAMS = (
     Param("bag", "", "bag folder to play"),
@@ -97,7 +97,7 @@ class BagReplayNode(LoopingNode):
             f"{self.reader.duration:.3f} s) at rate {p['rate']:g}"
             f"{', looping' if p['loop'] else ''}: {sorted(self.pubs)}")
 
-    def wait_for_subscribers(self, stop: threading.Event) -> None:
+    def wait_for_subscribers(self, stop: StopFlag) -> None:
         give_up = time.monotonic() + self.p["wait_for_subscribers"]
         while not stop.is_set() and time.monotonic() < give_up:
             if all(pub.get_subscription_count() > 0 for pub in self.pubs.values()):
@@ -107,7 +107,7 @@ class BagReplayNode(LoopingNode):
         if missing:
             self.get_logger().warn(f"no subscriber on {missing}; playing anyway")
 
-    def run(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
+    def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
         if self.p["wait_for_subscribers"] > 0:
             self.wait_for_subscribers(stop)
         stop.wait(self.p["delay"])
@@ -118,7 +118,7 @@ class BagReplayNode(LoopingNode):
             self.get_logger().fatal(str(exc))
             raise SystemExit(1) from None
 
-    def play(self, executor: SingleThreadedExecutor, stop: threading.Event, start: float) -> None:
+    def play(self, executor: SingleThreadedExecutor, stop: StopFlag, start: float) -> None:
         clock_period = 1.0 / self.p["clock_rate_hz"]
         clock_due = start if self.clock_pub else float("inf")
         progress_due = start + self.p["progress_period"]

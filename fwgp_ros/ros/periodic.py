@@ -19,7 +19,6 @@ in ``spin_once``. Either way the loop's rate, period jitter and deadline misses 
 from __future__ import annotations
 
 import math
-import threading
 import time
 from collections.abc import Callable
 from contextlib import ExitStack
@@ -37,6 +36,7 @@ from fwgp_ros.health import DEFAULT_MISS_WARN, loop_problems, rejected_problems
 from fwgp_ros.ros.messages import diagnostic_status
 from fwgp_ros.ros.params import Param, declare, fraction, one_of, positive
 from fwgp_ros.ros.runner import LoopingNode, spin_until
+from fwgp_ros.signals import StopFlag
 from fwgp_ros.timing import DeadlineClock, LoopStats
 
 LOOP_PARAMS = (
@@ -175,7 +175,7 @@ class PeriodicNode(LoopingNode):
             logger.info(message)
 
     def _wait_for_deadline(
-        self, executor: SingleThreadedExecutor, clock: DeadlineClock, stop: threading.Event
+        self, executor: SingleThreadedExecutor, clock: DeadlineClock, stop: StopFlag
     ) -> None:
         if not self._drained:
             spin_until(executor, clock.remaining)
@@ -188,7 +188,7 @@ class PeriodicNode(LoopingNode):
         for sub, callback in self._drained.values():
             drain(sub, callback)
 
-    def run(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
+    def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
         clock = DeadlineClock(self.period)
         dropped = 0
         self._diag_due = time.monotonic() + self.diagnostics_period
@@ -212,7 +212,7 @@ class PeriodicNode(LoopingNode):
             self.stats.tick_finished(started, slot)
             self._maybe_publish_diagnostics(dropped)
 
-    def _wait_for_trigger(self, executor: SingleThreadedExecutor, stop: threading.Event) -> bool:
+    def _wait_for_trigger(self, executor: SingleThreadedExecutor, stop: StopFlag) -> bool:
         """Serve callbacks until triggered (True, also after the trigger timeout) or a stop
         (False)."""
         give_up = None if self.trigger_timeout is None else time.monotonic() + self.trigger_timeout

@@ -7,7 +7,6 @@ ends its current period, the node releases what it holds and the process exits w
 from __future__ import annotations
 
 import sys
-import threading
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -17,13 +16,13 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from fwgp_ros.ros.params import ParameterError
-from fwgp_ros.signals import stop_on_signals
+from fwgp_ros.signals import StopFlag, stop_on_signals
 
 
 class LoopingNode(Node):
     """A node that owns its loop: it runs until ``stop`` is set, serving callbacks itself."""
 
-    def run(self, executor: SingleThreadedExecutor, stop: threading.Event) -> None:
+    def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
         raise NotImplementedError
 
 
