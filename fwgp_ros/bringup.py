@@ -11,6 +11,7 @@ import argparse
 import ctypes
 import json
 import os
+import selectors
 import signal
 import subprocess
 import sys
@@ -28,6 +29,10 @@ from fwgp_ros.share import DataNotFoundError, config_dir
 from fwgp_ros.signals import stop_on_signals
 
 PR_SET_PDEATHSIG = 1
+# Started first, each waited for until it prints its first line: a bag holds the run from its
+# start (rather than from when a recorder niced on two busy cores got round to subscribing).
+RECORDERS = ("mcap_recorder",)
+READY_TIMEOUT = 60.0  # s
 
 
 class BringupError(ValueError):
@@ -144,20 +149,34 @@ class Pipeline:
     _threads: list[threading.Thread] = field(default_factory=list)
 
     def start(self) -> None:
-        """Fork every node first, then start the log relays: a fork with ``preexec_fn`` must
-        not happen while this process runs other threads of its own."""
+        """Fork every node, a recorder first, then start the log relays: a fork with
+        ``preexec_fn`` must not happen while this process runs other threads of its own."""
         width = max(len(s.executable) for s in self.specs)
-        for spec in self.specs:
-            self.procs[spec.executable] = subprocess.Popen(
+        first = [s for s in self.specs if s.executable in RECORDERS]
+        for spec in first + [s for s in self.specs if s not in first]:
+            proc = subprocess.Popen(
                 spec.argv(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                 env=self.env, cwd=self.cwd, preexec_fn=_child_setup(spec.nice), bufsize=1,
                 process_group=0,  # Ctrl-C reaches the bring-up only; it stops the nodes
             )
+            self.procs[spec.executable] = proc
+            if spec in first:
+                self._await_first_line(proc, f"[{spec.executable:<{width}}] ")
         for name, proc in self.procs.items():
             prefix = f"[{name:<{width}}] "
             thread = threading.Thread(target=self._relay, args=(proc, prefix), daemon=True)
             thread.start()
             self._threads.append(thread)
+
+    def _await_first_line(self, proc: subprocess.Popen[str], prefix: str) -> None:
+        """Wait (at most READY_TIMEOUT) for the process's first line, which a recorder prints
+        once its bag is open, so that the bag holds the run from its start."""
+        assert proc.stdout is not None
+        with selectors.DefaultSelector() as selector:
+            selector.register(proc.stdout, selectors.EVENT_READ)
+            if selector.select(READY_TIMEOUT):
+                self.out.write(prefix + proc.stdout.readline())
+                self.out.flush()
 
     def _relay(self, proc: subprocess.Popen[str], prefix: str) -> None:
         assert proc.stdout is not None

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from test_bag_record import RELIABLE, start_recorder, stop
 
@@ -19,8 +20,11 @@ from fwgp_ros.bringup import Pipeline, load_pipeline
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, THETA_REST, forward_kinematics
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.sogp import SparseOnlineGP
-from fwgp_ros.ros.messages import joint_state, point_stamped
+from fwgp_ros.ros.messages import from_stamp, joint_state, point_stamped
 
+RUN_SIM_S = 11.0  # s of simulated motion recorded (the report needs > 8 s)
+PIPELINE_WALL_S = 120.0  # s: bound on the whole run
+BEST_EFFORT = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 CONFIG = Path(__file__).resolve().parent.parent / "config" / "figure_eight.yaml"
 
 
@@ -79,14 +83,21 @@ def test_offline_learning_from_a_bag_equals_online_learning(probe, spawn, tmp_pa
     assert "(25 bases)" in learner.log.read_text()
 
 
-def test_report_of_a_real_pipeline_bag(ros_env, tmp_path) -> None:
+def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
     bag = tmp_path / "eight"
     specs = load_pipeline("figure_eight", overrides={"mcap_recorder": [f"output:={bag}"]})
+    stamps: list[float] = []
+    probe.node.create_subscription(JointState, "joint_states",
+                                   lambda m: stamps.append(from_stamp(m.header.stamp)), BEST_EFFORT)
     with open(tmp_path / "pipeline.log", "w") as log, Pipeline(specs, env=ros_env, out=log) as p:
-        end = time.monotonic() + 14.0
-        while time.monotonic() < end and p.dead() is None:
-            time.sleep(0.2)
+        # Judged by the simulator's stamps, not by wall time: a loaded machine with cold
+        # compile caches takes many seconds to bring the pipeline up.
+        def ran() -> float:
+            return stamps[-1] - stamps[0] if stamps else 0.0
+
+        probe.spin_until(lambda: p.dead() is not None or ran() >= RUN_SIM_S, PIPELINE_WALL_S)
         assert p.dead() is None, (tmp_path / "pipeline.log").read_text()[-3000:]
+        assert ran() >= RUN_SIM_S, f"only {ran():.1f} s simulated in {PIPELINE_WALL_S:g} s"
     out = tmp_path / "report"
     done = run_cli("fwgp_ros.experiments.report", str(bag), str(bag), "-o", str(out),
                    "--labels", "GP,GP again", "--window", "2")

@@ -30,6 +30,10 @@ from fwgp_ros.ros.cdr import serialize
 from fwgp_ros.ros.message_types import message_class
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
+# The WARNs of a node waiting for its first inputs (docs/architecture.md, Diagnostics).
+STARTUP_WAITS = {"no recent effort command: holding", "no model yet: holding",
+                 "no recent task_space/desired: holding", "no samples yet",
+                 "waiting for the start point"}
 
 
 def edge_cases() -> list[tuple[str, Any]]:
@@ -126,7 +130,8 @@ def test_every_topic_of_a_demo_bag_reads_in_rosbags_and_mcap_ros2(spawn, tmp_pat
                   "/effort_controller/commands", "/diagnostics", "/clock"):
         assert counts.get(topic, 0) > 0, (topic, counts, proc.log.read_text()[-3000:])
     # A healthy lockstep run: no ERROR, and a WARN only while a node waits for its first
-    # inputs at startup (docs/architecture.md, Diagnostics); lockstep has no deadline misses.
+    # inputs at startup (docs/architecture.md, Diagnostics), never after the node's first OK;
+    # lockstep has no deadline misses.
     with Reader(bag) as reader:
         diagnostics = [c for c in reader.connections if c.topic == "/diagnostics"]
         statuses = [s for c, _t, raw in reader.messages(connections=diagnostics)
@@ -134,6 +139,10 @@ def test_every_topic_of_a_demo_bag_reads_in_rosbags_and_mcap_ros2(spawn, tmp_pat
     assert statuses
     assert all(s.level < DiagnosticStatus.ERROR[0] for s in statuses), \
         [s.message for s in statuses if s.level]
-    startup = ("no model yet: holding", "no recent effort command: holding", "no samples yet")
-    assert all(s.message in startup for s in statuses if s.level), \
-        [s.message for s in statuses if s.level]
+    seen_ok: set[str] = set()
+    for s in statuses:
+        if s.level == DiagnosticStatus.OK[0]:
+            seen_ok.add(s.name)
+            continue
+        assert s.name not in seen_ok, f"{s.name} warned after its first OK: {s.message}"
+        assert set(s.message.split("; ")) <= STARTUP_WAITS, (s.name, s.message)
