@@ -63,7 +63,9 @@ class NodeSpec:
     nice: int = 0  # scheduling priority: nodes off the control loop's critical path yield
 
     def argv(self) -> list[str]:
-        return [sys.executable, "-m", EXECUTABLES[self.executable], *self.arguments]
+        """``python -P -m``: without the working directory on the import path, so that no file
+        there can stand in for a module the node imports."""
+        return [sys.executable, "-P", "-m", EXECUTABLES[self.executable], *self.arguments]
 
 
 def default_pipelines() -> Path:
@@ -144,7 +146,7 @@ class Pipeline:
     specs: list[NodeSpec]
     env: dict[str, str] | None = None
     out: IO[str] = sys.stdout
-    cwd: Path | None = None  # where the nodes run (``python -m`` imports from there first)
+    cwd: Path | None = None  # where the nodes run (relative output paths start there)
     procs: dict[str, subprocess.Popen[str]] = field(default_factory=dict)
     _threads: list[threading.Thread] = field(default_factory=list)
 

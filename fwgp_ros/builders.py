@@ -78,4 +78,5 @@ def shape_defaults(p: Params) -> ShapeDefaults:
         circle_center=tuple(p["circle_center"]), circle_radius=p["circle_radius"],
         circle_plane=p["circle_plane"], circle_period=p["circle_period"],
         blend_time=p["blend_time"], max_speed=p["max_speed"],
-        max_path_speed=p["max_path_speed"], workspace_radius=p["workspace_radius"])
+        max_path_speed=p["max_path_speed"], workspace_radius=p["workspace_radius"],
+        workspace_floor=p["workspace_floor"])

@@ -116,3 +116,24 @@ def restarted(stamp: float, newest: float) -> bool:
     """A stamp this far behind the newest one: its source restarted (or the newest one was
     bogus, far in the future). Start over from it, rather than drop every later message."""
     return stamp < newest - RESTART_JUMP
+
+
+class TokenBucket:
+    """At most ``rate`` events a second on average, bursts of up to ``rate`` (at least one):
+    what a node accepts from a topic anyone may flood."""
+
+    def __init__(self, rate: float) -> None:
+        self.rate = rate
+        self.capacity = max(rate, 1.0)
+        self.tokens = self.capacity
+        self.last: float | None = None
+
+    def take(self, now: float) -> bool:
+        """Whether an event at ``now`` [s, monotonic] is within the budget (and spend it)."""
+        if self.last is not None:
+            self.tokens = min(self.capacity, self.tokens + (now - self.last) * self.rate)
+        self.last = now
+        if self.tokens < 1.0:
+            return False
+        self.tokens -= 1.0
+        return True

@@ -164,7 +164,8 @@ def test_commander_rejects_every_malformed_command_with_a_reason_and_keeps_movin
     probe, spawn
 ) -> None:
     proc = spawn("-m", EXECUTABLES["trajectory_commander"], "--ros-args",
-                 "-p", "start_at_measured:=false", "-p", 'initial_command:="{shape: circle}"')
+                 "-p", "start_at_measured:=false", "-p", 'initial_command:="{shape: circle}"',
+                 "-p", "max_command_rate:=1000.0")  # each command parsed (no rate limit)
     node = probe.node
     status: list[dict] = []  # type: ignore[type-arg]
     desired: list[PointStamped] = []
@@ -204,7 +205,7 @@ def test_commander_rejects_every_malformed_command_with_a_reason_and_keeps_movin
     xyz = np.array([[m.point.x, m.point.y, m.point.z] for m in desired[-100:]])
     assert np.all(np.isfinite(xyz)) and np.ptp(xyz, axis=0).max() > 1e-3  # the circle goes on
     log = proc.log.read_text()
-    assert log.count("rejected trajectory command") >= len(bad)
+    assert log.count("rejected trajectory command") >= 1  # once a second at most: test_hostile
     assert "Traceback" not in log
 
 

@@ -78,6 +78,10 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
                 assert descriptor.read_only and "restart the node" in \
                     descriptor.additional_constraints
             assert not node.describe_parameter("kp").read_only
+            # Switched live, use_sim_time would stop the clock every watchdog reads.
+            clock = node.set_parameters([Parameter("use_sim_time", value=True)])[0]
+            assert not clock.successful and "read-only" in clock.reason
+            assert node.get_parameter("use_sim_time").value is False
         finally:
             node.destroy_node()
     finally:

@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fwgp_ros.trajectories.commander import CommandError, ShapeDefaults, TrajectoryCommander
+from fwgp_ros.trajectories.blending import Blend
+from fwgp_ros.trajectories.commander import (
+    MAX_NESTED_BLENDS,
+    CommandError,
+    ShapeDefaults,
+    TrajectoryCommander,
+)
 from fwgp_ros.trajectories.shapes import Circle, FigureEight, Star
 
 REST_FLANGE = np.array([0.5795, 0.0, 0.226])
@@ -75,6 +81,12 @@ def test_switching_never_jumps() -> None:
     ("{shape: {a: 1}}", "unknown shape"),
     ("{shape: hold, 1: 2, foo: 3}", "every key must be a name"),
     ("{shape: circle, period: 0.05}", "max_path_speed"),
+    # The parse budget (issue 14): an alias bomb, a long list, deep nesting, endless blends.
+    ('{a: &a ["x","x"], b: &b [*a,*a], c: [*b,*b], shape: hold}', "aliases"),
+    ("{shape: hold, point: [" + "0.1, " * 1000 + "0.1]}", "at most 2000 characters"),
+    ("{shape: hold, point: [[[[0.1]]]]}", "nests at most 3"),
+    ("{shape: circle, blend: 1.0e+9}", "'blend' must be at most"),
+    ("{shape: point, target: [0.3, 0.0, -0.5]}", "below the workspace floor"),
 ])
 def test_bad_commands_are_rejected_and_the_motion_goes_on(text: str, reason: str) -> None:
     cmd = TrajectoryCommander(REST_FLANGE)
@@ -84,6 +96,24 @@ def test_bad_commands_are_rejected_and_the_motion_goes_on(text: str, reason: str
         cmd.command(text, 5.0)
     np.testing.assert_allclose([cmd.position(t) for t in (5.0, 6.0)], before)
     assert cmd.active["shape"] == "circle"
+
+
+def test_a_flood_of_switches_nests_no_deeper_than_its_bound_and_never_jumps() -> None:
+    """200 holds with the longest blends, one a period: every switch blends from the current
+    point, but the chain of running blends stays short (it once ended in RecursionError)."""
+    cmd = TrajectoryCommander(REST_FLANGE)
+    cmd.command("{shape: figure_eight}", 0.0)
+    rng = np.random.default_rng(0)
+    points = [cmd.position(0.0)]
+    for k in range(1, 201):
+        target = REST_FLANGE + rng.uniform(-0.1, 0.1, 3)
+        cmd.command(f"{{shape: hold, point: {target.tolist()}, blend: 120}}", k * DT)
+        points.append(cmd.position(k * DT))
+    depth, path = 0, cmd.path
+    while isinstance(path, Blend):
+        depth, path = depth + 1, path.old
+    assert depth <= MAX_NESTED_BLENDS + 1
+    assert np.linalg.norm(np.diff(points, axis=0), axis=1).max() < 0.6 * DT
 
 
 def test_a_point_move_never_outruns_max_speed() -> None:

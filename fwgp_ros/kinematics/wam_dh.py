@@ -107,6 +107,10 @@ def position_jacobian(theta: ArrayLike) -> FloatArray:
 _NO_JACOBIAN = np.empty((0, 7))
 
 
+# m from the shoulder: every tracked point is within it (the flange reaches 0.91 m, the ball
+# hangs 0.21 m beyond); a measured point farther out is a glitch or forged.
+POINT_REACH = 1.2
+
 SAMPLE_LIMIT_SLACK = 0.05  # rad: a sample this far outside a joint limit is a sensor glitch
 _SAMPLE_LOWER = JOINT_LOWER - SAMPLE_LIMIT_SLACK
 _SAMPLE_UPPER = JOINT_UPPER + SAMPLE_LIMIT_SLACK
@@ -115,3 +119,8 @@ _SAMPLE_UPPER = JOINT_UPPER + SAMPLE_LIMIT_SLACK
 def plausible_joints(theta: np.ndarray) -> bool:
     """Whether a measured posture can be learned from (the arm cannot be far past a stop)."""
     return bool(((theta >= _SAMPLE_LOWER) & (theta <= _SAMPLE_UPPER)).all())
+
+
+def plausible_point(x: np.ndarray) -> bool:
+    """Whether a measured point can be learned from: finite and within :data:`POINT_REACH`."""
+    return bool(np.isfinite(x).all() and x @ x <= POINT_REACH * POINT_REACH)

@@ -5,6 +5,7 @@ task-space stream on ``task_space/desired``, with the outcome of each command on
 from __future__ import annotations
 
 import json
+import time
 from typing import Any
 
 import numpy as np
@@ -21,6 +22,7 @@ from fwgp_ros.ros.params import (
     all_finite,
     all_positive,
     declare,
+    finite,
     length,
     non_negative,
     one_of,
@@ -28,6 +30,7 @@ from fwgp_ros.ros.params import (
 )
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
+from fwgp_ros.timing import TokenBucket
 from fwgp_ros.trajectories.commander import CommandError, ShapeDefaults, TrajectoryCommander
 from fwgp_ros.trajectories.shapes import PLANES
 
@@ -55,6 +58,10 @@ PARAMS = (
           (positive,)),
     Param("workspace_radius", _D.workspace_radius, "reject paths beyond this distance [m]",
           (positive,)),
+    Param("workspace_floor", _D.workspace_floor, "reject paths below this z [m] (wam_base)",
+          (finite,)),
+    Param("max_command_rate", 5.0, "commands a second accepted on average (bursts of as "
+          "many); more are rejected", (positive,)),
     Param("lookahead", 0.002, "s ahead of now each desired point is published for (one period:"
           " the IK's target is then ready when the state it is meant for arrives)",
           (non_negative,)),
@@ -78,6 +85,7 @@ class TrajectoryCommanderNode(PeriodicNode):
                 raise ParameterError(f"parameter 'initial_command': {exc}") from exc
         self.core: TrajectoryCommander | None = None
         self.counts = {"accepted": 0, "rejected": 0}
+        self.command_budget = TokenBucket(p["max_command_rate"])
         self.pub_desired = self.create_publisher(PointStamped, "task_space/desired",
                                                  qos.STREAM_PUB)
         self.pub_status = self.create_publisher(String, "trajectory/status", qos.LATCHED)
@@ -123,6 +131,13 @@ class TrajectoryCommanderNode(PeriodicNode):
         if self.core is None:
             self.report("rejected", reason="no start point yet (waiting for task_space/measured)")
             return
+        if not self.command_budget.take(time.monotonic()):
+            self.counts["rejected"] += 1
+            self.throttled("error", f"rejected trajectory commands: more than "
+                           f"{self.command_budget.rate:g} a second", key="rejected")
+            self.report("rejected", self.core.active,
+                        reason=f"more than {self.command_budget.rate:g} commands a second")
+            return
         self.apply(msg.data)
 
     def apply(self, text: str) -> None:
@@ -131,7 +146,8 @@ class TrajectoryCommanderNode(PeriodicNode):
             active = self.core.command(text, from_stamp(self.stamp()))
         except Exception as exc:  # a command must never take the commander down
             self.counts["rejected"] += 1
-            self.get_logger().error(f"rejected trajectory command {text[:200]!r}: {exc}")
+            self.throttled("error", f"rejected trajectory command {text[:200]!r}: {exc}",
+                           key="rejected")
             self.report("rejected", self.core.active, reason=str(exc))
             return
         self.counts["accepted"] += 1

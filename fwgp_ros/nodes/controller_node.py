@@ -98,6 +98,8 @@ class TorqueControllerNode(PeriodicNode):
             self.reject("bad_states", "joint_states", exc)
             return
         stamp = from_stamp(msg.header.stamp)
+        if self.from_the_future("joint_states", stamp):
+            return
         if (self.lockstep and stamp == self.state_stamp and self.commanded_stamp == stamp
                 and self.last_torque is not None):
             self.send_torque(self.last_torque)  # the simulator still waits: ours was lost
@@ -124,6 +126,8 @@ class TorqueControllerNode(PeriodicNode):
             self.reject("bad_commands", "joint_command", exc)
             return
         stamp = from_stamp(msg.header.stamp)
+        if self.from_the_future("joint_command", stamp):
+            return
         if self.lockstep and self.is_early(stamp):
             if not self.early or stamp > self.early[-1][0]:
                 self.early.append((stamp, target))
@@ -154,12 +158,17 @@ class TorqueControllerNode(PeriodicNode):
 
     def guard(self, stamp: float, target: np.ndarray) -> np.ndarray:
         """Clip a target into the joint limits and limit its step to the joint speed limits:
-        whatever an IK sends (a restarted one, a user), no torque spike follows."""
+        whatever an IK sends (a restarted one, a user), no torque spike follows. The step's
+        time is the stamps' difference, but never more than this node's clock has seen pass
+        since the last target: forged stamps far apart buy no larger step."""
         limited = np.clip(target, JOINT_LOWER, JOINT_UPPER)
         previous = self.reference.stamp
         start = self.reference.target if previous is not None else self.q
         if previous is not None or self.state_stamp is not None:
-            dt = max(stamp - previous, self.period) if previous is not None else self.period
+            dt = self.period
+            if previous is not None:
+                elapsed = self.now() - self.command_received
+                dt = max(min(stamp - previous, elapsed), self.period)
             step = MAX_JOINT_SPEED * dt
             limited = start + np.clip(limited - start, -step, step)
         if not np.array_equal(limited, target):

@@ -150,6 +150,8 @@ class IkNode(PeriodicNode):
             self.reject("bad_states", "joint_states", exc)
             return
         stamp = from_stamp(msg.header.stamp)
+        if self.from_the_future("joint_states", stamp):
+            return
         if stamp == self.state_stamp and self.lockstep and self.last_command is not None:
             self.pub.publish(self.last_command)  # the simulator still waits: ours was lost
         if restarted(stamp, self.state_stamp):
@@ -184,6 +186,8 @@ class IkNode(PeriodicNode):
             self.reject("bad_desired", "task_space/desired", "NaN or Inf")
             return
         stamp = from_stamp(msg.header.stamp)
+        if self.from_the_future("task_space/desired", stamp):
+            return
         if restarted(stamp, self.desired_stamp):
             self.stamps_restarted("task_space/desired", stamp, self.desired_stamp)
             self.desired_stamp = -np.inf

@@ -23,6 +23,8 @@ from fwgp_ros.ros.model_msg import msg_to_model
 from fwgp_ros.ros.params import Param, at_least_one, non_negative, positive
 from fwgp_ros.ros.runner import run_node
 
+MAX_MODEL_MEAN = 10.0  # m: a model predicting beyond it at its own basis points is garbage
+
 PARAMS = (
     Param("regularization", 3e-4, "λ of the rest-posture term (the paper: 1e-5)", (non_negative,)),
     Param("variance_penalty", 1e-4, "β of the GP-variance term (0: the paper's F exactly)",
@@ -42,6 +44,8 @@ PARAMS = (
           (non_negative,)),
     Param("trust_radius", 0.2, "rad: each solution stays this close to the current joints",
           (positive,)),
+    Param("max_model_size", 200, "largest basis accepted on fwgp/model (a larger model is "
+          "refused before it is built)", (positive,)),
     Param("lockstep_model_delay", 0.03, "lockstep: s of sample time between a state and the "
           "newest model it may use (fixed, so runs repeat exactly)", (non_negative,)),
     *SHARED_PARAMS,
@@ -69,7 +73,7 @@ class IkOptimizerNode(IkNode):
 
     def on_model(self, msg: Float64MultiArray) -> None:
         try:
-            model, stamp = msg_to_model(msg, 7, 3)
+            model, stamp = msg_to_model(msg, 7, 3, self.p["max_model_size"], MAX_MODEL_MEAN)
             prepared = (model, *inverted_model(model, self.beta))
         except (LayoutError, MemoryError) as exc:
             self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")
@@ -109,7 +113,12 @@ class IkOptimizerNode(IkNode):
 
     def solve(self, x_desired: FloatArray, stamp: float, q: FloatArray) -> FloatArray:
         assert self.forward is not None
-        result = self.ik.step(self.forward, x_desired, q, self.penalties)
+        try:
+            result = self.ik.step(self.forward, x_desired, q, self.penalties)
+        except ValueError as exc:  # the model is not finite here: hold until a new one comes
+            self.forward = None
+            self.reject("bad_models", "fwgp/model", f"{exc}; holding until the next model")
+            return self.ik.hold(q)
         self.evals.append(result.n_evals)
         self.counts["not_converged"] += int(not result.converged)
         self.residual = result.residual

@@ -20,11 +20,11 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from fwgp_ros import builders
-from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, plausible_joints
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, POINT_REACH, plausible_joints, plausible_point
 from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros import qos
-from fwgp_ros.ros.messages import JointStateDecoder, stamp_key
+from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, stamp_key
 from fwgp_ros.ros.model_msg import model_to_msg
 from fwgp_ros.ros.params import (
     Param,
@@ -104,14 +104,17 @@ class ForwardModelLearnerNode(PeriodicNode):
         except ValueError as exc:
             self.reject("bad_states", "joint_states", exc)
             return
-        self.keep(self.pairer.add_joints(stamp_key(msg), theta))
+        if not self.from_the_future("joint_states", from_stamp(msg.header.stamp)):
+            self.keep(self.pairer.add_joints(stamp_key(msg), theta))
 
     def on_point(self, msg: PointStamped) -> None:
         x = np.array([msg.point.x, msg.point.y, msg.point.z])
-        if not np.all(np.isfinite(x)):
-            self.reject("bad_points", "task_space/measured", "NaN or Inf")
+        if not plausible_point(x):
+            self.reject("bad_points", "task_space/measured",
+                        f"{x.tolist()} is not a point within {POINT_REACH} m of wam_base")
             return
-        self.keep(self.pairer.add_point(stamp_key(msg), x))
+        if not self.from_the_future("task_space/measured", from_stamp(msg.header.stamp)):
+            self.keep(self.pairer.add_point(stamp_key(msg), x))
 
     def keep(self, pair: tuple[Any, ...] | None) -> None:
         if pair is not None:
@@ -132,7 +135,9 @@ class ForwardModelLearnerNode(PeriodicNode):
             self.update_times.append(time.perf_counter() - started)
             self.counts["updates"] += 1
             self.sample_stamp = stamp
-            if stamp - self.published_stamp >= self.p["model_publish_period"]:
+            # (a stamp before the last published one: the source restarted, its time anew)
+            if (stamp - self.published_stamp >= self.p["model_publish_period"]
+                    or stamp < self.published_stamp):
                 self.publish_model()
                 self.published_stamp = stamp
         self.pending.clear()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from std_msgs.msg import Float64MultiArray
 
@@ -19,11 +21,17 @@ def model_to_msg(gp: SparseOnlineGP, stamp: float = -1.0) -> Float64MultiArray:
 
 
 def msg_to_model(
-    msg: Float64MultiArray, input_dim: int, output_dim: int
+    msg: Float64MultiArray, input_dim: int, output_dim: int, max_size: int | None = None,
+    max_abs_mean: float = math.inf,
 ) -> tuple[SparseOnlineGP, float]:
     """The GP a message carries and its stamp (-inf if it has none); LayoutError if it is
-    malformed or of other dimensions."""
+    malformed, of other dimensions, of more than ``max_size`` basis points (checked before
+    the model is built: its consistency check costs m³) or has a mean at a basis point beyond
+    ``max_abs_mean`` (a finite model can still overflow when inverted)."""
     blocks = unpack(msg)
+    if max_size is not None and "basis" in blocks and blocks["basis"].shape[0] > max_size:
+        raise LayoutError(f"model of {blocks['basis'].shape[0]} basis points exceeds the "
+                          f"receiver's limit of {max_size}")
     stamp = float("-inf")
     if STAMP_BLOCK in blocks:
         if blocks[STAMP_BLOCK].size != 1:
@@ -48,4 +56,6 @@ def msg_to_model(
             f"model maps R^{gp.input_dim} -> R^{gp.output_dim}, expected "
             f"R^{input_dim} -> R^{output_dim}"
         )
+    if gp.size and np.abs(gp.predict_batch(gp.basis)[0]).max() > max_abs_mean:
+        raise LayoutError(f"model's mean exceeds {max_abs_mean:g} at a basis point")
     return gp, stamp

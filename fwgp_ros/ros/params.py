@@ -93,6 +93,10 @@ def _checked(p: Param, value: Any, where: str) -> Any:
     return value
 
 
+def finite(v: Any) -> str | None:
+    return None if _finite(v) else "must be a finite number"
+
+
 def positive(v: Any) -> str | None:
     return None if _finite(v) and v > 0 else "must be a finite number > 0"
 

@@ -45,6 +45,8 @@ LOOP_PARAMS = (
     Param("diagnostics_miss_warn", DEFAULT_MISS_WARN,
           "realtime: WARN when more than this fraction of a diagnostics window's ticks missed "
           "their deadline", (fraction,)),
+    Param("max_stamp_ahead", 0.5, "s: an input stamped further ahead of the node's clock is "
+          "dropped and counted as future_stamps, never waited for", (positive,)),
     Param("loop", "drain", "realtime loop: drain (take messages in the loop) or executor",
           (one_of("drain", "executor"),)),
 )
@@ -90,6 +92,7 @@ class PeriodicNode(LoopingNode):
         self.diagnostics_period = loop["diagnostics_period"]
         self.miss_warn = loop["diagnostics_miss_warn"]
         self.drain_loop = loop["loop"] == "drain"
+        self.max_stamp_ahead = loop["max_stamp_ahead"]
         self.lockstep = bool(self.get_parameter("use_sim_time").value)
         # id(sub) → (sub, its callback) of every subscription the loop takes from itself
         self._drained: dict[int, tuple[Subscription, Callable[[Any], None]]] = {}
@@ -146,6 +149,17 @@ class PeriodicNode(LoopingNode):
         self.counts["stamp_restarts"] = self.counts.get("stamp_restarts", 0) + 1
         self.get_logger().warning(f"{topic} stamped {stamp:.3f} s, {newest - stamp:.1f} s "
                                   "before the newest: its source restarted; starting over")
+
+    def from_the_future(self, topic: str, stamp: float) -> bool:
+        """Drop (count, log) an input stamped more than ``max_stamp_ahead`` ahead of the node's
+        clock: forged or broken, it must neither be waited for nor make every later input look
+        old. Lockstep before the first /clock: nothing to compare with."""
+        now = self.now()
+        if stamp - now <= self.max_stamp_ahead or (self.lockstep and now == 0.0):
+            return False
+        self.reject("future_stamps", topic, f"stamped {stamp - now:.3f} s ahead of this node's "
+                    f"clock (max_stamp_ahead {self.max_stamp_ahead:g} s)")
+        return True
 
     def reject(self, counter: str, topic: str, reason: object) -> None:
         """Count an ignored input in ``self.counts`` and log why, at most once a second per

@@ -10,9 +10,11 @@ import sys
 from collections.abc import Callable, Sequence
 
 import rclpy
+from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from fwgp_ros.ros.params import ParameterError
@@ -20,10 +22,24 @@ from fwgp_ros.signals import StopFlag, stop_on_signals
 
 
 class LoopingNode(Node):
-    """A node that owns its loop: it runs until ``stop`` is set, serving callbacks itself."""
+    """A node that owns its loop: it runs until ``stop`` is set, serving callbacks itself.
+
+    ``use_sim_time`` is fixed at startup: switched at runtime it would stop the node's clock
+    (no /clock in realtime) and with it every watchdog that compares input ages."""
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name)
+        self.add_on_set_parameters_callback(_refuse_clock_switch)
 
     def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
         raise NotImplementedError
+
+
+def _refuse_clock_switch(changed: list[Parameter]) -> SetParametersResult:
+    if any(p.name == "use_sim_time" for p in changed):
+        return SetParametersResult(successful=False,
+                                   reason="use_sim_time is read-only once the node runs")
+    return SetParametersResult(successful=True)
 
 
 def run_node(

@@ -26,6 +26,12 @@ SHAPE_KEYS: dict[str, set[str]] = {
     "point": {"target", "duration"},
 }
 COMMON_KEYS = {"shape", "blend"}
+# The parse budget: a command is a small flat mapping, so anything longer, deeper or with YAML
+# aliases (a 351-byte alias bomb expands to hundreds of MB) is refused before it is built.
+MAX_COMMAND_CHARS = 2000
+MAX_DEPTH = 3  # the mapping, a list in it, and nothing deeper
+MAX_BLEND_S = 120.0  # longest blend or point move [s]
+MAX_NESTED_BLENDS = 3  # a switch during a switch blends from the running blend, this deep
 
 
 class CommandError(ValueError):
@@ -49,6 +55,7 @@ class ShapeDefaults:
     max_speed: float = 0.25  # m/s, peak speed of a move to a point or onto a path
     max_path_speed: float = 2.5  # m/s: faster paths are refused (the fast ball circle: 2.03)
     workspace_radius: float = 0.9  # m from the shoulder; the WAM reaches 0.91 m
+    workspace_floor: float = -0.3  # m: lowest z; the WAM's mounting surface is at -0.346 m
 
 
 def _vector(cmd: dict[str, Any], key: str, n: int) -> FloatArray:
@@ -74,12 +81,51 @@ def _positive(cmd: dict[str, Any], key: str) -> float:
     return value
 
 
+def _duration(cmd: dict[str, Any], key: str) -> float:
+    value = _positive(cmd, key)
+    if value > MAX_BLEND_S:
+        raise CommandError(f"'{key}' must be at most {MAX_BLEND_S:g} s, got {value:g}")
+    return value
+
+
+def _nested_blends(path: Path) -> int:
+    depth = 0
+    while isinstance(path, Blend):
+        depth, path = depth + 1, path.old
+    return depth
+
+
+class _CommandLoader(yaml.SafeLoader):
+    """Safe YAML within the parse budget: no aliases, at most MAX_DEPTH levels."""
+
+    def __init__(self, text: str) -> None:
+        super().__init__(text)
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            raise CommandError("YAML aliases are not accepted in a command")
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise CommandError(f"a command nests at most {MAX_DEPTH} levels deep")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
 def parse(text: str) -> dict[str, Any]:
     """YAML/JSON text → a command mapping with known keys (not yet checked for values)."""
+    if len(text) > MAX_COMMAND_CHARS:
+        raise CommandError(f"a command is at most {MAX_COMMAND_CHARS} characters, got "
+                           f"{len(text)}")
+    loader = _CommandLoader(text)
     try:
-        cmd = yaml.safe_load(text)
+        cmd = loader.get_single_data()
     except yaml.YAMLError as exc:
         raise CommandError(f"not valid YAML/JSON: {str(exc).splitlines()[0]}") from exc
+    finally:
+        loader.dispose()
     if not isinstance(cmd, dict):
         raise CommandError(f"a command must be a mapping with a 'shape', got {text[:80]!r}")
     if not all(isinstance(key, str) for key in cmd):
@@ -118,12 +164,15 @@ class TrajectoryCommander:
         self._check_reach(new, t, described)
         here = self.position(t)
         gap = distance(here, new.position(t))
-        minimum = _positive(cmd, "blend") if "blend" in cmd else self.defaults.blend_time
+        minimum = _duration(cmd, "blend") if "blend" in cmd else self.defaults.blend_time
         duration = blend_duration(gap, self.defaults.max_speed, minimum)
         if described["shape"] == "point" and "duration" in cmd:
-            duration = max(_positive(cmd, "duration"), blend_duration(gap, self.defaults.max_speed,
+            duration = max(_duration(cmd, "duration"), blend_duration(gap, self.defaults.max_speed,
                                                                        0.0))
-        self.path = Blend(self.path, new, t, duration)
+        old: Path = self.path
+        if _nested_blends(old) >= MAX_NESTED_BLENDS:  # a flood of switches: blend from here
+            old = Hold(here)
+        self.path = Blend(old, new, t, duration)
         self.active = {**described, "blend_s": round(duration, 3)}
         return self.active
 
@@ -169,6 +218,12 @@ class TrajectoryCommander:
             raise CommandError(
                 f"{described['shape']} reaches {reach:.3f} m from the shoulder, beyond the "
                 f"workspace radius {self.defaults.workspace_radius} m"
+            )
+        lowest = float(samples[:, 2].min())
+        if lowest < self.defaults.workspace_floor:
+            raise CommandError(
+                f"{described['shape']} goes down to z = {lowest:.3f} m, below the workspace "
+                f"floor {self.defaults.workspace_floor} m"
             )
         speed = float((np.linalg.norm(np.diff(samples, axis=0), axis=1) / np.diff(times)).max())
         if speed > self.defaults.max_path_speed:

@@ -1,0 +1,161 @@
+"""Hostile input (issue 14), each attack a test: forged stamps, poisoned models and points,
+code run from a type name or from the working directory."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PointStamped
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from test_fuzz import LATCHED, RELIABLE, diag_counts, wait_for_counts
+
+from fwgp_ros.bag.errors import UnknownTypeError
+from fwgp_ros.bringup import Pipeline, load_pipeline
+from fwgp_ros.executables import EXECUTABLES
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, THETA_REST, forward_kinematics
+from fwgp_ros.models.kernels import SquaredExponential
+from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.ros.array_blocks import LayoutError, pack
+from fwgp_ros.ros.message_types import message_class
+from fwgp_ros.ros.messages import from_stamp, joint_state, point_stamped, to_stamp
+from fwgp_ros.ros.model_msg import model_to_msg, msg_to_model
+
+AHEAD = 100.0  # s: how far ahead the forged stamps are
+FLOOD = 1500  # commands sent as fast as the probe can
+
+
+def small_model() -> SparseOnlineGP:
+    gp = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7), noise_var=1e-4, eps_tol=1e-2)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        theta = THETA_REST + rng.uniform(-0.5, 0.5, 7)
+        gp.update(theta, forward_kinematics(theta))
+    return gp
+
+
+def test_a_type_of_another_package_is_refused_and_its_module_never_imported(
+    tmp_path, monkeypatch
+) -> None:
+    marker = tmp_path / "ran"
+    (tmp_path / "evil_msgs").mkdir()
+    (tmp_path / "evil_msgs" / "__init__.py").write_text("")
+    (tmp_path / "evil_msgs" / "msg.py").write_text(
+        f"open({str(marker)!r}, 'w').close()\nclass Pwn:\n    pass\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(UnknownTypeError, match="not one of"):
+        message_class("evil_msgs/msg/Pwn")
+    assert not marker.exists()
+    with pytest.raises(UnknownTypeError):
+        message_class("std_msgs/msg/__class__")
+    assert message_class("std_msgs/msg/String") is String
+
+
+def test_a_node_started_by_the_bringup_ignores_modules_in_its_working_directory(
+    ros_env, tmp_path
+) -> None:
+    """``python -m`` would run ./sim_bridge/sim_node.py instead of the installed simulator."""
+    marker = tmp_path / "ran"
+    (tmp_path / "sim_bridge").mkdir()
+    (tmp_path / "sim_bridge" / "__init__.py").write_text("")
+    (tmp_path / "sim_bridge" / "sim_node.py").write_text(
+        f"open({str(marker)!r}, 'w').close()\nprint('shadow', flush=True)\n")
+    log = tmp_path / "pipeline.log"
+    with log.open("w") as out, Pipeline(load_pipeline("sim_only"), env=ros_env, out=out,
+                                        cwd=tmp_path) as pipeline:
+        end = time.monotonic() + 60.0
+        while time.monotonic() < end and not log.read_text() and pipeline.dead() is None:
+            time.sleep(0.1)
+    assert log.read_text(), "the simulator printed nothing in 60 s"
+    assert not marker.exists(), log.read_text()
+
+
+def test_an_oversized_or_overflowing_model_is_refused_before_use() -> None:
+    gp = small_model()
+    msg = model_to_msg(gp)
+    assert msg_to_model(msg, 7, 3, max_size=gp.size, max_abs_mean=10.0)[0].size == gp.size
+    with pytest.raises(LayoutError, match="exceeds the receiver's limit"):
+        msg_to_model(msg, 7, 3, max_size=gp.size - 1)
+    state = gp.state()
+    state["M"] = state["M"] * 1e200  # finite, but every prediction overflows the inversion
+    with pytest.raises(LayoutError, match="mean exceeds"):
+        msg_to_model(pack(state), 7, 3, max_abs_mean=10.0)
+
+
+def test_a_forged_future_pair_and_a_far_point_neither_freeze_nor_poison_the_learner(
+    probe, spawn
+) -> None:
+    """Before: one pair stamped 100 s ahead was learned, and no model was published again."""
+    proc = spawn("-m", EXECUTABLES["forward_model_learner"], "--ros-args",
+                 "-p", "diagnostics_period:=0.3", "-p", "model_publish_period:=0.0")
+    node = probe.node
+    states = node.create_publisher(JointState, "joint_states", 50)
+    points = node.create_publisher(PointStamped, "task_space/measured", 50)
+    models: list[Float64MultiArray] = []
+    diags: list[DiagnosticArray] = []
+    node.create_subscription(Float64MultiArray, "fwgp/model", models.append, LATCHED)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    assert probe.spin_until(lambda: node.count_subscribers("joint_states") > 0, 20)
+    probe.spin_for(0.5)
+
+    def pair(t: float, x: np.ndarray) -> None:
+        states.publish(joint_state(to_stamp(t), JOINT_NAMES, THETA_REST))
+        points.publish(point_stamped(to_stamp(t), "wam_base", x))
+
+    x_rest = forward_kinematics(THETA_REST)
+    pair(time.time() + AHEAD, np.full(3, 1e200))  # both attacks at once
+    pair(time.time() + AHEAD + 0.002, x_rest)  # forged stamp, plausible point
+    pair(time.time(), np.array([5.0, 0.0, 0.0]))  # a point out of the arm's reach
+    probe.spin_for(0.1)
+    n_models = len(models)
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        theta = THETA_REST + rng.uniform(-0.1, 0.1, 7)
+        t = time.time()
+        states.publish(joint_state(to_stamp(t), JOINT_NAMES, theta))
+        points.publish(point_stamped(to_stamp(t), "wam_base", forward_kinematics(theta)))
+        probe.spin_for(0.004)
+    counts = wait_for_counts(probe, diags, "forward_model_learner",
+                             {"future_stamps": 3, "bad_points": 2, "updates": 50})
+    assert int(counts["updates"]) == 50, counts  # nothing forged was learned
+    assert len(models) >= n_models + 10, "the learner stopped publishing models"
+    assert proc.poll() is None and "Traceback" not in proc.log.read_text()
+    status = [s for m in diags for s in m.status if "forward_model_learner" in s.name]
+    assert any(s.level == DiagnosticStatus.ERROR and "future_stamps" in s.message
+               for s in status), diag_counts(diags, "forward_model_learner")
+    assert "ahead of this node's clock" in proc.log.read_text()
+
+
+def test_a_flood_of_bad_commands_costs_one_log_line_a_second_and_no_desired_point(
+    probe, spawn
+) -> None:
+    """Before: 1500 invalid commands gave 943 error lines, and a flood of blended holds cut
+    the desired stream to 136 Hz."""
+    proc = spawn("-m", EXECUTABLES["trajectory_commander"], "--ros-args",
+                 "-p", "start_at_measured:=false", "-p", 'initial_command:="{shape: circle}"',
+                 "-p", "diagnostics_period:=0.5")
+    node = probe.node
+    stamps: list[float] = []
+    node.create_subscription(PointStamped, "task_space/desired",
+                             lambda m: stamps.append(from_stamp(m.header.stamp)), RELIABLE)
+    pub = node.create_publisher(String, "trajectory/command", RELIABLE)
+    assert probe.spin_until(lambda: node.count_subscribers("trajectory/command") > 0, 20)
+    assert probe.spin_until(lambda: len(stamps) > 50, 20)
+    started = time.monotonic()
+    n_before = len(stamps)
+    for k in range(FLOOD):
+        text = "{shape: spiral}" if k % 2 else "{shape: hold, blend: 120.0}"
+        pub.publish(String(data=text))
+        if k % 20 == 0:
+            probe.spin_for(0.002)
+    probe.spin_for(1.0)
+    elapsed = time.monotonic() - started
+    assert proc.poll() is None and "Traceback" not in proc.log.read_text()
+    lines = proc.log.read_text().count("rejected trajectory command")
+    assert 1 <= lines <= elapsed + 2, (lines, elapsed)
+    during = np.array(stamps[n_before:])
+    # The desired stream went on at its rate: no gap of more than 0.1 s in its stamps.
+    assert during.size > 100 and np.diff(during).max() < 0.1, np.diff(during).max()
