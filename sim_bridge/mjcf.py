@@ -41,6 +41,9 @@ ARMATURE = (0.205, 0.189, 0.067, 0.035, 0.0032, 0.0032, 0.00032)
 TORQUE_LIMITS = (150.0, 125.0, 40.0, 60.0, 5.0, 5.0, 2.0)
 
 TIMESTEP = 0.0005  # s: four physics sub-steps per 2 ms control period
+# The joint stops' time constant [s] (MuJoCo's default 0.02 is a soft bumper: full torque
+# pushed J7 1.26 rad past its stop); four timesteps, as stiff as stays stable.
+STOP_TIME_CONSTANT = 0.002
 STRING_LENGTH = 0.20  # m, flange to ball centre
 BALL_MASS = 0.05  # kg, 0.26 % of the 19.5 kg moving mass
 BALL_RADIUS = 0.02  # m
@@ -104,7 +107,7 @@ def build_mjcf(with_ball: bool) -> str:
             f'{indent}  <joint name="{JOINT_NAMES[i - 1]}" pos="{_fmt(joint_pos)}" '
             f'axis="{_fmt(joint_axis)}" '
             f'range="{JOINT_LOWER[i - 1]:.10g} {JOINT_UPPER[i - 1]:.10g}" '
-            f'armature="{ARMATURE[i - 1]:.10g}"/>',
+            f'armature="{ARMATURE[i - 1]:.10g}" solreflimit="{STOP_TIME_CONSTANT:.10g} 1"/>',
             f'{indent}  <inertial pos="{_fmt(com)}" mass="{mass:.10g}" '
             f'fullinertia="{_fmt(inertia)}"/>',
         ]

@@ -94,6 +94,7 @@ class WamSimNode(PeriodicNode):
         except ValueError as exc:
             raise ParameterError(f"parameter 'rate_hz': {exc}") from exc
         self.sim_time_at_diag = 0.0
+        self.speed_limited_reported = 0
         self.sim.reset(q0)
         self.hold_damping = np.array(p["hold_damping"])
         self.hold_stiffness = np.array(p["hold_stiffness"])
@@ -223,11 +224,15 @@ class WamSimNode(PeriodicNode):
         self.sim_time_at_diag = self.sim.time
         figures: dict[str, float | int | str] = {
             "real_time_factor": rtf, "command_age_s": age if np.isfinite(age) else -1.0,
-            "sim_time_s": self.sim.time, **self.counts,
+            "sim_time_s": self.sim.time, "speed_limited_periods": self.sim.speed_limited_steps,
+            **self.counts,
         }
         problems = []
         if not np.isfinite(age) or age > self.p["command_timeout"]:
             problems.append("no recent effort command: holding")
+        if self.sim.speed_limited_steps > self.speed_limited_reported:
+            problems.append("the drives limited a joint's speed (torques beyond the envelope)")
+        self.speed_limited_reported = self.sim.speed_limited_steps
         return figures, problems
 
 

@@ -8,8 +8,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import lsq_linear
 
-from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, THETA_REST
+from fwgp_ros.jit import njit
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, MAX_JOINT_SPEED, THETA_REST
 from fwgp_ros.share import models_dir
 from sim_bridge.mjcf import STRING_DAMPING
 
@@ -17,6 +19,24 @@ FloatArray = NDArray[np.float64]
 
 MODEL_FILES = {"end_effector": "wam7.xml", "ball": "wam7_ball.xml"}
 CONTROL_PERIOD = 0.002  # s, 500 Hz
+# A period whose predicted end speed reaches this fraction of a limit is stepped with the
+# drives' speed limiting (the prediction is approximate: a margin).
+SPEED_GUARD = 0.8
+# The drives' speed limits [rad/s]: 2 × the planning speeds the IK and the controller keep to.
+# Tracking overshoots those (J7, the flange's roll, past 1.5× while the ball swings: at 1.5× the
+# drives acted in normal learning and the slow ball's seed 0 ended at 32.5 mm instead of
+# 7.6 mm), so the envelope sits above them and never acts in normal motion (docs/robot.md).
+DRIVE_SPEED_LIMITS = 2.0 * MAX_JOINT_SPEED
+
+
+@njit
+def _within(qvel: FloatArray, qacc: FloatArray, change: FloatArray, period: float,
+            guard: FloatArray) -> bool:
+    """Whether every arm joint ends the period below ``guard`` at the predicted acceleration."""
+    for i in range(guard.shape[0]):
+        if abs(qvel[i] + period * (qacc[i] + change[i])) >= guard[i]:
+            return False
+    return True
 
 
 def model_path(model: str) -> Path:
@@ -42,6 +62,16 @@ class WamSim:
 
     Physics sub-steps at the MJCF timestep (0.5 ms, four per period). Torques are clamped
     to ``torque_limits``; :attr:`applied_torque` is what the motors really exerted.
+
+    **Safety envelope**, as the WAM's drives and stops provide it, whatever torque arrives:
+    the joint stops are stiff (MJCF ``solreflimit``, 2 ms), and the drives hold every joint
+    within ``speed_limits`` (default :data:`DRIVE_SPEED_LIMITS`). When a period's torque would
+    take a joint past its speed limit (predicted from the last accelerations), the period is
+    stepped sub-step by sub-step and the torque changed, through the arm's exact inertia with
+    the ball left free, so that the limited joints' accelerations just stop at the limit
+    (docs/robot.md has the measured envelope). In normal motion nothing is predicted near a
+    limit and the physics is the plain step. :attr:`speed_limited_steps` counts the periods
+    the drives limited.
     """
 
     def __init__(
@@ -52,6 +82,7 @@ class WamSim:
         joint_damping: FloatArray | None = None,
         joint_friction: FloatArray | None = None,
         string_damping: float = STRING_DAMPING,
+        speed_limits: FloatArray = DRIVE_SPEED_LIMITS,
     ) -> None:
         """``string_damping`` [N m s/rad]: viscous damping of the ball's swing about the flange
         (ball model only; docs/ball.md derives the default from a free-swing decay)."""
@@ -85,7 +116,20 @@ class WamSim:
             adr = self.model.joint("string").dofadr[0]
             self.model.dof_damping[adr : adr + 3] = string_damping
         self.torque_limits = self.model.actuator_ctrlrange[:, 1].copy()
+        self.speed_limits = np.asarray(speed_limits, dtype=float)
+        if self.speed_limits.shape != (7,) or not (self.speed_limits > 0).all():
+            raise ValueError(f"speed_limits must be 7 values > 0, got {speed_limits}")
+        if not np.array_equal(self._vadr, np.arange(7)):
+            raise ValueError("the arm's joints must be the model's first seven dofs")
+        self._dtau = np.zeros((1, self.model.nv))
+        self._dqacc = np.zeros((1, self.model.nv))
+        self._qacc, self._qvel = self.data.qacc, self.data.qvel  # views, valid for the model
+        self._guard = SPEED_GUARD * self.speed_limits
+        self._lower = -self.torque_limits
+        self._others = np.setdiff1d(np.arange(self.model.nv), self._vadr)  # the ball's dofs
+        self._full_m = np.zeros((self.model.nv, self.model.nv))
         self.applied_torque = np.zeros(7)
+        self.speed_limited_steps = 0
         self.reset()
 
     def reset(self, q0: FloatArray = THETA_REST) -> None:
@@ -102,10 +146,64 @@ class WamSim:
         mujoco.mj_forward(self.model, self.data)
 
     def step(self, torque: FloatArray) -> None:
-        """Advance one control period holding ``torque`` [N m] (clamped to the limits)."""
-        np.clip(torque, -self.torque_limits, self.torque_limits, out=self.applied_torque)
-        self.data.ctrl[:] = self.applied_torque
-        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        """Advance one control period holding ``torque`` [N m] (clamped to the limits, and
+        changed where the drives must hold a joint within its speed limit)."""
+        d, change = self.data, self._dtau[0, :7]
+        change[:] = d.ctrl
+        np.minimum(np.maximum(torque, self._lower), self.torque_limits, out=self.applied_torque)
+        d.ctrl[:] = self.applied_torque
+        # The accelerations this torque gives: the last step's plus M⁻¹ times the change
+        # (the factorised M of the last step; the coupling matters: a wrist joint's torque
+        # whips the light J7 around). Views, buffers and one compiled check: every period.
+        np.subtract(self.applied_torque, change, out=change)
+        mujoco.mj_solveM(self.model, d, self._dqacc, self._dtau)
+        if _within(self._qvel, self._qacc, self._dqacc[0], self.control_period, self._guard):
+            mujoco.mj_step(self.model, d, nstep=self.substeps)
+            return
+        limited = False
+        for _ in range(self.substeps):
+            limited |= self._limit_speed()
+            mujoco.mj_step(self.model, d)
+        self.speed_limited_steps += limited
+        self.applied_torque[:] = d.ctrl
+
+    def _limit_speed(self) -> bool:
+        """Change ``ctrl`` so that no joint ends the next sub-step beyond its speed limit;
+        whether it had to."""
+        m, d = self.model, self.data
+        d.ctrl[:] = self.applied_torque
+        mujoco.mj_forward(m, d)
+        h, v = m.opt.timestep, self.speed_limits
+        qd, qacc = d.qvel[self._vadr], d.qacc[self._vadr]
+        wanted = np.clip(qacc, (-v - qd) / h, (v - qd) / h)
+        if np.array_equal(wanted, qacc):
+            return False
+        # The arm's inertia with the ball's dofs free (their torque is 0): the Schur complement.
+        mujoco.mj_fullM(m, d, self._full_m)
+        a, o = self._vadr, self._others
+        inertia = self._full_m[np.ix_(a, a)]
+        if o.size:
+            coupling = self._full_m[np.ix_(a, o)]
+            inertia = inertia - coupling @ np.linalg.solve(self._full_m[np.ix_(o, o)], coupling.T)
+        d.ctrl[:] = np.clip(self.applied_torque + inertia @ (wanted - qacc),
+                            -self.torque_limits, self.torque_limits)
+        self._dtau[0, a] = d.ctrl - self.applied_torque
+        mujoco.mj_solveM(m, d, self._dqacc, self._dtau)
+        reached = qacc + self._dqacc[0, a]
+        missed = (reached < (-v - qd) / h - 1e-9) | (reached > (v - qd) / h + 1e-9)
+        if missed.any():
+            # A joint out of torque while the others' torques drive it on: the torques, within
+            # their limits, whose accelerations come nearest the wanted ones (least squares),
+            # each miss weighed as the fraction of its speed limit it costs; the joints that
+            # were within their limits may give way (weight 1 %).
+            weight = (np.where(missed, 1.0, 0.01) * h / v)[:, None]
+            response = np.linalg.inv(inertia)  # arm accelerations per arm torque
+            fit = lsq_linear(weight * response, weight[:, 0] * (wanted - qacc),
+                             bounds=(-self.torque_limits - self.applied_torque,
+                                     self.torque_limits - self.applied_torque))
+            d.ctrl[:] = np.clip(self.applied_torque + fit.x, -self.torque_limits,
+                                self.torque_limits)
+        return True
 
     def gravity_torque(self) -> FloatArray:
         """Joint torques that hold the arm (and hanging ball) still in the current posture."""

@@ -18,6 +18,8 @@ from sim_bridge import mjcf
 from sim_bridge.wam import WamSim
 
 G = 9.81
+STOP_BOUND = 0.01  # rad a joint may pass its stop, whatever the torque (issue 14's aim)
+SPEED_ENVELOPE = 1.25  # × the drives' speed limits, whatever the torque (measured 1.16)
 
 
 @pytest.mark.parametrize("model", ["end_effector", "ball"])
@@ -83,8 +85,10 @@ def test_gravity_compensation_holds_within_1mm_for_5s(seed: int) -> None:
 
 def test_commanded_torque_is_clamped_to_the_limits() -> None:
     sim = WamSim("end_effector")
-    sim.step(np.full(7, 1e4))
-    np.testing.assert_allclose(sim.applied_torque, sim.torque_limits)
+    sim.step(np.array([1e4, -1e4, 0.0, 0.0, 0.0, 0.0, 0.0]))  # the heavy joints: no speed limit
+    np.testing.assert_allclose(sim.applied_torque, [150.0, -125.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    sim.step(np.full(7, 1e4))  # the light wrist joints would pass their speed limits
+    assert np.all(np.abs(sim.applied_torque) <= sim.torque_limits)
 
 
 def test_ball_hangs_below_the_flange_after_reset() -> None:
@@ -144,3 +148,32 @@ def test_the_default_string_damps_the_free_swing_by_its_stated_quality_factor() 
     assert quality == pytest.approx(mjcf.STRING_QUALITY, rel=0.1)
     undamped, _ = free_swing(0.0, 6.0)
     assert np.abs(undamped[-500:]).max() > 0.8 * np.abs(undamped[:500]).max()  # Q = inf swings on
+
+
+def _attack(pattern: str, k: int, limits: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Torque of period ``k``: full torque up or down, a bang-bang or random signs."""
+    if pattern == "push_up":
+        return limits
+    if pattern == "push_down":
+        return -limits
+    if pattern == "bang":
+        return limits * np.sign(np.sin(2 * np.pi * k * 0.002 * np.linspace(0.3, 1.9, 7)))
+    return limits * rng.choice([-1.0, 1.0], 7)
+
+
+@pytest.mark.parametrize("pattern", ["push_up", "push_down", "bang", "random"])
+def test_no_torque_drives_a_joint_past_its_stop_or_speed_envelope(pattern: str) -> None:
+    """Issue 14: full torque into the stops once took J7 1.26 rad past its stop at 159 times
+    its planning speed. Bounds: the stops 0.01 rad; the drives' limits measured up to 1.16×
+    (a joint that hits its stiff stop whips a neighbour, docs/robot.md)."""
+    sim = WamSim("end_effector")
+    rng = np.random.default_rng(0)
+    past_stop = speed = 0.0
+    for k in range(1500):  # 3 s
+        sim.step(_attack(pattern, k, sim.torque_limits, rng))
+        q = sim.positions
+        past_stop = max(past_stop, float(np.maximum(q - JOINT_UPPER, JOINT_LOWER - q).max()))
+        speed = max(speed, float((np.abs(sim.velocities) / sim.speed_limits).max()))
+    assert past_stop <= STOP_BOUND, past_stop
+    assert speed <= SPEED_ENVELOPE, speed
+    assert sim.speed_limited_steps > 0

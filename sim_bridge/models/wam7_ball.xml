@@ -7,31 +7,31 @@
   <worldbody>
     <geom name="base" type="cylinder" pos="0 0 -0.173" size="0.08 0.173" rgba="0.3 0.3 0.3 1"/>
     <body name="wam_link1" pos="0 0 0" quat="0.7071067812 -0.7071067812 0 0">
-      <joint name="wam_j1" pos="0 0 0" axis="0 -1 0" range="-2.6 2.6" armature="0.205"/>
+      <joint name="wam_j1" pos="0 0 0" axis="0 -1 0" range="-2.6 2.6" armature="0.205" solreflimit="0.002 1"/>
       <inertial pos="-0.00443 0.12189 -0.00066" mass="10.7677" fullinertia="0.13488033 0.11328369 0.0904633 -0.00213041 -0.00012485 0.00068555"/>
       <geom type="sphere" size="0.05" rgba="0.75 0.75 0.8 1"/>
       <body name="wam_link2" pos="0 0 0" quat="0.7071067812 0.7071067812 0 0">
-        <joint name="wam_j2" pos="0 0 0" axis="0 1 0" range="-2 2" armature="0.189"/>
+        <joint name="wam_j2" pos="0 0 0" axis="0 1 0" range="-2 2" armature="0.189" solreflimit="0.002 1"/>
         <inertial pos="-0.00237 0.03106 0.01542" mass="3.8749" fullinertia="0.02140958 0.01377875 0.01558906 0.00027172 2.461e-05 -0.0018192"/>
         <geom type="sphere" size="0.05" rgba="0.75 0.75 0.8 1"/>
         <body name="wam_link3" pos="0.045 0 0.55" quat="0.7071067812 -0.7071067812 0 0">
-          <joint name="wam_j3" pos="-0.045 0.55 0" axis="0 -1 0" range="-2.8 2.8" armature="0.067"/>
+          <joint name="wam_j3" pos="-0.045 0.55 0" axis="0 -1 0" range="-2.8 2.8" armature="0.067" solreflimit="0.002 1"/>
           <inertial pos="-0.03826 0.20751 3e-05" mass="1.8023" fullinertia="0.05911077 0.0032455 0.05927043 -0.00249612 7.38e-06 -1.767e-05"/>
           <geom type="capsule" fromto="-0.045 0.55 0 0 0 0" size="0.04" rgba="0.75 0.75 0.8 1"/>
           <body name="wam_link4" pos="-0.045 0 0" quat="0.7071067812 0.7071067812 0 0">
-            <joint name="wam_j4" pos="0.045 0 0" axis="0 1 0" range="-0.9 3.1" armature="0.035"/>
+            <joint name="wam_j4" pos="0.045 0 0" axis="0 1 0" range="-0.9 3.1" armature="0.035" solreflimit="0.002 1"/>
             <inertial pos="0.00553408 6.822e-05 0.11927695" mass="2.17266212" fullinertia="0.01067491 0.01058659 0.00282036 4.503e-05 -0.00135557 -0.00011002"/>
             <geom type="capsule" fromto="0.045 0 0 0 0 0" size="0.04" rgba="0.75 0.75 0.8 1"/>
             <body name="wam_link5" pos="0 0 0.3" quat="0.7071067812 -0.7071067812 0 0">
-              <joint name="wam_j5" pos="0 0.3 0" axis="0 -1 0" range="-4.76 1.24" armature="0.0032"/>
+              <joint name="wam_j5" pos="0 0.3 0" axis="0 -1 0" range="-4.76 1.24" armature="0.0032" solreflimit="0.002 1"/>
               <inertial pos="5.483e-05 0.02886286 0.00148493" mass="0.35655692" fullinertia="0.00037112 0.00019434 0.00038209 -8e-08 -3e-08 -1.613e-05"/>
               <geom type="capsule" fromto="0 0.3 0 0 0 0" size="0.04" rgba="0.75 0.75 0.8 1"/>
               <body name="wam_link6" pos="0 0 0" quat="0.7071067812 0.7071067812 0 0">
-                <joint name="wam_j6" pos="0 0 0" axis="0 1 0" range="-1.6 1.6" armature="0.0032"/>
+                <joint name="wam_j6" pos="0 0 0" axis="0 1 0" range="-1.6 1.6" armature="0.0032" solreflimit="0.002 1"/>
                 <inertial pos="-5.923e-05 -0.01686123 0.02419052" mass="0.40915886" fullinertia="0.00054889 0.00023846 0.00045133 1.9e-07 -1e-07 -4.43e-05"/>
                 <geom type="sphere" size="0.05" rgba="0.75 0.75 0.8 1"/>
                 <body name="wam_link7" pos="0 0 0.06" quat="1 0 0 0">
-                  <joint name="wam_j7" pos="0 0 -0.06" axis="0 0 1" range="-3 3" armature="0.00032"/>
+                  <joint name="wam_j7" pos="0 0 -0.06" axis="0 0 1" range="-3 3" armature="0.00032" solreflimit="0.002 1"/>
                   <inertial pos="0.00014836 7.252e-05 -0.00335185" mass="0.0754827" fullinertia="3.911e-05 3.877e-05 7.614e-05 1.9e-07 0 0"/>
                   <geom type="capsule" fromto="0 0 -0.06 0 0 0" size="0.04" rgba="0.75 0.75 0.8 1"/>
                   <site name="tool" pos="0 0 0" size="0.01"/>
