@@ -27,11 +27,12 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- scipy: the simulated drives' bounded least squares (sim_bridge/wam.py). -->
+  <exec_depend>python3-scipy</exec_depend>
 
-  <!-- scipy: the reference CG the tests compare the inversion with. The other test tools
-       (pytest-timeout, rosbags, colcon for test_packaging): requirements/test.txt. -->
+  <!-- The other test tools (pytest-timeout, rosbags, colcon for test_packaging):
+       requirements/test.txt. -->
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-scipy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

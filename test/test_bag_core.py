@@ -23,7 +23,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from fwgp_ros.bag import definitions
+from fwgp_ros.bag import definitions, recovery
 from fwgp_ros.bag.errors import (
     BagError,
     CorruptBagError,
@@ -34,7 +34,7 @@ from fwgp_ros.bag.errors import (
 )
 from fwgp_ros.bag.metadata import offer
 from fwgp_ros.bag.reader import BagMessage, BagReader
-from fwgp_ros.bag.recovery import recover
+from fwgp_ros.bag.recovery import damaged_chunks, mcap_file, recover
 from fwgp_ros.bag.replay import Playback, ReplayError, ReplayOptions, parse_remaps
 from fwgp_ros.bag.writer import BagWriter
 from fwgp_ros.ros.cdr import serialize
@@ -315,7 +315,22 @@ def test_command_line_tools_give_one_line_errors_on_bad_bags(tmp_path) -> None:
     (tmp_path / "no_meta" / "x.mcap").write_bytes(b"")
     write_bag(tmp_path / "other")
     (tmp_path / "other" / "metadata.yaml").write_text(": : not yaml [")
+    # The pipeline's topic names with the wrong types (issue 14: AttributeError tracebacks).
+    writer = BagWriter(tmp_path / "wrong_schema")
+    point, joints = "geometry_msgs/msg/PointStamped", "sensor_msgs/msg/JointState"
+    for topic, type_name in (("/joint_states", point), ("/task_space/measured", point),
+                             ("/task_space/desired", joints), ("/task_space/end_effector", point)):
+        channel = writer.add_topic(topic, type_name, RELIABLE)
+        for i in range(5):
+            writer.write(channel, serialize(sample(type_name, i)), T0 + i, T0 + i, i + 1)
+    writer.close()
+    (tmp_path / "exists.npz").write_bytes(b"keep me")
     cases = [
+        ("fwgp_ros.experiments.learn_offline", str(tmp_path / "wrong_schema"), "-o",
+         str(tmp_path / "m.npz")),
+        ("fwgp_ros.experiments.report", str(tmp_path / "wrong_schema"), "-o", str(tmp_path / "r")),
+        ("fwgp_ros.experiments.learn_offline", str(tmp_path / "other"), "-o",
+         str(tmp_path / "exists.npz")),
         ("fwgp_ros.bag.recovery", str(tmp_path / "missing")),
         ("fwgp_ros.bag.recovery", str(tmp_path / "no_meta")),
         ("fwgp_ros.experiments.learn_offline", str(tmp_path / "no_meta"), "-o",
@@ -330,7 +345,29 @@ def test_command_line_tools_give_one_line_errors_on_bad_bags(tmp_path) -> None:
         assert done.returncode != 0, argv
         assert "Traceback" not in done.stderr, done.stderr
         assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert (tmp_path / "exists.npz").read_bytes() == b"keep me"
     # A bag without the pipeline's topics: one line naming what is missing.
     done = run_cli("fwgp_ros.experiments.report", str(tmp_path / "missing"), "-o", "x",
                    "--window", "0")
     assert done.returncode == 2 and "window" in done.stderr
+
+
+def test_a_flipped_bit_in_a_finished_bag_is_found_and_the_original_kept(tmp_path, capsys) -> None:
+    """Issue 14: one flipped bit in a chunk, and ``bag_recover`` said "intact; nothing to do"
+    while learning and the report failed on the bag."""
+    folder = tmp_path / "bag"
+    write_bag(folder, n=400)
+    total = BagReader(folder).message_count
+    path = mcap_file(folder)
+    data = bytearray(path.read_bytes())
+    with path.open("rb") as f:  # a bit inside the (compressed) records of the third chunk
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    data[data.find(chunks[2].data) + len(chunks[2].data) // 2] ^= 0x10
+    path.write_bytes(bytes(data))
+    assert damaged_chunks(path) == 1
+    assert recovery.main([str(folder)]) == 0
+    out = capsys.readouterr().out
+    assert "intact" not in out and "1 chunks fail their CRC" in out, out
+    assert (folder / (path.name + ".damaged")).read_bytes() == bytes(data)
+    assert 0 < BagReader(folder).message_count < total
+    assert damaged_chunks(path) == 0

@@ -291,9 +291,9 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
           f"{np.round(forward_kinematics(q[-1]), 3).tolist()} m, joints inside the limits")
 
 
-def test_learner_ignores_bad_samples_pairs_only_equal_stamps_and_publishes_finite_models(
-    probe, spawn
-) -> None:
+def learner_under_test(probe, spawn):  # type: ignore[no-untyped-def]
+    """A learner process publishing every model, with the probe's publishers of its inputs
+    and lists collecting its models and diagnostics."""
     proc = spawn("-m", EXECUTABLES["forward_model_learner"], "--ros-args",
                  "-p", "diagnostics_period:=0.3", "-p", "model_publish_period:=0.0")
     node = probe.node
@@ -305,6 +305,13 @@ def test_learner_ignores_bad_samples_pairs_only_equal_stamps_and_publishes_finit
     node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
     assert probe.spin_until(lambda: node.count_subscribers("joint_states") > 0, 20)
     probe.spin_for(0.5)
+    return proc, states, points, models, diags
+
+
+def test_learner_ignores_bad_samples_pairs_only_equal_stamps_and_publishes_finite_models(
+    probe, spawn
+) -> None:
+    proc, states, points, models, diags = learner_under_test(probe, spawn)
     t = 1.0
     beyond = THETA_REST.copy()
     beyond[3] = JOINT_UPPER[3] + 0.5

@@ -4,14 +4,14 @@ code run from a type name or from the working directory."""
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
-from test_fuzz import LATCHED, RELIABLE, diag_counts, wait_for_counts
+from std_msgs.msg import String
+from test_fuzz import RELIABLE, diag_counts, learner_under_test, wait_for_counts
 
 from fwgp_ros.bag.errors import UnknownTypeError
 from fwgp_ros.bringup import Pipeline, load_pipeline
@@ -28,6 +28,16 @@ AHEAD = 100.0  # s: how far ahead the forged stamps are
 FLOOD = 1500  # commands sent as fast as the probe can
 
 
+def plant(root: Path, package: str, module: str, body: str) -> Path:
+    """An attacker's ``package/module.py`` under ``root`` that touches a marker file when it
+    runs; the marker's path."""
+    marker = root / "ran"
+    (root / package).mkdir()
+    (root / package / "__init__.py").write_text("")
+    (root / package / f"{module}.py").write_text(f"open({str(marker)!r}, 'w').close()\n{body}")
+    return marker
+
+
 def small_model() -> SparseOnlineGP:
     gp = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7), noise_var=1e-4, eps_tol=1e-2)
     rng = np.random.default_rng(0)
@@ -40,11 +50,7 @@ def small_model() -> SparseOnlineGP:
 def test_a_type_of_another_package_is_refused_and_its_module_never_imported(
     tmp_path, monkeypatch
 ) -> None:
-    marker = tmp_path / "ran"
-    (tmp_path / "evil_msgs").mkdir()
-    (tmp_path / "evil_msgs" / "__init__.py").write_text("")
-    (tmp_path / "evil_msgs" / "msg.py").write_text(
-        f"open({str(marker)!r}, 'w').close()\nclass Pwn:\n    pass\n")
+    marker = plant(tmp_path, "evil_msgs", "msg", "class Pwn:\n    pass\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     with pytest.raises(UnknownTypeError, match="not one of"):
         message_class("evil_msgs/msg/Pwn")
@@ -58,11 +64,7 @@ def test_a_node_started_by_the_bringup_ignores_modules_in_its_working_directory(
     ros_env, tmp_path
 ) -> None:
     """``python -m`` would run ./sim_bridge/sim_node.py instead of the installed simulator."""
-    marker = tmp_path / "ran"
-    (tmp_path / "sim_bridge").mkdir()
-    (tmp_path / "sim_bridge" / "__init__.py").write_text("")
-    (tmp_path / "sim_bridge" / "sim_node.py").write_text(
-        f"open({str(marker)!r}, 'w').close()\nprint('shadow', flush=True)\n")
+    marker = plant(tmp_path, "sim_bridge", "sim_node", "print('shadow', flush=True)\n")
     log = tmp_path / "pipeline.log"
     with log.open("w") as out, Pipeline(load_pipeline("sim_only"), env=ros_env, out=out,
                                         cwd=tmp_path) as pipeline:
@@ -89,17 +91,7 @@ def test_a_forged_future_pair_and_a_far_point_neither_freeze_nor_poison_the_lear
     probe, spawn
 ) -> None:
     """Before: one pair stamped 100 s ahead was learned, and no model was published again."""
-    proc = spawn("-m", EXECUTABLES["forward_model_learner"], "--ros-args",
-                 "-p", "diagnostics_period:=0.3", "-p", "model_publish_period:=0.0")
-    node = probe.node
-    states = node.create_publisher(JointState, "joint_states", 50)
-    points = node.create_publisher(PointStamped, "task_space/measured", 50)
-    models: list[Float64MultiArray] = []
-    diags: list[DiagnosticArray] = []
-    node.create_subscription(Float64MultiArray, "fwgp/model", models.append, LATCHED)
-    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    assert probe.spin_until(lambda: node.count_subscribers("joint_states") > 0, 20)
-    probe.spin_for(0.5)
+    proc, states, points, models, diags = learner_under_test(probe, spawn)
 
     def pair(t: float, x: np.ndarray) -> None:
         states.publish(joint_state(to_stamp(t), JOINT_NAMES, THETA_REST))

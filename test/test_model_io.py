@@ -3,7 +3,9 @@ the model in use stays as it was."""
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -156,3 +158,48 @@ def test_bad_file_raises_and_the_current_model_is_untouched(
 def test_file_of_other_dimensions_is_rejected(saved: Path, dims: dict, match: str) -> None:
     with pytest.raises(ModelFileError, match=match):
         load_model(saved, **dims)
+
+
+def test_a_file_declaring_a_huge_array_or_a_zip_bomb_is_refused_before_it_is_read(
+    saved: Path, tmp_path: Path
+) -> None:
+    """Issue 14: a small npz declaring 10⁶ × 10⁶ gave a MemoryError traceback; a 2 MB zip bomb
+    took 2.1 GB before it was refused."""
+    huge = tmp_path / "huge.npz"
+    with zipfile.ZipFile(saved) as archive, zipfile.ZipFile(huge, "w") as out:
+        for info in archive.infolist():
+            data = archive.read(info)
+            if info.filename == "S.npy":  # the same bytes under a header declaring 10⁶ × 10⁶
+                header = io.BytesIO()
+                np.lib.format.write_array_header_1_0(
+                    header, {"descr": "<f8", "fortran_order": False, "shape": (10**6, 10**6)})
+                data = header.getvalue() + data[len(header.getvalue()):]
+            out.writestr(info.filename, data)
+    with pytest.raises(ModelFileError, match="declares a"):
+        load_model(huge, 7, 3)
+    bomb = tmp_path / "bomb.npz"
+    with zipfile.ZipFile(saved) as archive, zipfile.ZipFile(
+            bomb, "w", compression=zipfile.ZIP_DEFLATED) as out:
+        for info in archive.infolist():
+            out.writestr(info.filename, archive.read(info))
+        out.writestr("padding.npy", bytes(model_io.MAX_ENTRY_BYTES + 1))  # ~65 kB compressed
+    assert bomb.stat().st_size < 1_000_000
+    with pytest.raises(ModelFileError, match="more than"):
+        load_model(bomb, 7, 3)
+
+
+def test_a_file_without_a_basis_bound_or_beyond_the_callers_is_refused(
+    model: SparseOnlineGP, tmp_path: Path
+) -> None:
+    """Issue 14: a file with max_size 0 (unbounded) started a learner that grew to 53 bases,
+    and the IK then refused every model."""
+    unbounded = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7), max_size=None)
+    path = tmp_path / "unbounded.npz"
+    save_model(unbounded, path)
+    with pytest.raises(ModelFileError, match="allows at most 25"):
+        load_model(path, 7, 3, max_size=25)
+    bounded = tmp_path / "bounded.npz"
+    save_model(model, bounded)  # max_size 15
+    assert load_model(bounded, 7, 3, max_size=25).size == model.size
+    with pytest.raises(ModelFileError, match="allows at most 10"):
+        load_model(bounded, 7, 3, max_size=10)

@@ -265,7 +265,7 @@ def test_installed_experiment_runs_a_named_config(
 # What the code imports → where it comes from on a Jazzy install: a rosdep key (ROS packages
 # are their own key), or a pin in requirements/runtime.txt (no key for noble).
 ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml",
-               "matplotlib": "python3-matplotlib"}
+               "matplotlib": "python3-matplotlib", "scipy": "python3-scipy"}
 PYPI_ONLY = {"mujoco": "mujoco", "mcap": "mcap", "numba": "numba", "zstandard": "mcap"}
 
 
@@ -308,7 +308,7 @@ def test_package_xml_and_runtime_requirements_cover_every_import() -> None:
     assert not [n for n in runtime if n.startswith("ros-") or n in ("numpy", "pyyaml", "scipy")]
     wheels, test = _pins("ros-wheels.txt"), _pins("test.txt")
     assert not (set(runtime) & set(wheels) or set(runtime) & set(test) or set(wheels) & set(test))
-    assert "scipy" in test and "python3-scipy" in {d.name for d in package.test_depends}
+    assert "scipy" in wheels and "python3-scipy" in {d.name for d in package.exec_depends}
 
 
 def _calls(tree: Any, name: str) -> list[Any]:

@@ -71,6 +71,15 @@ class BagReader:
         self.start_ns = min(s.message_start_time for s in stats)
         self.end_ns = max(s.message_end_time for s in stats)
 
+    def require(self, topic: str, type_name: str) -> None:
+        """BagError unless ``topic`` is in the bag as ``type_name``: a tool that reads a topic
+        says so in one line instead of failing on a message of another type."""
+        if topic not in self.topics:
+            raise BagError(f"{self.folder}: no {topic} in the bag (it has {sorted(self.topics)})")
+        if self.topics[topic].type != type_name:
+            raise BagError(f"{self.folder}: {topic} is recorded as {self.topics[topic].type}, "
+                           f"expected {type_name}")
+
     @property
     def duration(self) -> float:
         """Seconds from the first to the last message."""

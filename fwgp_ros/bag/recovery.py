@@ -4,7 +4,9 @@ Such a file has its header and every chunk completed before the kill, then a tor
 lacks the summary, the end magic and metadata.yaml. Reading it front to back recovers every
 complete chunk (a chunk whose CRC fails is skipped and counted); the messages are rewritten,
 with the schemas and channel metadata the file itself carries, into a finished MCAP file, and
-metadata.yaml is generated from it. The damaged original is kept beside it as ``*.torn``.
+metadata.yaml is generated from it. The damaged original is always kept beside it, as
+``*.torn`` (no footer) or ``*.damaged`` (a finished file with chunks that fail their CRC). A
+finished bag is checked chunk by chunk before it is called intact.
 
     bag_recover BAG_FOLDER
 """
@@ -143,15 +145,36 @@ def recover(folder: str | os.PathLike[str]) -> Recovery:
         shutil.rmtree(work, ignore_errors=True)
         raise EmptyBagError(f"{source}: no complete chunk with messages to recover")
     writer.close()
-    if not finished:
-        kept = source.with_name(source.name + ".torn")
-        if not kept.exists():
-            os.replace(source, kept)
-            result.kept_original = kept
+    kept = _free_name(source.with_name(source.name + (".damaged" if finished else ".torn")))
+    os.replace(source, kept)  # the original is never lost, whatever was wrong with it
+    result.kept_original = kept
     os.replace(work / source.name, source)
     os.replace(work / "metadata.yaml", folder / "metadata.yaml")
     shutil.rmtree(work, ignore_errors=True)
     return result
+
+
+def _free_name(path: Path) -> Path:
+    """``path``, or ``path.1``, ``path.2``…: the first that does not exist."""
+    candidate, n = path, 0
+    while candidate.exists():
+        n += 1
+        candidate = path.with_name(f"{path.name}.{n}")
+    return candidate
+
+
+def damaged_chunks(source: Path) -> int:
+    """How many chunks of a finished MCAP file fail their CRC or do not decode: a bag whose
+    summary reads fine may still hold a flipped bit."""
+    bad = 0
+    with source.open("rb") as f:
+        for record in StreamReader(f, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                try:
+                    breakup_chunk(record, validate_crc=True)
+                except DECODE_ERRORS:
+                    bad += 1
+    return bad
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -160,14 +183,19 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         BagReader(args.bag)
-        print(f"bag_recover: {args.bag} is intact ({args.bag / 'metadata.yaml'} and a finished "
-              f"MCAP file); nothing to do")
-        return 0
+        bad = damaged_chunks(mcap_file(args.bag))
+        if not bad:
+            print(f"bag_recover: {args.bag} is intact ({args.bag / 'metadata.yaml'}, a finished "
+                  f"MCAP file, every chunk's CRC right); nothing to do")
+            return 0
+        print(f"bag_recover: {args.bag}: {bad} chunks fail their CRC; recovering the rest")
     except (MissingMetadataError, TruncatedBagError, CorruptBagError):
         pass
     except BagError as exc:
         print(f"bag_recover: {exc}", file=sys.stderr)
         return 1
+    except DECODE_ERRORS:
+        pass  # a finished file whose records do not decode: recover what does
     try:
         r = recover(args.bag)
     except (BagError, OSError) as exc:

@@ -90,10 +90,8 @@ def pairs_from_bag(
     reader: BagReader, joints_topic: str, point_topic: str, pairer: StampPairer, counts: Counts
 ) -> Iterator[Pair]:
     """(stamp, θ, x) pairs in the order the learner would have formed them."""
-    for topic in (joints_topic, point_topic):
-        if topic not in reader.topics:
-            raise BagError(f"{reader.folder}: no {topic} in the bag (it has "
-                           f"{sorted(reader.topics)})")
+    reader.require(joints_topic, "sensor_msgs/msg/JointState")
+    reader.require(point_topic, "geometry_msgs/msg/PointStamped")
     decoder = JointStateDecoder(JOINT_NAMES)
     for m in reader.messages([joints_topic, point_topic]):
         msg = decode(m.type, m.data)
@@ -136,12 +134,17 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="parameter file with a forward_model_learner section")
     parser.add_argument("--namespace", default="/", help="the robot's namespace in the bag")
     parser.add_argument("--initial-model", type=Path, help="continue from this model file")
+    parser.add_argument("--force", action="store_true", help="overwrite an existing output")
     return parser.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     ns = "/" + args.namespace.strip("/") if args.namespace.strip("/") else ""
+    if args.output.exists() and not args.force:
+        print(f"fwgp_learn_offline: {args.output} exists; --force overwrites it",
+              file=sys.stderr)
+        return 1
     try:
         p = learner_parameters(args.params_file)
         gp = load_model(args.initial_model, 7, 3) if args.initial_model else new_model(p)

@@ -21,6 +21,12 @@ from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.ros.message_types import decode
 from fwgp_ros.ros.messages import from_stamp
 
+TOPIC_TYPES = {"desired": "geometry_msgs/msg/PointStamped",
+               "actual": "geometry_msgs/msg/PointStamped",
+               "flange": "geometry_msgs/msg/PointStamped",
+               "model": "std_msgs/msg/Float64MultiArray", "status": "std_msgs/msg/String",
+               "diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+
 
 @dataclass
 class RunData:
@@ -50,6 +56,9 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
         if topics[key] not in reader.topics:
             raise BagError(f"{reader.folder}: no {topics[key]} in the bag, so no tracking error "
                            f"(it has {sorted(reader.topics)})")
+    for key, topic in topics.items():
+        if topic in reader.topics:
+            reader.require(topic, TOPIC_TYPES[key])
     rows: dict[str, list[Any]] = defaultdict(list)
     diag_rows: dict[str, list[tuple[float, dict[str, str]]]] = defaultdict(list)
     by_topic = {v: k for k, v in topics.items()}

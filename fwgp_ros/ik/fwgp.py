@@ -18,7 +18,7 @@ from fwgp_ros.ik.cg_inverse import KernelModel
 from fwgp_ros.ik.delayed_model import DelayedModels
 from fwgp_ros.ik.rate_limited import RateLimitedIK
 from fwgp_ros.ik.variance_penalty import inverted_model
-from fwgp_ros.kinematics.wam_dh import plausible_joints
+from fwgp_ros.kinematics.wam_dh import plausible_joints, plausible_point
 from fwgp_ros.models.sogp import SparseOnlineGP
 
 FloatArray = NDArray[np.float64]
@@ -52,8 +52,8 @@ class FwgpIK:
     def observe(self, t: float, q: FloatArray, qd: FloatArray, x: FloatArray) -> None:
         self.state_stamp = t
         try:
-            if not plausible_joints(q):  # as the learner node refuses it
-                raise ValueError("joints outside their limits")
+            if not (plausible_joints(q) and plausible_point(x)):  # as the learner node refuses
+                raise ValueError("joints outside their limits or point out of reach")
             self.gp.update(q, x)
         except ValueError:
             self.rejected_updates += 1

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import tempfile
 import zipfile
@@ -35,6 +36,7 @@ FORMAT_VERSION = 2
 ARRAYS = ("basis", "M", "S", "Q")
 ARRAYS_BY_VERSION = {1: ("basis", "alpha", "C", "Q"), FORMAT_VERSION: ARRAYS}
 # What numpy's npz reader raises on missing, truncated or corrupt files and on pickled entries.
+MAX_ENTRY_BYTES = 64 * 2**20  # a 2000-point model's S and Q take 32 MB each
 READ_ERRORS = (OSError, EOFError, KeyError, ValueError, TypeError, zipfile.BadZipFile, zlib.error)
 
 
@@ -81,9 +83,12 @@ def load_model(
     path: str | os.PathLike[str],
     input_dim: int | None = None,
     output_dim: int | None = None,
+    max_size: int | None = None,
 ) -> SparseOnlineGP:
-    """A new model read from ``path``; ModelFileError if it is unusable or of other dimensions."""
+    """A new model read from ``path``; ModelFileError if it is unusable, of other dimensions,
+    or (with ``max_size``, the caller's own limit) unbounded or larger than that."""
     try:
+        _check_sizes(path)
         # Our own handle: np.load(path) leaks its file when the zip directory is unreadable.
         with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:
             metadata = json.loads(bytes(npz["metadata"]).decode("utf-8"))
@@ -104,6 +109,10 @@ def load_model(
         if arrays[key].shape != (shape := expected[key]):
             raise ModelFileError(f"{path}: {key} has shape {arrays[key].shape}, expected {shape}")
     hyper = metadata["hyperparameters"]
+    if max_size is not None and not (isinstance(hyper["max_size"], int)
+                                     and 0 < hyper["max_size"] <= max_size and m <= max_size):
+        raise ModelFileError(f"{path}: basis of {m} points with max_size {hyper['max_size']!r}; "
+                             f"this node allows at most {max_size} (and a bound)")
     state = {
         **arrays,
         "amplitude": hyper["amplitude"],
@@ -117,6 +126,25 @@ def load_model(
         return SparseOnlineGP.from_state(state)
     except (ValueError, TypeError) as exc:
         raise ModelFileError(f"{path}: inconsistent model ({exc})") from exc
+
+
+def _check_sizes(path: str | os.PathLike[str]) -> None:
+    """ModelFileError unless every entry is at most MAX_ENTRY_BYTES, as its zip directory and
+    its npy header say, both read before anything is decompressed or allocated (a small file
+    can declare a 10⁶ × 10⁶ array, or be a zip bomb)."""
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            if info.file_size > MAX_ENTRY_BYTES:
+                raise ModelFileError(f"{path}: entry {info.filename} holds {info.file_size} "
+                                     f"bytes, more than {MAX_ENTRY_BYTES}")
+            with archive.open(info) as entry:
+                read_header = (np.lib.format.read_array_header_1_0
+                               if np.lib.format.read_magic(entry) == (1, 0)
+                               else np.lib.format.read_array_header_2_0)
+                shape, _, dtype = read_header(entry)
+            if math.prod(shape) * dtype.itemsize > info.file_size:
+                raise ModelFileError(f"{path}: entry {info.filename} declares a {shape} array "
+                                     f"in {info.file_size} bytes")
 
 
 def _metadata_problem(metadata: object) -> str | None:

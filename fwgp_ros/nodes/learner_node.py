@@ -70,7 +70,7 @@ class ForwardModelLearnerNode(PeriodicNode):
             raise ParameterError(str(exc)) from exc
         if p["initial_model"]:
             try:
-                self.gp = load_model(p["initial_model"], 7, 3)
+                self.gp = load_model(p["initial_model"], 7, 3, p["max_basis_size"])
             except ModelFileError as exc:
                 raise ParameterError(f"parameter 'initial_model': {exc}") from exc
             self.get_logger().info(f"starting from {p['initial_model']} ({self.gp.size} bases)")
@@ -170,7 +170,7 @@ class ForwardModelLearnerNode(PeriodicNode):
 
     def on_load(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         try:
-            self.gp = load_model(self.model_file, 7, 3)
+            self.gp = load_model(self.model_file, 7, 3, self.p["max_basis_size"])
         except ModelFileError as exc:
             res.success, res.message = False, f"kept the current model: {exc}"
             self.get_logger().error(res.message)
