@@ -35,6 +35,10 @@ def test_a_suite_runs_every_case_and_seed_and_writes_its_table_and_plot(tmp_path
     summary = json.loads((tmp_path / "tiny" / "summary.json").read_text())
     runs = {(r["case"], r["seed"], r["method"]) for r in summary["runs"]}
     assert runs == {(c, s, m) for c in "ab" for s in (0, 1) for m in ("fwgp", "analytic")}
+    assert summary["planned_runs"] == len(summary["runs"]) == 8  # written as each finished
+    assert [(r["case"], r["seed"]) for r in summary["runs"]][::2] == [
+        ("a", 0), ("a", 1), ("b", 0), ("b", 1)]  # then put in the planned order
+    assert experiment.main([str(config), "-o", str(tmp_path / "x"), "--jobs", "0"]) == 2
     assert summary["cases"]["a"]["window_s"] == 1.0  # each case's window is its own period
     table = (tmp_path / "tiny" / "summary.md").read_text()
     assert "| a | 1 |" in table and "| b | 2 |" in table

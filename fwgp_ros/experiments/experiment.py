@@ -386,6 +386,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ExperimentError("name experiments or give --all, not both")
         if not names:
             raise ExperimentError("name an experiment, or --all")
+        if args.jobs is not None and args.jobs < 1:
+            raise ExperimentError(f"--jobs must be >= 1, got {args.jobs}")
         experiments = [load_experiment(resolve_path(n)) for n in names]
         for exp in experiments:
             if args.duration is not None:

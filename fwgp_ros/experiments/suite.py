@@ -4,9 +4,10 @@ A suite config (``config/experiments/generalisation.yaml``) is an experiment con
 ``cases`` map a name to one trajectory command (each with its own ``period``, which is the RMSE
 window of that case) and whose ``seeds`` count the seeds of every case. Each run is the
 experiment with that single command, from t = 0, an untrained model and the case's seed. Runs
-go to a process pool (``--jobs``) and leave no bags (one run of the suite is one run of
-``fwgp_experiment`` with that case's command: rerun it there to get its bag). The summary gives
-per case the median and the worst over the seeds; ``summary.json`` keeps every run.
+go to a process pool (``--jobs``), each written to ``summary.json`` as it finishes, and leave
+no bags (one run of the suite is one run of ``fwgp_experiment`` with that case's command: rerun
+it there to get its bag). The summary gives per case the median and the worst over the seeds;
+``summary.json`` keeps every run.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -47,15 +48,22 @@ def run_suite(exp: Experiment, out: Path, runner: Runner,
                 for method in exp.methods:
                     keys.append((case.name, seed, method, world.name))
                     work.append((case_experiment(exp, case, seed), method, world))
-    with ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
-        figures = list(pool.map(runner, *zip(*work, strict=True), chunksize=1))
     summary: dict[str, Any] = {
         "suite": exp.name, "duration_s": exp.duration, "seeds": exp.seeds,
         "rmse_at": [f"{t:g}" for t in exp.rmse_at],
         "cases": {c.name: {"command": c.command, "window_s": c.period} for c in cases},
-        "runs": [{"case": c, "seed": s, "method": m, "world": w, **f}
-                 for (c, s, m, w), f in zip(keys, figures, strict=True)],
+        "runs": [], "planned_runs": len(work),
     }
+    # Each run is written as it finishes: a suite stopped after an hour keeps that hour.
+    with ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
+        pending = {pool.submit(runner, *job): key for key, job in zip(keys, work, strict=True)}
+        for done in as_completed(pending):
+            c, s, m, w = pending[done]
+            summary["runs"].append({"case": c, "seed": s, "method": m, "world": w,
+                                    **done.result()})
+            (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    order = {key: i for i, key in enumerate(keys)}
+    summary["runs"].sort(key=lambda r: order[(r["case"], r["seed"], r["method"], r["world"])])
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "summary.md").write_text(markdown(summary))
     plot(summary, out / "rmse.png")
