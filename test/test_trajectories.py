@@ -129,3 +129,34 @@ def test_defaults_fill_what_a_command_leaves_out() -> None:
     cmd = TrajectoryCommander(REST_FLANGE, defaults)
     active = cmd.command("{shape: figure_eight}", 0.0)
     assert active["period"] == 7.0 and active["center"] == [0.5, 0.0, 0.3]
+
+
+def test_a_timed_path_passes_its_poses_at_their_stamps_then_holds() -> None:
+    """A ``nav_msgs/Path`` (trajectory/path): after the blend onto it the desired point is the
+    spline through the poses, at each pose's time, and then holds the last."""
+    cmd = TrajectoryCommander(REST_FLANGE)
+    points = REST_FLANGE + np.array([[0.0, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.1, 0.1],
+                                     [0.0, 0.0, 0.1]])
+    times = np.array([0.0, 2.0, 4.0, 6.0])
+    active = cmd.follow(points, times, 10.0)
+    assert active["shape"] == "path" and active["poses"] == 4 and active["duration_s"] == 6.0
+    for k in (1, 2, 3):  # the blend (1 s) is over by the second pose
+        np.testing.assert_allclose(cmd.position(10.0 + times[k]), points[k], atol=1e-12)
+    np.testing.assert_allclose(cmd.position(30.0), points[-1], atol=1e-12)
+    pts = sample(cmd, 10.0, 20.0)
+    assert np.linalg.norm(np.diff(pts, axis=0), axis=1).max() < 0.2 * DT  # smooth, slow
+
+
+@pytest.mark.parametrize(("times", "offset", "reason"), [
+    ([0.0, 2.0, 1.0], 0.0, "increase strictly"),
+    ([1.0, 2.0, 3.0], 0.0, "increase strictly"),
+    ([0.0, 1.0, 2.0], 2.0, "workspace radius"),
+    ([0.0, 0.01, 0.02], 0.1, "max_path_speed"),
+])
+def test_a_path_that_cannot_be_followed_is_refused(times: list[float], offset: float,
+                                                    reason: str) -> None:
+    cmd = TrajectoryCommander(REST_FLANGE)
+    points = REST_FLANGE + offset * np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
+    with pytest.raises(CommandError, match=reason):
+        cmd.follow(points, np.array(times), 0.0)
+    assert cmd.active["shape"] == "hold"

@@ -1,4 +1,5 @@
-"""``trajectory_commander``: turns commands on ``trajectory/command`` into a 500 Hz desired
+"""``trajectory_commander``: turns commands on ``trajectory/command`` (a shape, YAML/JSON) and
+``trajectory/path`` (``nav_msgs/Path``, timed by its poses' stamps) into a 500 Hz desired
 task-space stream on ``task_space/desired``, with the outcome of each command on
 ``trajectory/status`` (latched JSON)."""
 
@@ -6,11 +7,13 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Path as NavPath
 from std_msgs.msg import String
 
 from fwgp_ros import builders
@@ -90,6 +93,7 @@ class TrajectoryCommanderNode(PeriodicNode):
                                                  qos.STREAM_PUB)
         self.pub_status = self.create_publisher(String, "trajectory/status", qos.LATCHED)
         self.subscribe(String, "trajectory/command", self.on_command, qos.COMMAND)
+        self.subscribe(NavPath, "trajectory/path", self.on_path, qos.COMMAND)
         self.state_stamp: Time | None = None  # lockstep: of the newest measured state
         self.due: list[Time] = []  # lockstep: states not given their desired point yet
         if self.lockstep:
@@ -110,7 +114,8 @@ class TrajectoryCommanderNode(PeriodicNode):
         self.core = TrajectoryCommander(point, self.defaults)
         self.report("active", self.core.active)
         if self.initial_command:
-            self.apply(self.initial_command)
+            self.apply(self.initial_command,
+                       lambda t: self.core.command(self.initial_command, t))
 
     def on_measured(self, msg: PointStamped) -> None:
         """Realtime: the start point. Lockstep also: the tick for each simulated state, for
@@ -128,25 +133,48 @@ class TrajectoryCommanderNode(PeriodicNode):
             self.start(point)
 
     def on_command(self, msg: String) -> None:
+        if self.admitted():
+            self.apply(msg.data, lambda t: self.core.command(msg.data, t))
+
+    def on_path(self, msg: NavPath) -> None:
+        """A ``nav_msgs/Path`` in our frame, timed by its poses' stamps from the first one."""
+        if not self.admitted():
+            return
+        frames = {msg.header.frame_id, *(p.header.frame_id for p in msg.poses)} - {""}
+        points = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                           for p in msg.poses]).reshape(-1, 3)
+        stamps = np.array([from_stamp(p.header.stamp) for p in msg.poses])
+
+        def follow(t: float) -> dict[str, Any]:
+            if frames - {self.frame_id}:
+                raise CommandError(f"a path must be in {self.frame_id}, got frames "
+                                   f"{sorted(frames)}")
+            return self.core.follow(points, stamps - stamps[:1], t, self.frame_id)
+
+        self.apply(f"nav_msgs/Path of {len(msg.poses)} poses", follow)
+
+    def admitted(self) -> bool:
+        """Whether a command may be applied now (a start point, and within the rate limit)."""
         if self.core is None:
             self.report("rejected", reason="no start point yet (waiting for task_space/measured)")
-            return
+            return False
         if not self.command_budget.take(time.monotonic()):
             self.counts["rejected"] += 1
             self.throttled("error", f"rejected trajectory commands: more than "
                            f"{self.command_budget.rate:g} a second", key="rejected")
             self.report("rejected", self.core.active,
                         reason=f"more than {self.command_budget.rate:g} commands a second")
-            return
-        self.apply(msg.data)
+            return False
+        return True
 
-    def apply(self, text: str) -> None:
+    def apply(self, what: str, switch: Callable[[float], dict[str, Any]]) -> None:
+        """Run ``switch`` at the current time; report (and log) what it accepted or why not."""
         assert self.core is not None
         try:
-            active = self.core.command(text, from_stamp(self.stamp()))
+            active = switch(from_stamp(self.stamp()))
         except Exception as exc:  # a command must never take the commander down
             self.counts["rejected"] += 1
-            self.throttled("error", f"rejected trajectory command {text[:200]!r}: {exc}",
+            self.throttled("error", f"rejected trajectory command {what[:200]!r}: {exc}",
                            key="rejected")
             self.report("rejected", self.core.active, reason=str(exc))
             return

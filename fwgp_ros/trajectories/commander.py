@@ -16,7 +16,15 @@ import numpy as np
 import yaml
 
 from fwgp_ros.trajectories.blending import Blend, Path, blend_duration, distance
-from fwgp_ros.trajectories.shapes import PLANES, Circle, FigureEight, FloatArray, Hold, Star
+from fwgp_ros.trajectories.shapes import (
+    PLANES,
+    Circle,
+    FigureEight,
+    FloatArray,
+    Hold,
+    Star,
+    Waypoints,
+)
 
 SHAPE_KEYS: dict[str, set[str]] = {
     "figure_eight": {"center", "size", "plane", "period"},
@@ -32,6 +40,8 @@ MAX_COMMAND_CHARS = 2000
 MAX_DEPTH = 3  # the mapping, a list in it, and nothing deeper
 MAX_BLEND_S = 120.0  # longest blend or point move [s]
 MAX_NESTED_BLENDS = 3  # a switch during a switch blends from the running blend, this deep
+MAX_POSES = 10_000  # poses of a nav_msgs/Path command
+MAX_PATH_S = 3600.0  # longest timed path [s]
 
 
 class CommandError(ValueError):
@@ -162,16 +172,43 @@ class TrajectoryCommander:
         cmd = parse(text)
         new, described = self._build(cmd, t)
         self._check_reach(new, t, described)
-        here = self.position(t)
-        gap = distance(here, new.position(t))
+        gap = distance(self.position(t), new.position(t))
         minimum = _duration(cmd, "blend") if "blend" in cmd else self.defaults.blend_time
         duration = blend_duration(gap, self.defaults.max_speed, minimum)
         if described["shape"] == "point" and "duration" in cmd:
             duration = max(_duration(cmd, "duration"), blend_duration(gap, self.defaults.max_speed,
                                                                        0.0))
+        return self._switch(new, described, t, duration)
+
+    def follow(self, points: FloatArray, times: FloatArray, t: float,
+               frame_id: str = "wam_base") -> dict[str, Any]:
+        """Switch at ``t`` to the timed waypoints ``points`` (N×3) at ``t + times`` (from 0,
+        strictly increasing): a ``nav_msgs/Path``. CommandError if it can't be followed."""
+        points, times = np.asarray(points, dtype=float), np.asarray(times, dtype=float)
+        if not 1 <= len(points) <= MAX_POSES or points.shape != (len(times), 3):
+            raise CommandError(f"a path has 1 to {MAX_POSES} poses, got {len(points)}")
+        if not (np.isfinite(points).all() and np.isfinite(times).all()):
+            raise CommandError("a path's positions and stamps must be finite")
+        if times[0] != 0.0 or (np.diff(times) <= 0).any():
+            raise CommandError("a path's pose stamps must increase strictly (they time it)")
+        if times[-1] > MAX_PATH_S:
+            raise CommandError(f"a path lasts at most {MAX_PATH_S:g} s, got {times[-1]:g}")
+        new = Waypoints(points, times, t)
+        described = {"shape": "path", "poses": len(points), "duration_s": round(times[-1], 3),
+                     "frame_id": frame_id, "end": points[-1].tolist()}
+        ends = np.concatenate([times, (times[:-1] + times[1:]) / 2,
+                               np.linspace(0.0, times[-1], 1001)])
+        self._check_reach(new, t, described, t + np.unique(ends))
+        gap = distance(self.position(t), new.position(t))
+        duration = blend_duration(gap, self.defaults.max_speed, self.defaults.blend_time)
+        return self._switch(new, described, t, duration)
+
+    def _switch(self, new: Path, described: dict[str, Any], t: float,
+                duration: float) -> dict[str, Any]:
+        """Blend from the current desired point onto ``new`` over ``duration`` from ``t``."""
         old: Path = self.path
         if _nested_blends(old) >= MAX_NESTED_BLENDS:  # a flood of switches: blend from here
-            old = Hold(here)
+            old = Hold(self.position(t))
         self.path = Blend(old, new, t, duration)
         self.active = {**described, "blend_s": round(duration, 3)}
         return self.active
@@ -208,10 +245,12 @@ class TrajectoryCommander:
         cls = Circle if is_circle else Star
         return cls(**common, radius=radius), {**described, "radius": radius}
 
-    def _check_reach(self, path: Path, t: float, described: dict[str, Any]) -> None:
-        """Refuse paths that leave the workspace or move faster than ``max_path_speed``."""
-        period = described.get("period", 1.0)
-        times = t + np.linspace(0.0, period, 1001)
+    def _check_reach(self, path: Path, t: float, described: dict[str, Any],
+                     times: FloatArray | None = None) -> None:
+        """Refuse paths that leave the workspace or move faster than ``max_path_speed``,
+        sampled over a period from ``t`` (or at ``times``)."""
+        if times is None:
+            times = t + np.linspace(0.0, described.get("period", 1.0), 1001)
         samples = np.array([path.position(s) for s in times])
         reach = float(np.linalg.norm(samples, axis=1).max())
         if reach > self.defaults.workspace_radius:
@@ -225,7 +264,8 @@ class TrajectoryCommander:
                 f"{described['shape']} goes down to z = {lowest:.3f} m, below the workspace "
                 f"floor {self.defaults.workspace_floor} m"
             )
-        speed = float((np.linalg.norm(np.diff(samples, axis=0), axis=1) / np.diff(times)).max())
+        steps = np.linalg.norm(np.diff(samples, axis=0), axis=1) / np.diff(times)
+        speed = float(steps.max(initial=0.0))
         if speed > self.defaults.max_path_speed:
             raise CommandError(
                 f"{described['shape']} moves at up to {speed:.2f} m/s, faster than "

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.interpolate import CubicSpline
 
 FloatArray = NDArray[np.float64]
 
@@ -32,6 +33,23 @@ class Hold:
 
     def position(self, t: float) -> FloatArray:
         return self.point.copy()
+
+
+class Waypoints:
+    """Through ``points`` (N×3) at ``t0 + times`` (N, strictly increasing from 0): a cubic
+    spline with zero velocity at both ends, then a hold at the last point. A single point is a
+    hold."""
+
+    def __init__(self, points: FloatArray, times: FloatArray, t0: float) -> None:
+        self.t0, self.duration = t0, float(times[-1])
+        self.last = np.array(points[-1], dtype=float)
+        self.spline = CubicSpline(times, points, bc_type="clamped") if len(times) > 1 else None
+
+    def position(self, t: float) -> FloatArray:
+        s = t - self.t0
+        if self.spline is None or s >= self.duration:
+            return self.last.copy()
+        return np.asarray(self.spline(max(s, 0.0)), dtype=float)
 
 
 @dataclass(frozen=True)
