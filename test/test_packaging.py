@@ -33,7 +33,7 @@ BUILD_TIMEOUT_S = 180.0
 STARTUP_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 2.0
 WARM_UP_TIMEOUT_S = 200.0  # numba compiles the installed copy's kernels: ~40 s on 2 busy cores
-BRINGUP_S = 12.0  # wall seconds of the lockstep pipeline: ~3 s of sim time on 2 cores
+BRINGUP_WALL_LIMIT_S = 120.0  # bound on the lockstep pipeline's run (usually ~12 s)
 RUN_TIMEOUT_S = 60.0
 MIN_SIM_STEPS = 500  # joint_states in the bag: at least 1 s of sim at 500 Hz
 COPY_IGNORE = shutil.ignore_patterns(
@@ -222,19 +222,39 @@ def test_installed_code_reads_the_share_directory(workspace: Path, installed: Pa
 
 
 def test_installed_bringup_runs_the_pipeline_in_lockstep_and_fwgp_report_reads_its_bag(
-    workspace: Path, installed: Path, ros_env: dict[str, str], tmp_path: Path,
+    workspace: Path, installed: Path, ros_env: dict[str, str], tmp_path: Path, probe,
 ) -> None:
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
     env = _installed_env(workspace, ros_env)
     exe = installed / "lib" / PACKAGE
-    code, output = _run([str(exe / "fwgp_bringup"), "figure_eight", "--lockstep", "--duration",
-                         str(BRINGUP_S)], tmp_path, env, tmp_path / "bringup.log")
+    states: list[object] = []
+    probe.node.create_subscription(JointState, "joint_states", states.append,
+                                   QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    log = tmp_path / "bringup.log"
+    with log.open("wb") as out:
+        bringup = subprocess.Popen([str(exe / "fwgp_bringup"), "figure_eight", "--lockstep"],
+                                   cwd=tmp_path, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                   umask=0o022)
+    try:  # judged by the simulator's steps, not wall time: a loaded machine starts slowly
+        probe.spin_until(lambda: len(states) >= MIN_SIM_STEPS + 200
+                         or bringup.poll() is not None, BRINGUP_WALL_LIMIT_S)
+    finally:
+        bringup.send_signal(signal.SIGINT)
+        try:
+            code = bringup.wait(timeout=RUN_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            bringup.kill()
+            code = bringup.wait()
+    output = log.read_text(errors="replace")
     assert code == 0, output
     assert "SIGKILL" not in output and "[bringup] all nodes stopped" in output, output
     bags = sorted(tmp_path.glob("fwgp_bag_*"))
     assert len(bags) == 1, (bags, output)
     reader = BagReader(bags[0])
     steps = reader.topics["/joint_states"].message_count
-    assert steps >= MIN_SIM_STEPS, f"{steps} joint_states in {BRINGUP_S} s:\n{output}"
+    assert steps >= MIN_SIM_STEPS, f"{steps} joint_states in the bag:\n{output}"
     for path in [bags[0], *bags[0].iterdir()]:  # readable by every user, as rosbag2 writes it
         mode = stat.S_IMODE(path.stat().st_mode)
         assert mode == (0o755 if path.is_dir() else 0o644), f"{path}: {oct(mode)}"
