@@ -15,12 +15,18 @@ from fwgp_ros.ik.cg_inverse import CGInverse
 from fwgp_ros.ik.lwpr_ik import LwprIK, velocity_model
 from fwgp_ros.ik.rate_limited import RateLimitedIK
 from fwgp_ros.models.kernels import SquaredExponential
+from fwgp_ros.models.outlier_gate import OutlierGate
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.trajectories.commander import ShapeDefaults
 from fwgp_ros.warm_up import warm_up
 
 FloatArray = NDArray[np.float64]
 Params = dict[str, Any]
+
+
+def outlier_gate(p: Params) -> OutlierGate:
+    """``forward_model_learner``'s test of every sample against the model."""
+    return OutlierGate(p["outlier_chi2"], p["outlier_persist"])
 
 
 def sparse_gp(p: Params) -> SparseOnlineGP:

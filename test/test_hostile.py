@@ -26,6 +26,7 @@ from fwgp_ros.ros.model_msg import model_to_msg, msg_to_model
 
 AHEAD = 100.0  # s: how far ahead the forged stamps are
 FLOOD = 1500  # commands sent as fast as the probe can
+LEARNED = 200  # good pairs near the rest posture, after which the model is sure there
 
 
 def plant(root: Path, package: str, module: str, body: str) -> Path:
@@ -90,7 +91,8 @@ def test_an_oversized_or_overflowing_model_is_refused_before_use() -> None:
 def test_a_forged_future_pair_and_a_far_point_neither_freeze_nor_poison_the_learner(
     probe, spawn
 ) -> None:
-    """Before: one pair stamped 100 s ahead was learned, and no model was published again."""
+    """Before: one pair stamped 100 s ahead was learned, and no model was published again; a
+    plausible point 0.5 m off where the model is sure was learned too."""
     proc, states, points, models, diags = learner_under_test(probe, spawn)
 
     def pair(t: float, x: np.ndarray) -> None:
@@ -104,15 +106,19 @@ def test_a_forged_future_pair_and_a_far_point_neither_freeze_nor_poison_the_lear
     probe.spin_for(0.1)
     n_models = len(models)
     rng = np.random.default_rng(2)
-    for _ in range(50):
+    for _ in range(LEARNED):
         theta = THETA_REST + rng.uniform(-0.1, 0.1, 7)
         t = time.time()
         states.publish(joint_state(to_stamp(t), JOINT_NAMES, theta))
         points.publish(point_stamped(to_stamp(t), "wam_base", forward_kinematics(theta)))
         probe.spin_for(0.004)
+    for _ in range(5):  # plausible, but 0.5 m from where the model is now sure the point is
+        pair(time.time(), x_rest + np.array([-0.5, 0.0, 0.0]))
+        probe.spin_for(0.004)
     counts = wait_for_counts(probe, diags, "forward_model_learner",
-                             {"future_stamps": 3, "bad_points": 2, "updates": 50})
-    assert int(counts["updates"]) == 50, counts  # nothing forged was learned
+                             {"future_stamps": 3, "bad_points": 2, "updates": LEARNED,
+                              "outliers_refused": 5})
+    assert int(counts["updates"]) == LEARNED, counts  # nothing forged was learned
     assert len(models) >= n_models + 10, "the learner stopped publishing models"
     assert proc.poll() is None and "Traceback" not in proc.log.read_text()
     status = [s for m in diags for s in m.status if "forward_model_learner" in s.name]

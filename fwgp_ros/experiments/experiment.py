@@ -246,7 +246,8 @@ def build_method(exp: Experiment, method: str) -> IKMethod:
     if method == "lwpr":
         return builders.lwpr_ik(p, lower, upper)
     learner = exp.params["forward_model_learner"]
-    return FwgpIK(builders.sparse_gp(learner), builders.rate_limited_ik(p, period, lower, upper),
+    return FwgpIK(builders.sparse_gp(learner), builders.outlier_gate(learner),
+                  builders.rate_limited_ik(p, period, lower, upper),
                   p["variance_penalty"], learner["model_publish_period"],
                   p["lockstep_model_delay"])
 

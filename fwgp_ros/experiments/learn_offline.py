@@ -22,11 +22,13 @@ from typing import Any
 import numpy as np
 import yaml
 
+from fwgp_ros import builders
 from fwgp_ros.bag.errors import BagError
 from fwgp_ros.bag.reader import BagReader
-from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, plausible_joints, plausible_point
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
+from fwgp_ros.models.outlier_gate import OutlierGate
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.nodes.learner_node import PARAMS
 from fwgp_ros.pairing import StampPairer
@@ -83,6 +85,7 @@ class Counts:
     rejected_updates: int = 0
     bad_states: int = 0
     bad_points: int = 0
+    outliers: int = 0
     dropped: dict[str, int] = field(default_factory=dict)
 
 
@@ -98,13 +101,17 @@ def pairs_from_bag(
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         if m.topic == joints_topic:
             try:
-                pair = pairer.add_joints(stamp, decoder.decode(msg, "position"))
+                theta = decoder.decode(msg, "position")
             except ValueError:
                 counts.bad_states += 1
                 continue
+            if not plausible_joints(theta):  # as the learner node refuses them
+                counts.bad_states += 1
+                continue
+            pair = pairer.add_joints(stamp, theta)
         else:
             x = np.array([msg.point.x, msg.point.y, msg.point.z])
-            if not np.all(np.isfinite(x)):
+            if not plausible_point(x):
                 counts.bad_points += 1
                 continue
             pair = pairer.add_point(stamp, x)
@@ -114,15 +121,16 @@ def pairs_from_bag(
     counts.dropped = dict(pairer.dropped)
 
 
-def learn(gp: SparseOnlineGP, pairs: Iterator[Pair], counts: Counts) -> None:
-    """One GP update per pair, skipping (and counting) the ones the GP rejects."""
+def learn(gp: SparseOnlineGP, gate: OutlierGate, pairs: Iterator[Pair], counts: Counts) -> None:
+    """One GP update per pair through the learner's outlier test, counting what is refused."""
     for _stamp, theta, x in pairs:
         try:
-            gp.update(theta, x)
+            learned = gate.learn(gp, theta, x)
         except ValueError:
             counts.rejected_updates += 1
             continue
-        counts.updates += 1
+        counts.updates += learned
+        counts.outliers += not learned
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -152,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         counts = Counts()
         pairs = pairs_from_bag(reader, f"{ns}/joint_states", f"{ns}/task_space/measured",
                                StampPairer(p["pair_buffer"]), counts)
-        learn(gp, pairs, counts)
+        learn(gp, builders.outlier_gate(p), pairs, counts)
         if counts.updates == 0:
             raise BagError(f"{args.bag}: no joint_states / task_space/measured pairs with "
                            f"equal stamps to learn from")
@@ -161,8 +169,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fwgp_learn_offline: {exc}", file=sys.stderr)
         return 1
     print(f"fwgp_learn_offline: {counts.updates} updates from {counts.pairs} pairs "
-          f"(rejected {counts.rejected_updates}, bad states {counts.bad_states}, bad points "
-          f"{counts.bad_points}, unpaired {counts.dropped}); basis {gp.size}; saved {args.output}")
+          f"(rejected {counts.rejected_updates}, outliers {counts.outliers}, bad states "
+          f"{counts.bad_states}, bad points {counts.bad_points}, unpaired {counts.dropped}); "
+          f"basis {gp.size}; saved {args.output}")
     return 0
 
 

@@ -2,11 +2,12 @@
 pipeline in one object, for the headless loop.
 
 It is the same composition the two nodes make over ``fwgp/model``: the sparse online GP
-learns every observed (θ, x) pair; every ``publish_period`` of sample time a snapshot of it is
-"published" — the model CG inverts, derived from the GP's arrays; the IK node derives the same,
-bit for bit, from the message, since the state round-trips exactly — the inversion uses the
-model in force at the state's stamp (:class:`DelayedModels`, as the IK node does in lockstep),
-and the target is rate-limited (:class:`RateLimitedIK`).
+learns every observed (θ, x) pair its :class:`OutlierGate` lets through; every
+``publish_period`` of sample time a snapshot of it is "published" — the model CG inverts,
+derived from the GP's arrays; the IK node derives the same, bit for bit, from the message,
+since the state round-trips exactly — the inversion uses the model in force at the state's
+stamp (:class:`DelayedModels`, as the IK node does in lockstep), and the target is
+rate-limited (:class:`RateLimitedIK`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from fwgp_ros.ik.delayed_model import DelayedModels
 from fwgp_ros.ik.rate_limited import RateLimitedIK
 from fwgp_ros.ik.variance_penalty import inverted_model
 from fwgp_ros.kinematics.wam_dh import plausible_joints, plausible_point
+from fwgp_ros.models.outlier_gate import OutlierGate
 from fwgp_ros.models.sogp import SparseOnlineGP
 
 FloatArray = NDArray[np.float64]
@@ -29,12 +31,14 @@ class FwgpIK:
     def __init__(
         self,
         gp: SparseOnlineGP,
+        gate: OutlierGate,
         ik: RateLimitedIK,
         variance_penalty: float,
         publish_period: float,
         model_delay: float,
     ) -> None:
         self.gp = gp
+        self.gate = gate
         self.ik = ik
         self.beta = variance_penalty
         self.publish_period = publish_period
@@ -54,7 +58,8 @@ class FwgpIK:
         try:
             if not (plausible_joints(q) and plausible_point(x)):  # as the learner node refuses
                 raise ValueError("joints outside their limits or point out of reach")
-            self.gp.update(q, x)
+            if not self.gate.learn(self.gp, q, x):
+                return
         except ValueError:
             self.rejected_updates += 1
             return
@@ -81,4 +86,5 @@ class FwgpIK:
         size = 0 if self.in_force is None else self.in_force[0]
         return {"basis_size": self.gp.size, "basis_in_force": size,
                 "basis_added": self.gp.n_added, "ik_evals": self.last_evals,
-                "excited_steps": self.ik.excited_steps, "rejected_updates": self.rejected_updates}
+                "excited_steps": self.ik.excited_steps, "rejected_updates": self.rejected_updates,
+                "outliers_refused": self.gate.refused}

@@ -254,23 +254,29 @@ class SparseOnlineGP:
         return model
 
     # ---------------------------------------------------------------------------- update
-    def update(self, theta: ArrayLike, x: ArrayLike) -> None:
+    def update(self, theta: ArrayLike, x: ArrayLike, outlier_chi2: float = 0.0) -> bool:
         """Condition on one observation x (D,) of g(θ) at θ (n,); invalid input changes nothing.
 
         A novel θ (γ > ε_tol, within the Q growth guard) joins the basis; beyond ``max_size``
         the point with the lowest score ε_i = ‖α_i‖ / Q_ii is then removed (module docstring).
+        With ``outlier_chi2`` > 0 an x whose squared residual ‖x − μ(θ)‖² exceeds that times
+        σ_n² + σ²(θ) is refused and changes nothing; returns whether x was learned.
         """
         theta = check_vector("theta", theta, self.input_dim)
         x = check_vector("x", x, self.output_dim)
         if self._m == self._B.shape[0]:
             self._grow()
-        self.n_seen += 1
-        self._invalidate()
-        self._m, added = sogp_jit.update(
+        m, added, refused = sogp_jit.update(
             self._B, self._M, self._S, self._Q, self._m, theta, x, self.kernel.amplitude,
             self._inv_w, self.noise_var, self.eps_tol,
-            -1 if self.max_size is None else self.max_size, Q_GROWTH_MAX)
+            -1 if self.max_size is None else self.max_size, Q_GROWTH_MAX, outlier_chi2)
+        if refused:
+            return False
+        self._m = m
+        self.n_seen += 1
+        self._invalidate()
         self.n_added += added
+        return True
 
     # ------------------------------------------------------------------------ prediction
     def predict(self, theta: ArrayLike) -> tuple[FloatArray, float]:

@@ -165,9 +165,12 @@ def update(
     eps_tol: float,
     max_size: int,
     q_growth_max: float,
-) -> tuple[int, bool]:
-    """One observation x of g(θ), in place on the buffers (capacity > m); the new basis size
-    and whether θ was added. ``max_size`` < 0: no limit."""
+    outlier_chi2: float,
+) -> tuple[int, bool, bool]:
+    """One observation x of g(θ), in place on the buffers (capacity > m); the new basis size,
+    whether θ was added, and whether x was refused (nothing changed) because its squared
+    residual exceeds ``outlier_chi2`` (> 0) times the predictive variance σ_n² + σ²(θ).
+    ``max_size`` < 0: no limit."""
     D = x.shape[0]
     kxx = amplitude
     k = np.empty(m)
@@ -197,11 +200,17 @@ def update(
     for a in range(m):
         for d in range(D):
             mean[d] += e_hat[a] * M[a, d]
+    if outlier_chi2 > 0.0:
+        r2 = 0.0
+        for d in range(D):
+            r2 += (x[d] - mean[d]) ** 2
+        if r2 > outlier_chi2 * denom:
+            return m, False, True
     q = (x - mean) / denom
     scale = 1.0 / math.sqrt(denom)
     if m and (gamma <= eps_tol or (1.0 + ee) > q_growth_max / kxx * gamma):
         _observe(M, S, u, q, scale, m)  # projected update: the basis stays
-        return m, False
+        return m, False, False
     # Append θ with its prior (mean, covariance u = [Σ_B ê; σ²]), then observe it exactly.
     m1 = m + 1
     B[m, :] = theta
@@ -223,8 +232,8 @@ def update(
             Q[a, b] += w[a] * w[b]
     if 0 <= max_size < m1:
         _remove_lowest_score(B, M, S, Q, m1)
-        return m, True
-    return m1, True
+        return m, True, False
+    return m1, True, False
 
 
 @njit

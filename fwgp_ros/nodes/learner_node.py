@@ -54,6 +54,10 @@ PARAMS = (
     Param("initial_model", "", "model file to start from ('' = untrained)"),
     Param("model_file", "fwgp_model.npz", "path of ~/save_model and ~/load_model"),
     Param("autosave_period", 0.0, "s between saves to model_file (0: off)", (non_negative,)),
+    Param("outlier_chi2", 400.0, "refuse a sample whose squared residual exceeds this times "
+          "the model's predictive variance (0: learn every sample)", (non_negative,)),
+    Param("outlier_persist", 250, "samples refused in a row after which the next as many are "
+          "learned regardless (a real change of the world)", (positive,)),
     Param("pair_buffer", 50, "unmatched samples kept per stream while waiting for a partner",
           (positive,)),
 )
@@ -78,6 +82,7 @@ class ForwardModelLearnerNode(PeriodicNode):
         if p["autosave_period"] > 0 and not self.model_file.resolve().parent.is_dir():
             raise ParameterError(f"parameter 'model_file': no folder {self.model_file.parent} "
                                  "to autosave into")
+        self.gate = builders.outlier_gate(p)
         self.decoder = JointStateDecoder(JOINT_NAMES)
         self.pairer = StampPairer(p["pair_buffer"])
         self.pending: list[tuple[float, np.ndarray, np.ndarray]] = []
@@ -127,10 +132,14 @@ class ForwardModelLearnerNode(PeriodicNode):
         for stamp, theta, x in self.pending:
             started = time.perf_counter()
             try:
-                self.gp.update(theta, x)
+                learned = self.gate.learn(self.gp, theta, x)
             except ValueError as exc:
                 self.counts["rejected_updates"] += 1
                 self.throttled("error", f"update rejected: {exc}", key="rejected_updates")
+                continue
+            if not learned:
+                self.throttled("warning", "samples refused as outliers against the model "
+                               f"({self.gate.refused} so far)", period=5.0, key="outliers")
                 continue
             self.update_times.append(time.perf_counter() - started)
             self.counts["updates"] += 1
@@ -198,7 +207,8 @@ class ForwardModelLearnerNode(PeriodicNode):
             "update_p50_us": float(np.percentile(times, 50)),
             "update_p99_us": float(np.percentile(times, 99)),
             **self.counts, **{f"pairs_dropped_{k}": v for k, v in self.pairer.dropped.items()},
-            "stamp_restarts": self.pairer.restarts,
+            "stamp_restarts": self.pairer.restarts, "outliers_refused": self.gate.refused,
+            "outlier_gate_reopened": self.gate.reopened,
         }
         problems = [] if self.gp.n_seen else ["no samples yet"]
         return figures, problems
