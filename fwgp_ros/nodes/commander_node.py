@@ -34,7 +34,12 @@ from fwgp_ros.ros.params import (
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
 from fwgp_ros.timing import TokenBucket
-from fwgp_ros.trajectories.commander import CommandError, ShapeDefaults, TrajectoryCommander
+from fwgp_ros.trajectories.commander import (
+    MAX_POSES,
+    CommandError,
+    ShapeDefaults,
+    TrajectoryCommander,
+)
 from fwgp_ros.trajectories.shapes import PLANES
 
 _D = ShapeDefaults()
@@ -140,15 +145,18 @@ class TrajectoryCommanderNode(PeriodicNode):
         """A ``nav_msgs/Path`` in our frame, timed by its poses' stamps from the first one."""
         if not self.admitted():
             return
-        frames = {msg.header.frame_id, *(p.header.frame_id for p in msg.poses)} - {""}
-        points = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
-                           for p in msg.poses]).reshape(-1, 3)
-        stamps = np.array([from_stamp(p.header.stamp) for p in msg.poses])
 
         def follow(t: float) -> dict[str, Any]:
+            if len(msg.poses) > MAX_POSES:  # before anything is built from them
+                raise CommandError(f"a path has at most {MAX_POSES} poses, got "
+                                   f"{len(msg.poses)}")
+            frames = {msg.header.frame_id, *(p.header.frame_id for p in msg.poses)} - {""}
             if frames - {self.frame_id}:
                 raise CommandError(f"a path must be in {self.frame_id}, got frames "
                                    f"{sorted(frames)}")
+            points = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                               for p in msg.poses]).reshape(-1, 3)
+            stamps = np.array([from_stamp(p.header.stamp) for p in msg.poses])
             return self.core.follow(points, stamps - stamps[:1], t, self.frame_id)
 
         self.apply(f"nav_msgs/Path of {len(msg.poses)} poses", follow)
