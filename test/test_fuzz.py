@@ -103,10 +103,12 @@ def test_controller_ignores_bad_states_and_commands_and_its_torques_stay_bounded
     assert torques, proc.log.read_text()
     n_good = len(torques)
     k = 100
-    for _what, msg in bad_states(t + k * PERIOD):
+    for i, (_what, msg) in enumerate(bad_states(t + k * PERIOD)):
         states.publish(msg)
         commands.publish(msg)
-        probe.spin_for(SETTLE)
+        # Each bad state counted before the next message, which would otherwise replace it
+        # in the controller's depth-1 state queue when a loaded machine delays its loop.
+        wait_for_counts(probe, diags, "torque_controller", {"bad_states": i + 1})
         good(k)
         k += 1
         probe.spin_for(PERIOD)

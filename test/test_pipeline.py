@@ -26,6 +26,7 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STOP_COMPLIANCE = 0.03  # rad a joint may sink into its limit (MuJoCo's default soft limit)
 EIGHT_PERIOD = 10.0  # s, config/figure_eight.yaml
+PIPELINE_WALL_S = 90.0  # s: bound on a realtime run that waits for every node's reports
 RMSE_BOUND = 0.03  # m over the last eight of 30 s (the issue's bound); 2.5–7.4 mm measured
 
 
@@ -155,7 +156,9 @@ def test_bad_command_is_rejected_and_killing_the_ik_makes_the_arm_hold(probe, pi
     assert np.all(held < 0.9 * np.array(TORQUE_LIMITS)), "the hold saturates a joint"
 
 
-def test_realtime_pipeline_runs_every_node_for_10_s(probe, ros_env, tmp_path: Path) -> None:
+def test_realtime_pipeline_runs_every_node_until_each_reports_three_times(
+    probe, ros_env, tmp_path: Path
+) -> None:
     """Behaviour only (CI machines are slow and noisy): every node loops and reports."""
     specs = load_pipeline("figure_eight",
                           overrides={"mcap_recorder": [f"output:={tmp_path / 'bag'}"]})
@@ -167,10 +170,12 @@ def test_realtime_pipeline_runs_every_node_for_10_s(probe, ros_env, tmp_path: Pa
             seen.setdefault(name, []).append({kv.key: kv.value for kv in status.values})
 
     probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
-    with open("/dev/null", "w") as sink, Pipeline(specs, env=ros_env, out=sink) as running:
-        probe.spin_until(lambda: running.dead() is not None, 10.0)
-        assert running.dead() is None, f"a node died: {running.dead()}"
     names = {s.executable for s in specs}
+    with open("/dev/null", "w") as sink, Pipeline(specs, env=ros_env, out=sink) as running:
+        # Judged by counts, not a fixed 10 s: a loaded machine starts the nodes slowly.
+        probe.spin_until(lambda: running.dead() is not None or all(
+            len(seen.get(n, [])) >= 3 for n in names), PIPELINE_WALL_S)
+        assert running.dead() is None, f"a node died: {running.dead()}"
     assert set(seen) >= names
     for name in names:
         assert len(seen[name]) >= 3, f"{name} published {len(seen[name])} diagnostics"
