@@ -14,6 +14,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from test_bag_record import RELIABLE, start_recorder, stop
 
 from fwgp_ros.bringup import Pipeline, load_pipeline
@@ -89,13 +90,20 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
     stamps: list[float] = []
     probe.node.create_subscription(JointState, "joint_states",
                                    lambda m: stamps.append(from_stamp(m.header.stamp)), BEST_EFFORT)
+    models: list[float] = []  # the learner, niced, may come up seconds after the simulator
+    probe.node.create_subscription(Float64MultiArray, "fwgp/model",
+                                   lambda m: models.append(stamps[-1] if stamps else 0.0),
+                                   BEST_EFFORT)
     with open(tmp_path / "pipeline.log", "w") as log, Pipeline(specs, env=ros_env, out=log) as p:
         # Judged by the simulator's stamps, not by wall time: a loaded machine with cold
         # compile caches takes many seconds to bring the pipeline up.
         def ran() -> float:
             return stamps[-1] - stamps[0] if stamps else 0.0
 
-        probe.spin_until(lambda: p.dead() is not None or ran() >= RUN_SIM_S, PIPELINE_WALL_S)
+        def learned() -> bool:  # 5 s of sim with the learner's models, 11 s in all
+            return bool(models) and stamps[-1] - models[0] >= 5.0 and ran() >= RUN_SIM_S
+
+        probe.spin_until(lambda: p.dead() is not None or learned(), PIPELINE_WALL_S)
         assert p.dead() is None, (tmp_path / "pipeline.log").read_text()[-3000:]
         assert ran() >= RUN_SIM_S, f"only {ran():.1f} s simulated in {PIPELINE_WALL_S:g} s"
     out = tmp_path / "report"
