@@ -175,7 +175,8 @@ class WamSim:
         mujoco.mj_forward(m, d)
         h, v = m.opt.timestep, self.speed_limits
         qd, qacc = d.qvel[self._vadr], d.qacc[self._vadr]
-        wanted = np.clip(qacc, (-v - qd) / h, (v - qd) / h)
+        lowest, highest = (-v - qd) / h, (v - qd) / h  # the accelerations the limits allow
+        wanted = np.clip(qacc, lowest, highest)
         if np.array_equal(wanted, qacc):
             return False
         # The arm's inertia with the ball's dofs free (their torque is 0): the Schur complement.
@@ -190,7 +191,7 @@ class WamSim:
         self._dtau[0, a] = d.ctrl - self.applied_torque
         mujoco.mj_solveM(m, d, self._dqacc, self._dtau)
         reached = qacc + self._dqacc[0, a]
-        missed = (reached < (-v - qd) / h - 1e-9) | (reached > (v - qd) / h + 1e-9)
+        missed = (reached < lowest - 1e-9) | (reached > highest + 1e-9)
         if missed.any():
             # A joint out of torque while the others' torques drive it on: the torques, within
             # their limits, whose accelerations come nearest the wanted ones (least squares),
