@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -27,6 +28,8 @@ RUN_SIM_S = 11.0  # s of simulated motion recorded (the report needs > 8 s)
 PIPELINE_WALL_S = 120.0  # s: bound on the whole run
 BEST_EFFORT = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 CONFIG = Path(__file__).resolve().parent.parent / "config" / "figure_eight.yaml"
+NODES = {"wam_sim", "ik_optimizer", "torque_controller", "forward_model_learner",
+         "trajectory_commander", "mcap_recorder"}
 
 
 def run_cli(*argv: str) -> subprocess.CompletedProcess[str]:
@@ -94,18 +97,29 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
     probe.node.create_subscription(Float64MultiArray, "fwgp/model",
                                    lambda m: models.append(stamps[-1] if stamps else 0.0),
                                    BEST_EFFORT)
+    reports: dict[str, int] = {}  # diagnostics per node: a niced node may report late
+
+    def count(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            name = status.name.split(":")[0].split("/")[-1]
+            reports[name] = reports.get(name, 0) + 1
+
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", count, 100)
     with open(tmp_path / "pipeline.log", "w") as log, Pipeline(specs, env=ros_env, out=log) as p:
         # Judged by the simulator's stamps, not by wall time: a loaded machine with cold
         # compile caches takes many seconds to bring the pipeline up.
         def ran() -> float:
             return stamps[-1] - stamps[0] if stamps else 0.0
 
-        def learned() -> bool:  # 5 s of sim with the learner's models, 11 s in all
-            return bool(models) and stamps[-1] - models[0] >= 5.0 and ran() >= RUN_SIM_S
+        def learned() -> bool:  # 5 s of sim with the learner's models, 11 s in all, and
+            # two reports of every node (the first of them then is in the bag too)
+            return (bool(models) and stamps[-1] - models[0] >= 5.0 and ran() >= RUN_SIM_S
+                    and all(reports.get(n, 0) >= 2 for n in NODES))
 
         probe.spin_until(lambda: p.dead() is not None or learned(), PIPELINE_WALL_S)
         assert p.dead() is None, (tmp_path / "pipeline.log").read_text()[-3000:]
-        assert ran() >= RUN_SIM_S, f"only {ran():.1f} s simulated in {PIPELINE_WALL_S:g} s"
+        assert learned(), (f"in {PIPELINE_WALL_S:g} s: {ran():.1f} s simulated, "
+                           f"{len(models)} models, reports {reports}")
     out = tmp_path / "report"
     done = run_cli("fwgp_ros.experiments.report", str(bag), str(bag), "-o", str(out),
                    "--labels", "GP,GP again", "--window", "2")
@@ -116,8 +130,7 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
     assert np.isfinite(gp["rmse_mm"]) and np.isfinite(gp["final_rmse_mm"])
     assert gp["basis_size"]["final"] >= 1
     assert gp["ik_solve_time"]["windows"] >= 3
-    assert {"wam_sim", "ik_optimizer", "torque_controller", "forward_model_learner",
-            "trajectory_commander", "mcap_recorder"} <= set(gp["nodes"])
+    assert NODES <= set(gp["nodes"])
     assert gp["trajectory"]["shape"] == "figure_eight"
     assert report["runs"]["GP again"]["rmse_mm"] == gp["rmse_mm"]
     assert "| GP |" in (out / "report.md").read_text()

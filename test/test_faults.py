@@ -52,6 +52,9 @@ QUIET_AFTER = 0.5  # system-clock s after the sim's kill from which the controll
 HOLD_SEEN = 0.2  # s of sim time without torques after which the sim must report its hold (its
 # command_timeout is 0.05 s)
 SETTLE = 3.0  # s of sim time before a fault: the 1 s blend onto the eight, then tracking
+HELD = 2.0  # s of sim the error must stay below RECOVERED for tracking to count as recovered
+REJOIN_REALTIME = 20.0  # s: the same bound in realtime, where a loaded machine starves the IK
+# and learner while the simulator keeps wall time (recovered after 1.5-5 s on a quiet machine)
 REJOIN = 6.0  # s of sim after a restarted node's first message to be back on the path: the
 # IK's target gains on the desired point at most catch_up_speed (0.1 m/s), from up to ~0.3 m
 WALL_LIMIT = 120.0  # s: no phase of a test may take longer than this
@@ -105,18 +108,22 @@ class Watch:
         return self.state_t[-1] if self.state_t else 0.0
 
     def run_until(self, pipeline: Pipeline, sim_time: float, killed: tuple[str, ...] = (),
-                  extra: tuple[subprocess.Popen[str], ...] = ()) -> None:
-        """Spin until the sim's stamps reach ``sim_time``; fail if a node we did not kill dies."""
+                  extra: tuple[subprocess.Popen[str], ...] = (),
+                  done: Callable[[], bool] | None = None) -> None:
+        """Spin until the sim's stamps reach ``sim_time`` (or ``done()``); fail if a node we did
+        not kill dies."""
         def died() -> dict[str, int | None]:
             gone: dict[str, int | None] = {
                 n: c for n, c in pipeline.exited().items() if n not in killed}
             gone.update({f"replacement {p.args}": p.poll() for p in extra if p.poll() is not None})
             return gone
 
-        reached = self.probe.spin_until(lambda: self.sim_time() >= sim_time or bool(died()),
-                                        WALL_LIMIT)
+        def reached() -> bool:
+            return done() if done is not None else self.sim_time() >= sim_time
+
+        self.probe.spin_until(lambda: reached() or bool(died()), WALL_LIMIT)
         assert not died(), f"nodes died: {died()}"
-        assert reached, f"reached only {self.sim_time():.3f} s of {sim_time:.3f} s"
+        assert reached(), f"reached only {self.sim_time():.3f} s of {sim_time:.3f} s"
 
     def spin_until(self, done: Callable[[], bool], what: str) -> None:
         assert self.probe.spin_until(done, WALL_LIMIT), f"timed out waiting for {what}"
@@ -130,19 +137,47 @@ class Watch:
         window = err[(t >= start) & (t < end)]
         return float(window.max()) if window.size else float("nan")
 
-    def recovery(self, since: float, hold: float = 0.5) -> float:
-        """Sim seconds after ``since`` until the error stays below RECOVERED to the end of the
-        run; asserts that it then stayed there for at least ``hold`` s."""
+    def _recovered_at(self, since: float) -> tuple[float, float]:
+        """Sim time from which the error stayed below RECOVERED, and the last sample's time."""
         t, err = self.errors()
         after = t >= since
         t, err = t[after], err[after]
-        assert t.size, "no tracking samples after the fault"
+        if not t.size:
+            return np.inf, since
         bad = np.flatnonzero(err >= RECOVERED)
-        recovered_at = since if bad.size == 0 else t[bad[-1]] + 0.002
-        assert t[-1] - recovered_at >= hold, (
+        return (since if bad.size == 0 else t[bad[-1]] + 0.002), t[-1]
+
+    def run_until_recovered(self, pipeline: Pipeline, since: float, limit: float,
+                            killed: tuple[str, ...],
+                            extra: tuple[subprocess.Popen[str], ...] = ()) -> None:
+        """Run until tracking has been back for HELD s of sim, or ``limit`` s after ``since``."""
+        def back() -> bool:
+            start, last = self._recovered_at(since)
+            return last - start >= HELD
+
+        checked = [0.0]
+
+        def done() -> bool:  # the error check, not cheap, four times a second
+            if self.sim_time() >= since + limit:
+                return True
+            if time.monotonic() - checked[0] < 0.25:
+                return False
+            checked[0] = time.monotonic()
+            return back()
+
+        self.run_until(pipeline, since + limit, killed, extra, done)
+
+    def recovery(self, since: float) -> float:
+        """Sim seconds after ``since`` until the error stays below RECOVERED to the end of the
+        run; asserts that it then stayed there for at least HELD s."""
+        start, last = self._recovered_at(since)
+        assert np.isfinite(start), "no tracking samples after the fault"
+        t, err = self.errors()
+        err = err[t >= since]
+        assert last - start >= HELD, (
             f"not recovered: error {1e3 * err[-1]:.1f} mm at the end, "
             f"{1e3 * err.max():.1f} mm at worst after the fault")
-        return recovered_at - since
+        return start - since
 
     def assert_safe(self) -> None:
         """Torques and joints inside the arm's limits over the whole run."""
@@ -222,8 +257,8 @@ def test_killed_ik_makes_the_controller_hold_and_a_restarted_one_tracks_again(
                          "the restarted IK's first joint_command")
         wall_start = time.monotonic() - started
         resumed = first_after(watch.targets, killed + 0.5)
-        watch.run_until(pipeline, resumed + REJOIN, killed=("ik_optimizer",),
-                        extra=(replacement,))
+        watch.run_until_recovered(pipeline, resumed, REJOIN, killed=("ik_optimizer",),
+                                  extra=(replacement,))
         recovery = watch.recovery(resumed)
         watch.assert_safe()
         assert_clean_logs(log, replacement)
@@ -295,20 +330,23 @@ def test_killed_commander_makes_the_ik_hold_and_a_restarted_one_moves_on(
         kill(pipeline, "trajectory_commander")
         killed = watch.sim_time()
         last_desired = watch.desired[-1][0]
-        n_diag = len(watch.diag.get("ik_optimizer", []))
         wall = time.monotonic()
         watch.run_until(pipeline, killed + 1.0, killed=("trajectory_commander",))
         wall = time.monotonic() - wall
         held = watch.moved(killed + 0.75)  # desired_timeout 0.5 s: then the IK holds
-        watch.spin_until(lambda: len(watch.diag.get("ik_optimizer", [])) > n_diag + 1,
-                         "diagnostics of the IK")
-        ik_problem = watch.diag["ik_optimizer"][-1]["message"]
+
+        def holding_reports() -> list[dict[str, str]]:  # lockstep: stamped in sim time
+            return [d for d in watch.diag.get("ik_optimizer", [])
+                    if float(d["stamp"]) >= killed + 0.75]
+
+        watch.spin_until(lambda: bool(holding_reports()), "diagnostics of the IK")
+        ik_problem = holding_reports()[0]["message"]
         replacement = restart(spawn, specs["trajectory_commander"])
         watch.spin_until(lambda: watch.desired[-1][0] > last_desired + 0.01,
                          "the restarted commander's desired points")
         resumed = first_after([d[0] for d in watch.desired], last_desired + 0.01)
-        watch.run_until(pipeline, resumed + 2.0, killed=("trajectory_commander",),
-                        extra=(replacement,))
+        watch.run_until_recovered(pipeline, resumed, REJOIN, killed=("trajectory_commander",),
+                                  extra=(replacement,))
         recovery = watch.recovery(resumed)
         moving = watch.moved(resumed + 1.0)
         watch.assert_safe()
@@ -353,8 +391,8 @@ def test_killed_controller_leaves_the_arm_to_the_sims_hold_and_a_restarted_one_t
         watch.spin_until(lambda: len(watch.commands) > n_commands,
                          "the restarted controller's first torque")
         resumed = watch.sim_time()
-        watch.run_until(pipeline, resumed + REJOIN, killed=("torque_controller",),
-                        extra=(replacement,))
+        watch.run_until_recovered(pipeline, resumed, REJOIN, killed=("torque_controller",),
+                                  extra=(replacement,))
         recovery = watch.recovery(resumed)
         watch.assert_safe()
         assert_clean_logs(log, replacement)
@@ -446,7 +484,8 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
         watch.spin_until(lambda: watch.sim_time() > killed + 0.5, "the restarted sim's state")
         resumed = watch.sim_time()
         n_commands = len(watch.commands)
-        watch.run_until(pipeline, resumed + REJOIN, killed=("wam_sim",), extra=(replacement,))
+        watch.run_until_recovered(pipeline, resumed, REJOIN_REALTIME, killed=("wam_sim",),
+                                  extra=(replacement,))
         recovery = watch.recovery(resumed)
         watch.assert_safe()
         assert_clean_logs(log, replacement)
@@ -455,9 +494,10 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
     print(f"\nsim killed (realtime; error before {1e3 * before:.1f} mm): {during} torques "
           f"sent between the controller's reports {QUIET_AFTER} s and more after the kill; "
           f"{reports[-1]['message']!r}; the restarted sim's state "
-          f"{resumed - killed:.2f} s after the last; {commanded_again} torques in its first "
-          f"{REJOIN:g} s; tracking within {1e3 * RECOVERED:.0f} mm {recovery:.3f} s after it came "
-          f"back; worst error after it {1e3 * watch.max_error(resumed):.1f} mm")
+          f"{resumed - killed:.2f} s after the last; {commanded_again} torques while it ran "
+          f"{watch.sim_time() - resumed:.1f} s; tracking within {1e3 * RECOVERED:.0f} mm "
+          f"{recovery:.3f} s after it came back; worst error after it "
+          f"{1e3 * watch.max_error(resumed):.1f} mm")
     assert "joint_states stale: not commanding" in text
     assert "joint_states stale: not commanding" in reports[-1]["message"]
     assert during == 0, "the controller kept commanding a dead simulator"

@@ -39,8 +39,10 @@ OUTAGE = 1.0  # s the link is down
 SETTLE = 10.0  # s of closed loop before the outage: the blend onto the eight, then learning
 AFTER = 15.0  # s of closed loop after the link is back (back onto the eight took 0.1–12 s)
 STARTUP = 25.0  # s at most for the loop to close over the link (rclpy imports, discovery)
-QUIET_FROM = 0.2  # s after the link goes down from which the controller must be silent
-# (its state_timeout is 0.05 s; the rest is scheduling on a loaded 2-core machine)
+QUIET_FROM = 0.5  # s after the link goes down from which the controller's own count of
+# torques sent may not grow (its state_timeout is 0.05 s; the rest is its backlog of states on a
+# loaded 2-core machine, as in test_faults.py)
+DIAG_PERIOD = 0.1  # s between the controller's diagnostics here: several reports in the outage
 RECOVERED = 0.03  # m: tracking again once the error stays below this (as test_faults.py),
 # or below the worst error of the 2 s before the outage, on a machine too loaded to do better
 HOLD = 0.1  # at the end of the outage the arm moves at most this fraction of its speed on the
@@ -57,6 +59,7 @@ import json, os, signal, sys, time
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -68,6 +71,12 @@ def stamp(msg):
 
 def out(**row):
     lines.append(json.dumps({"t": time.monotonic(), **row}))
+
+def controller_report(msg):
+    for status in msg.status:
+        if status.name.split(":")[0].endswith("torque_controller"):
+            sent = next(kv.value for kv in status.values if kv.key == "torques_sent")
+            out(k="diag", s=stamp(msg), sent=int(sent))
 
 def flush(*_):
     if lines:
@@ -92,6 +101,7 @@ subs = {
         k="desired", s=stamp(m), x=[m.point.x, m.point.y, m.point.z])),
     "actual": (PointStamped, "task_space/end_effector", lambda m: out(
         k="actual", s=stamp(m), x=[m.point.x, m.point.y, m.point.z])),
+    "diag": (DiagnosticArray, "/diagnostics", controller_report),
 }
 for kind in sys.argv[2:]:
     node.create_subscription(*subs[kind], qos)
@@ -226,7 +236,7 @@ class Stream:
         self.path = path
         self.offset = 0
         self.rows: dict[str, list[dict[str, Any]]] = {
-            k: [] for k in ("state", "torque", "desired", "actual")}
+            k: [] for k in ("state", "torque", "desired", "actual", "diag")}
 
     def read(self) -> None:
         with self.path.open() as f:
@@ -290,11 +300,12 @@ def test_loop_closes_across_a_veth_link_and_rides_out_a_1_s_outage(
     observer.write_text(OBSERVER)
     args = ("--ros-args", "--params-file", str(PARAMS))
     hosts.start("sim", "-m", "sim_bridge.sim_node", *args)
-    model = ("-p", f"initial_model:={trained_model}")
-    rest = {m.rsplit(".", 1)[1]: hosts.start("rest", "-m", m, *args,
-                                             *(model if m.endswith("learner_node") else ()))
-            for m in REST_NODES}
-    watch = hosts.start("rest", str(observer), "observer_rest", "torque", "desired", "actual")
+    extra = {"learner_node": ("-p", f"initial_model:={trained_model}"),
+             "controller_node": ("-p", f"diagnostics_period:={DIAG_PERIOD}")}
+    rest = {name: hosts.start("rest", "-m", m, *args, *extra.get(name, ()))
+            for m in REST_NODES for name in [m.rsplit(".", 1)[1]]}
+    watch = hosts.start("rest", str(observer), "observer_rest", "torque", "desired", "actual",
+                        "diag")
     remote = Stream(watch.log)  # type: ignore[attr-defined]
     # The sim's side too: what the arm does while the other side cannot see it.
     watch = hosts.start("sim", str(observer), "observer_sim", "state", "actual", "torque")
@@ -317,9 +328,15 @@ def test_loop_closes_across_a_veth_link_and_rides_out_a_1_s_outage(
     local.read()
     logged = controller_log.read_text()[logged_before:]
 
-    # The controller, in its namespace: silent from shortly after the link went down.
+    # The controller, in its namespace: silent from shortly after the link went down, by its
+    # own count in its reports stamped then (system clock), not by when an observer that may
+    # be starved takes the torques.
+    to_wall = time.time() - time.monotonic()
+    reports = [r for r in remote.rows["diag"]
+               if down + QUIET_FROM + to_wall <= r["s"] < up + to_wall]
+    assert len(reports) >= 2, f"{len(reports)} controller reports in the outage"
+    during = reports[-1]["sent"] - reports[0]["sent"]
     torque_t = remote.times("torque")
-    during = torque_t[(torque_t > down + QUIET_FROM) & (torque_t < up)]
     last_torque = torque_t[torque_t < up].max() - down
     back, torque_back = remote.first_after("actual", up), remote.first_after("torque", up)
     at_sim = local.first_after("torque", up)  # the loop closed again: a torque at the sim
@@ -327,7 +344,6 @@ def test_loop_closes_across_a_veth_link_and_rides_out_a_1_s_outage(
     # The arm, by the sim's own stamps (wall clock; an observer on a loaded machine may take
     # its messages late, so arrival times would blur the outage): where it was when the link
     # went down, and where it is when the link is back.
-    to_wall = time.time() - time.monotonic()
     sim_points = [r for r in local.rows["actual"] if down + to_wall <= r["s"] <= up + to_wall]
     assert sim_points, "the sim's side saw no states during the outage"
     drift = np.linalg.norm(np.subtract(sim_points[-1]["x"], sim_points[0]["x"]))
@@ -356,8 +372,9 @@ def test_loop_closes_across_a_veth_link_and_rides_out_a_1_s_outage(
             recovered_at = post_t[i]
             break
     print(f"\nloop closed over the link {closed - wall:.1f} s after the start; link down "
-          f"{up - down:.2f} s: last torque {last_torque:.3f} s after, {during.size} from "
-          f"{QUIET_FROM} s after; controller logged 'joint_states stale: not commanding' "
+          f"{up - down:.2f} s: last torque taken {last_torque:.3f} s after, {during} sent "
+          f"between its {len(reports)} reports from {QUIET_FROM} s after; controller logged "
+          f"'joint_states stale: not commanding' "
           f"{logged.count('joint_states stale: not commanding')}x; over the outage the arm "
           f"moved {1e3 * drift:.1f} mm (max joint {dq:.3f} rad), at {1e3 * still:.1f} mm/s over "
           f"its last 0.2 s ({1e3 * speed:.0f} mm/s on the eight before); after link up: first "
@@ -371,7 +388,7 @@ def test_loop_closes_across_a_veth_link_and_rides_out_a_1_s_outage(
     assert not hosts.dead(), hosts.dead()
     for proc in hosts.procs:
         assert "Traceback" not in proc.log.read_text()  # type: ignore[attr-defined]
-    assert during.size == 0, "the controller kept commanding without states"
+    assert during == 0, "the controller kept commanding without states"
     assert "joint_states stale: not commanding" in logged
     limits = np.array(TORQUE_LIMITS) + 1e-9
     assert np.all(np.abs([r["e"] for r in local.rows["state"]]) <= limits)
