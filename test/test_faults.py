@@ -118,12 +118,16 @@ class Watch:
             gone.update({f"replacement {p.args}": p.poll() for p in extra if p.poll() is not None})
             return gone
 
-        def reached() -> bool:
-            return done() if done is not None else self.sim_time() >= sim_time
+        reached = [False]  # kept: ``done`` may be throttled, asked again it can say no
 
-        self.probe.spin_until(lambda: reached() or bool(died()), WALL_LIMIT)
+        def check() -> bool:
+            reached[0] = reached[0] or (done() if done is not None
+                                        else self.sim_time() >= sim_time)
+            return reached[0] or bool(died())
+
+        self.probe.spin_until(check, WALL_LIMIT)
         assert not died(), f"nodes died: {died()}"
-        assert reached(), f"reached only {self.sim_time():.3f} s of {sim_time:.3f} s"
+        assert reached[0], f"reached only {self.sim_time():.3f} s of {sim_time:.3f} s"
 
     def spin_until(self, done: Callable[[], bool], what: str) -> None:
         assert self.probe.spin_until(done, WALL_LIMIT), f"timed out waiting for {what}"
