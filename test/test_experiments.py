@@ -139,6 +139,27 @@ def test_a_world_may_set_node_parameters_and_they_are_validated(tmp_path: Path) 
         load_experiment(config)
 
 
+def test_an_experiment_sets_node_parameters_over_its_worlds(tmp_path: Path) -> None:
+    """The ball's configs switch off the disturbance observer the realistic world adds."""
+    for name in ("figure_eight", "ball_slow"):
+        exp = load_experiment(EXPERIMENT_DIR / f"{name}.yaml")
+        worlds = {w.name: w for w in exp.worlds}
+        realistic = exp.in_world(worlds["realistic"]).params["torque_controller"]
+        assert realistic["disturbance_time_constant"] == (0.05 if name == "figure_eight" else 0)
+        assert exp.in_world(worlds["ideal"]).params["torque_controller"][
+            "disturbance_time_constant"] == 0
+    config = tmp_path / "exp.yaml"
+    config.write_text(f"params: {EXPERIMENT_DIR / '..' / 'figure_eight.yaml'}\n"
+                      f"worlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\nduration: 1.0\n"
+                      "node_parameters: {torque_controller: {kp: [1.0]}}\n")
+    with pytest.raises(ExperimentError, match="torque_controller: parameter 'kp'"):
+        load_experiment(config)
+    config.write_text(config.read_text().replace("torque_controller: {kp: [1.0]}",
+                                                 "torque_control: {kp: [1.0]}"))
+    with pytest.raises(ExperimentError, match=re.escape("unknown node(s) ['torque_control']")):
+        load_experiment(config)
+
+
 @pytest.mark.parametrize(("world", "message"), [
     ("joint_damping: [1, 2, 3]", "joint_damping must be 7 numbers"),
     ("mass_scale: [1, 1, 1, 0, 1, 1, 1]", "mass_scale must be 7 numbers"),

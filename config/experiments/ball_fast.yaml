@@ -2,6 +2,11 @@ description: >
   Experiment B, fast (paper Sec. III-B, Fig. 3): the same circle at 0.62 s per turn for 20
   minutes; the ball swings out and the end-effector moves on a circle of its own.
 params: ../figure_eight.yaml
+# The ball is a payload the controller does not know. The realistic world's disturbance
+# observer would answer its pull on the flange; over seeds 0-3 it made the slow circle's last
+# turn worse (median 25 against 14 mm; docs/ball.md), so the ball's arm goes without it.
+node_parameters:
+  torque_controller: {disturbance_time_constant: 0.0}
 model: ball
 tracked: ball
 duration: 1200.0

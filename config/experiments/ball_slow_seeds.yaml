@@ -2,6 +2,11 @@ description: >
   Experiment B, slow, over seeds (docs/ball.md): the ball on its 20 cm string tracks the
   horizontal circle of 0.2 m radius, 24 s per turn, for 4 minutes, seeds 0-3, both worlds.
 params: ../figure_eight.yaml
+# The ball is a payload the controller does not know. The realistic world's disturbance
+# observer would answer its pull on the flange; over seeds 0-3 it made the slow circle's last
+# turn worse (median 25 against 14 mm; docs/ball.md), so the ball's arm goes without it.
+node_parameters:
+  torque_controller: {disturbance_time_constant: 0.0}
 model: ball
 tracked: ball
 duration: 240.0

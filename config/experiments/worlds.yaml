@@ -12,5 +12,8 @@ realistic:
   # What a user of that robot sets differently: LWPR learns from the measured point's finite
   # differences, whose 1 mm noise at 500 Hz is 0.7 m/s of velocity noise (more than the
   # path's speed); unfiltered it never learns (233 mm after 4 min), so it low-passes them.
+  # The drive losses and mass errors make computed torque lag (the analytic baseline 2.4 mm
+  # on the eight); a user of such an arm adds the controller's disturbance observer.
   node_parameters:
     lwpr_ik: {velocity_filter_tau: 0.05}
+    torque_controller: {disturbance_time_constant: 0.05}

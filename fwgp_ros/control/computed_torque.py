@@ -1,8 +1,10 @@
 """Computed-torque (inverse-dynamics) control from the controller's own MuJoCo arm model.
 
-τ = M(q)·(q̈_d + K_d (q̇_d − q̇) + K_p (q_d − q)) + h(q, q̇), evaluated by one call of MuJoCo's
-recursive Newton–Euler inverse dynamics. The model is the arm without the ball: the ball is
-the learned part of the system, never known to the controller.
+τ = M(q)·(q̈_d + K_d (q̇_d − q̇) + K_p (q_d − q)) + h(q, q̇) + d̂, evaluated by one call of
+MuJoCo's recursive Newton–Euler inverse dynamics, where d̂ is what the model did not explain
+of the last period (:mod:`fwgp_ros.control.disturbance_observer`; off with a time constant 0).
+The model is the arm without the ball: the ball is the learned part of the system, never
+known to the controller.
 """
 
 from __future__ import annotations
@@ -13,13 +15,17 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from fwgp_ros.control.disturbance_observer import DisturbanceObserver
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
 
 FloatArray = NDArray[np.float64]
+DISTURBANCE_BOUND = 0.2  # of each torque limit: the most the observer may add (the realistic
+# arm's losses and mass errors need under 5 %)
 
 
 class ComputedTorque:
-    """The control law; ``mass_scale`` perturbs the model's link masses and inertias."""
+    """The control law; ``mass_scale`` perturbs the model's link masses and inertias;
+    ``disturbance_time_constant`` [s] is the observer's low-pass (0: no observer)."""
 
     def __init__(
         self,
@@ -28,6 +34,7 @@ class ComputedTorque:
         kd: FloatArray,
         torque_limits: FloatArray,
         mass_scale: FloatArray | None = None,
+        disturbance_time_constant: float = 0.0,
     ) -> None:
         self.model = mujoco.MjModel.from_xml_path(str(model_file))
         self.data = mujoco.MjData(self.model)
@@ -39,6 +46,17 @@ class ComputedTorque:
         self.kp = np.asarray(kp, dtype=float)
         self.kd = np.asarray(kd, dtype=float)
         self.torque_limits = np.asarray(torque_limits, dtype=float)
+        self.observer = (DisturbanceObserver(self.inverse_dynamics, disturbance_time_constant)
+                         if disturbance_time_constant > 0 else None)
+
+    def inverse_dynamics(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
+        """The model's joint torques [N m] for that motion (a copy)."""
+        d = self.data
+        d.qpos[self._dof] = q
+        d.qvel[self._dof] = qd
+        d.qacc[self._dof] = qdd
+        mujoco.mj_inverse(self.model, d)
+        return d.qfrc_inverse[self._dof]
 
     def torque(
         self,
@@ -47,13 +65,16 @@ class ComputedTorque:
         q_des: FloatArray,
         qd_des: FloatArray,
         qdd_des: FloatArray,
+        stamp: float,
     ) -> tuple[FloatArray, bool]:
-        """Clamped torque [N m] and whether any joint saturated."""
-        d = self.data
-        d.qpos[self._dof] = q
-        d.qvel[self._dof] = qd
-        d.qacc[self._dof] = qdd_des + self.kd * (qd_des - qd) + self.kp * (q_des - q)
-        mujoco.mj_inverse(self.model, d)
-        tau = d.qfrc_inverse[self._dof]
+        """Clamped torque [N m] for the state stamped ``stamp`` [s] and whether any joint
+        saturated."""
+        tau = self.inverse_dynamics(q, qd, qdd_des + self.kd * (qd_des - qd)
+                                    + self.kp * (q_des - q))
+        if self.observer is not None:
+            tau = tau + self.observer.update(stamp, qd, DISTURBANCE_BOUND * self.torque_limits)
         saturated = bool(np.any(np.abs(tau) > self.torque_limits))
-        return np.clip(tau, -self.torque_limits, self.torque_limits), saturated
+        tau = np.clip(tau, -self.torque_limits, self.torque_limits)
+        if self.observer is not None:
+            self.observer.sent(stamp, q, qd, tau)
+        return tau, saturated

@@ -124,7 +124,7 @@ class ClosedLoop:
             else:
                 q_des, qd_des, qdd_des = self.reference.at(t)
                 np.clip(q_des, JOINT_LOWER, JOINT_UPPER, out=q_des)
-            tau, _ = self.law.torque(q, qd, q_des, qd_des, qdd_des)
+            tau, _ = self.law.torque(q, qd, q_des, qd_des, qdd_des, t)
             if self.pipelined:
                 self.reference.add(t_d, target)
             for key, value in (("t", t), ("desired", x_d), ("actual", actual),

@@ -136,7 +136,8 @@ def load_experiment(path: Path) -> Experiment:
     """The experiment in ``path``, checked; ExperimentError says what is wrong."""
     raw = _mapping(path, "an experiment")
     known = {"params", "worlds_file", "duration", "commands", "methods", "worlds", "model",
-             "tracked", "seed", "window", "rmse_at", "switch", "description", "cases", "seeds"}
+             "tracked", "seed", "window", "rmse_at", "switch", "description", "cases", "seeds",
+             "node_parameters"}
     if unknown := sorted(set(raw) - known):
         raise ExperimentError(f"{path}: unknown key(s) {unknown}")
     try:
@@ -151,6 +152,8 @@ def _experiment(path: Path, raw: dict[str, Any]) -> Experiment:
     files = node_parameters(path.parent / raw.get("params", "../figure_eight.yaml"))
     nodes = ("wam_sim", "torque_controller", "trajectory_commander", "forward_model_learner",
              *METHODS.values())
+    own = _overrides(raw.get("node_parameters", {}), nodes, f"{path}: node_parameters")
+    files = {n: {**files.get(n, {}), **own.get(n, {})} for n in nodes}
     params = {n: _node_params(files, n) for n in nodes}
     worlds = load_worlds(path.parent / raw.get("worlds_file", "worlds.yaml"))
     exp = Experiment(
@@ -169,14 +172,23 @@ def _experiment(path: Path, raw: dict[str, Any]) -> Experiment:
             raise ExperimentError(f"{path}: unknown world {name!r}, expected one of "
                                   f"{sorted(worlds)}")
         world, overrides = worlds[name]
-        if bad := sorted(set(overrides) - set(nodes)):
-            raise ExperimentError(f"{path}: world {name!r} sets parameters of unknown node(s) "
-                                  f"{bad}, expected some of {list(nodes)}")
+        overrides = _overrides(overrides, nodes, f"{path}: world {name!r}")
         exp.worlds.append(world)
-        changed = {n: {**files.get(n, {}), **overrides.get(n, {})} for n in nodes}
+        # the experiment's own setup (a payload, say) over what the world's user sets
+        changed = {n: {**files[n], **overrides.get(n, {}), **own.get(n, {})} for n in nodes}
         exp.world_params[name] = {n: _node_params(changed, n) for n in nodes}
     check(exp, path)
     return exp
+
+
+def _overrides(raw: Any, nodes: tuple[str, ...], where: str) -> dict[str, dict[str, Any]]:
+    """Node name → parameters, only for the nodes an experiment runs."""
+    if not isinstance(raw, dict) or not all(isinstance(v, dict) for v in raw.values()):
+        raise ExperimentError(f"{where}: node parameters must map node names to mappings")
+    if bad := sorted(set(raw) - set(nodes)):
+        raise ExperimentError(f"{where} sets parameters of unknown node(s) {bad}, expected "
+                              f"some of {list(nodes)}")
+    return raw
 
 
 def _number(raw: dict[str, Any], key: str, path: Path) -> float:
@@ -260,7 +272,8 @@ def build_loop(exp: Experiment, method: IKMethod, world: World) -> ClosedLoop:
     sim.reset(np.array(sim_p["initial_positions"]))
     law = ComputedTorque(model_path("end_effector"), np.array(ctl["kp"]), np.array(ctl["kd"]),
                          np.array(ctl["torque_limits"]),
-                         np.array(ctl["mass_scale"]) * np.array(world.mass_scale))
+                         np.array(ctl["mass_scale"]) * np.array(world.mass_scale),
+                         ctl["disturbance_time_constant"])
     reference = JointReference(ctl["velocity_filter_tau"], ctl["accel_filter_tau"],
                                ctl["max_extrapolation"], max_gap=ctl["command_timeout"])
     loop = ClosedLoop(method, sim, law, reference, TrajectoryCommander(

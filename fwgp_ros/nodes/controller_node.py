@@ -29,6 +29,7 @@ from fwgp_ros.ros.params import (
     all_positive,
     declare,
     length,
+    non_negative,
     positive,
 )
 from fwgp_ros.ros.periodic import PeriodicNode
@@ -46,6 +47,9 @@ PARAMS = (
           (length(7), all_positive), live=True),
     Param("mass_scale", [1.0] * 7, "scale of each link's mass and inertia in the model",
           (length(7), all_positive)),
+    Param("disturbance_time_constant", 0.0, "low-pass time constant [s] of the disturbance "
+          "observer, which adds the torques the model does not explain (0: off)",
+          (non_negative,)),
     Param("velocity_filter_tau", 0.01, "low-pass time constant [s] of q̇_d", (positive,)),
     Param("accel_filter_tau", 0.02, "low-pass time constant [s] of q̈_d", (positive,)),
     Param("max_extrapolation", 0.02, "longest extrapolation [s] of q_d along q̇_d", (positive,)),
@@ -68,7 +72,7 @@ class TorqueControllerNode(PeriodicNode):
         self.trigger_timeout = p["lockstep_timeout"]
         self.law = ComputedTorque(model_path("end_effector"), np.array(p["kp"]),
                                   np.array(p["kd"]), np.array(p["torque_limits"]),
-                                  np.array(p["mass_scale"]))
+                                  np.array(p["mass_scale"]), p["disturbance_time_constant"])
         self.reference = JointReference(p["velocity_filter_tau"], p["accel_filter_tau"],
                                         p["max_extrapolation"], max_gap=p["command_timeout"])
         self.decoder = JointStateDecoder(JOINT_NAMES)
@@ -208,7 +212,8 @@ class TorqueControllerNode(PeriodicNode):
             self.hold_posture = None
             q_des, qd_des, qdd_des = self.reference.at(self.state_stamp)
             np.clip(q_des, JOINT_LOWER, JOINT_UPPER, out=q_des)  # extrapolation stays inside
-        tau, saturated = self.law.torque(self.q, self.qd, q_des, qd_des, qdd_des)
+        tau, saturated = self.law.torque(self.q, self.qd, q_des, qd_des, qdd_des,
+                                         self.state_stamp)
         if saturated:
             self.counts["saturated_periods"] += 1
         self.last_torque = Float64MultiArray(data=tau.tolist())
