@@ -1,0 +1,50 @@
+"""The published experiment A figures are the committed code's: the short seed-0 case (the
+RMSE of the eight's cycle ending at 20 s, FWGP and the analytic baseline, both worlds) is run
+again and compared with the table in docs/experiments.md."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from fwgp_ros.experiments import experiment
+from fwgp_ros.experiments.experiment import load_experiment
+from fwgp_ros.share import experiments_dir
+
+DOCS = Path(__file__).resolve().parent.parent / "docs" / "experiments.md"
+RUN_S = 20.0  # the table's first row: the runner is causal, so 20 s of the 300 s run
+# The runner repeats exactly on one machine; another CPU's vector width rounds numpy's sums
+# differently and early learning amplifies that (compiled against numpy code: 2 %).
+TOLERANCE = 0.1
+
+
+def documented(row: str) -> dict[str, float]:
+    """Column header → figure of one row of experiment A's table."""
+    text = DOCS.read_text()
+    section = text[text.index("## Experiment A"):]
+    lines = [line for line in section.splitlines() if line.startswith("|")]
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    for line in lines[2:]:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if cells[0] == row:
+            return {h: float(c) for h, c in zip(header[1:], cells[1:])
+                    if re.fullmatch(r"[\d.]+", c)}
+    raise AssertionError(f"no row {row!r} in {DOCS}")
+
+
+@pytest.mark.parametrize("method", ["fwgp", "analytic"])
+@pytest.mark.parametrize("world", ["ideal", "realistic"])
+def test_the_documented_20_s_figure_is_what_the_code_gives(method: str, world: str) -> None:
+    exp = load_experiment(experiments_dir() / "figure_eight.yaml")
+    exp = replace(exp, duration=RUN_S, rmse_at=[RUN_S], switch=None,
+                  commands=[c for c in exp.commands if c[0] < RUN_S])
+    name = {"fwgp": "FWGP", "analytic": "analytic"}[method]
+    published = documented("after 20 s")[f"{name} {world}"]
+    measured = experiment.run_figures(exp, method, next(w for w in exp.worlds
+                                                        if w.name == world))["rmse_at_mm"]
+    got = measured[f"{RUN_S:g}"]
+    print(f"\n{name} {world}: {got:.2f} mm, documented {published:.2f} mm")
+    assert got == pytest.approx(published, rel=TOLERANCE)
