@@ -110,8 +110,8 @@ class Watch:
     def run_until(self, pipeline: Pipeline, sim_time: float, killed: tuple[str, ...] = (),
                   extra: tuple[subprocess.Popen[str], ...] = (),
                   done: Callable[[], bool] | None = None) -> None:
-        """Spin until the sim's stamps reach ``sim_time`` (or ``done()``); fail if a node we did
-        not kill dies."""
+        """Spin until the sim's stamps reach ``sim_time``, or, given ``done``, until ``done()``
+        (which must itself end by some sim time); fail if a node we did not kill dies."""
         def died() -> dict[str, int | None]:
             gone: dict[str, int | None] = {
                 n: c for n, c in pipeline.exited().items() if n not in killed}

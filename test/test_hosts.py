@@ -41,7 +41,8 @@ AFTER = 15.0  # s of closed loop after the link is back (back onto the eight too
 STARTUP = 25.0  # s at most for the loop to close over the link (rclpy imports, discovery)
 QUIET_FROM = 0.5  # s after the link goes down from which the controller's own count of
 # torques sent may not grow (its state_timeout is 0.05 s; the rest is its backlog of states on a
-# loaded 2-core machine, as in test_faults.py)
+# loaded 2-core machine, as in test_faults.py); what it sends in the window's first and last
+# diagnostics period (DIAG_PERIOD) is not seen
 DIAG_PERIOD = 0.1  # s between the controller's diagnostics here: several reports in the outage
 RECOVERED = 0.03  # m: tracking again once the error stays below this (as test_faults.py),
 # or below the worst error of the 2 s before the outage, on a machine too loaded to do better

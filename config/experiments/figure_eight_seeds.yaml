@@ -1,6 +1,6 @@
 description: >
   Experiment A's eight over 16 seeds, 30 s each, both worlds: how much early learning varies
-  with the seed (docs/experiments.md, "Seeds and budgets"). FWGP only.
+  with the seed (docs/experiments.md, "Sixteen seeds, both worlds"). FWGP only.
 params: ../figure_eight.yaml
 duration: 30.0
 rmse_at: [30.0]

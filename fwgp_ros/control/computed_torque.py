@@ -25,7 +25,8 @@ DISTURBANCE_BOUND = 0.2  # of each torque limit: the most the observer may add (
 
 class ComputedTorque:
     """The control law; ``mass_scale`` perturbs the model's link masses and inertias;
-    ``disturbance_time_constant`` [s] is the observer's low-pass (0: no observer)."""
+    ``disturbance_time_constant`` [s] is the observer's low-pass (0: no observer), which
+    stops updating across gaps between states of more than five ``period`` s."""
 
     def __init__(
         self,
@@ -35,6 +36,7 @@ class ComputedTorque:
         torque_limits: FloatArray,
         mass_scale: FloatArray | None = None,
         disturbance_time_constant: float = 0.0,
+        period: float = 0.002,
     ) -> None:
         self.model = mujoco.MjModel.from_xml_path(str(model_file))
         self.data = mujoco.MjData(self.model)
@@ -46,8 +48,14 @@ class ComputedTorque:
         self.kp = np.asarray(kp, dtype=float)
         self.kd = np.asarray(kd, dtype=float)
         self.torque_limits = np.asarray(torque_limits, dtype=float)
-        self.observer = (DisturbanceObserver(self.inverse_dynamics, disturbance_time_constant)
+        self.observer = (DisturbanceObserver(self.inverse_dynamics, disturbance_time_constant,
+                                             5.0 * period)
                          if disturbance_time_constant > 0 else None)
+
+    def reset(self) -> None:
+        """The arm was not under this law for a while: forget what the observer learned."""
+        if self.observer is not None:
+            self.observer.reset()
 
     def inverse_dynamics(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
         """The model's joint torques [N m] for that motion (a copy)."""

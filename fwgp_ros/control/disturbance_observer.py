@@ -2,7 +2,7 @@
 
 A real arm loses torque in its cable drives (viscous and Coulomb friction) and its link masses
 are known only roughly; computed torque alone then lags its reference, by 2.4 mm on the
-figure eight in the realistic world even with the true kinematics (docs/control.md). The
+figure eight in the realistic world even with the true kinematics (docs/algorithms.md). The
 observer compares the torque sent over the last period with the torque the model says the
 measured motion took (inverse dynamics at the last state, with the acceleration
 differentiated from the two velocities), low-passes the difference with ``time_constant``
@@ -17,35 +17,41 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
-MAX_GAP = 0.01  # s between two states beyond which their difference says nothing of the
-# torque (a stall, a hold by the simulator, a restart): the estimate is kept, not updated
 
 
 class DisturbanceObserver:
-    """``inverse_dynamics(q, qd, qdd)`` is the controller's model."""
+    """``inverse_dynamics(q, qd, qdd)`` is the controller's model. Two states more than
+    ``max_gap`` [s] apart say nothing of the torque between them (a stall, the simulator's own
+    hold): the estimate is kept, not updated."""
 
     def __init__(self, inverse_dynamics: Callable[[FloatArray, FloatArray, FloatArray],
                                                   FloatArray],
-                 time_constant: float) -> None:
+                 time_constant: float, max_gap: float) -> None:
         self.inverse_dynamics = inverse_dynamics
         self.time_constant = time_constant
+        self.max_gap = max_gap
         self.estimate = np.zeros(7)
         self._last: tuple[float, FloatArray, FloatArray, FloatArray] | None = None
 
+    def reset(self) -> None:
+        """Forget: after the arm was not under this controller (a restart, a stop), what was
+        estimated before may not hold."""
+        self.estimate = np.zeros(7)
+        self._last = None
+
     def update(self, stamp: float, qd: FloatArray, bound: FloatArray) -> FloatArray:
         """The estimate [N m] for the state stamped ``stamp`` with velocities ``qd``, within
-        ``±bound`` whatever the measurements do."""
-        if self._last is None:
-            return self.estimate
-        last_stamp, last_q, last_qd, last_tau = self._last
-        dt = stamp - last_stamp
-        if not 0.0 < dt <= MAX_GAP:
-            return self.estimate
-        explained = self.inverse_dynamics(last_q, last_qd, (qd - last_qd) / dt)
-        gain = dt / (self.time_constant + dt)
-        self.estimate += gain * (last_tau - explained - self.estimate)
-        np.clip(self.estimate, -bound, bound, out=self.estimate)
-        return self.estimate
+        ``±bound`` whatever the measurements do (a copy)."""
+        if self._last is not None:
+            last_stamp, last_q, last_qd, last_tau = self._last
+            dt = stamp - last_stamp
+            if 0.0 < dt <= self.max_gap:
+                explained = self.inverse_dynamics(last_q, last_qd, (qd - last_qd) / dt)
+                step = dt / (self.time_constant + dt) * (last_tau - explained - self.estimate)
+                if np.isfinite(step).all():
+                    self.estimate += step
+        np.clip(self.estimate, -bound, bound, out=self.estimate)  # also after a live change
+        return self.estimate.copy()
 
     def sent(self, stamp: float, q: FloatArray, qd: FloatArray, tau: FloatArray) -> None:
         """The torque commanded for that state, held until the next."""

@@ -273,7 +273,7 @@ def build_loop(exp: Experiment, method: IKMethod, world: World) -> ClosedLoop:
     law = ComputedTorque(model_path("end_effector"), np.array(ctl["kp"]), np.array(ctl["kd"]),
                          np.array(ctl["torque_limits"]),
                          np.array(ctl["mass_scale"]) * np.array(world.mass_scale),
-                         ctl["disturbance_time_constant"])
+                         ctl["disturbance_time_constant"], sim.control_period)
     reference = JointReference(ctl["velocity_filter_tau"], ctl["accel_filter_tau"],
                                ctl["max_extrapolation"], max_gap=ctl["command_timeout"])
     loop = ClosedLoop(method, sim, law, reference, TrajectoryCommander(

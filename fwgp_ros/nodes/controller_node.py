@@ -72,7 +72,8 @@ class TorqueControllerNode(PeriodicNode):
         self.trigger_timeout = p["lockstep_timeout"]
         self.law = ComputedTorque(model_path("end_effector"), np.array(p["kp"]),
                                   np.array(p["kd"]), np.array(p["torque_limits"]),
-                                  np.array(p["mass_scale"]), p["disturbance_time_constant"])
+                                  np.array(p["mass_scale"]), p["disturbance_time_constant"],
+                                  self.period)
         self.reference = JointReference(p["velocity_filter_tau"], p["accel_filter_tau"],
                                         p["max_extrapolation"], max_gap=p["command_timeout"])
         self.decoder = JointStateDecoder(JOINT_NAMES)
@@ -111,6 +112,7 @@ class TorqueControllerNode(PeriodicNode):
             self.stamps_restarted("joint_states", stamp, self.state_stamp)
             self.state_stamp = self.commanded_stamp = None
             self.early = []
+            self.law.reset()
         if self.state_stamp is not None and stamp <= self.state_stamp:
             return  # an old or repeated state carries nothing new
         self.q, self.qd, self.state_stamp = q, qd, stamp
@@ -190,6 +192,7 @@ class TorqueControllerNode(PeriodicNode):
             if self.state_stamp is not None:
                 self.counts["state_stale_periods"] += 1
                 self.throttled("warning", "joint_states stale: not commanding")
+                self.law.reset()
             return
         if self.lockstep and self.commanded_stamp == self.state_stamp:
             return  # one command per state, or the simulator would step on a stale one
