@@ -420,6 +420,10 @@ def test_killed_recorder_leaves_a_bag_that_recovers_up_to_the_kill(
     watch = Watch(probe)
     with running_pipeline(ros_env, tmp_path, trained_model) as (pipeline, specs, log):
         watch.run_until(pipeline, SETTLE)
+        watch.spin_until(lambda: any(float(d.get("topics", 0)) >= 8
+                                     for d in watch.diag.get("mcap_recorder", [])),
+                         "the recorder's report of the pipeline's topics")
+        topics = max(int(float(d["topics"])) for d in watch.diag["mcap_recorder"])
         kill(pipeline, "mcap_recorder")
         killed = watch.sim_time()
         watch.run_until(pipeline, killed + 0.5, killed=("mcap_recorder",))
@@ -428,10 +432,12 @@ def test_killed_recorder_leaves_a_bag_that_recovers_up_to_the_kill(
         replacement = restart(spawn, specs["mcap_recorder"], "-p", f"output:={second}")
         restarted = watch.sim_time()
         # Its start (imports, discovery) takes wall time that a loaded machine stretches: wait
-        # for its own diagnostics to count the streams, then record a little more.
-        watch.spin_until(lambda: any(float(d.get("messages", 0)) > 100
+        # for its own diagnostics to report every topic the first one recorded, and messages,
+        # then record a little more.
+        watch.spin_until(lambda: any(float(d.get("topics", 0)) >= topics
+                                     and float(d.get("messages", 0)) > 100
                                      for d in watch.diag.get("mcap_recorder", [])[n_diag:]),
-                         "the restarted recorder's first messages")
+                         "the restarted recorder's first messages on every topic")
         watch.run_until(pipeline, max(restarted + 1.5, watch.sim_time() + 0.5),
                         killed=("mcap_recorder",), extra=(replacement,))
         worst = watch.max_error(SETTLE - 1.0)
