@@ -22,7 +22,7 @@ from fwgp_ros.bringup import Pipeline, load_pipeline
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, THETA_REST, forward_kinematics
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.sogp import SparseOnlineGP
-from fwgp_ros.ros.messages import from_stamp, joint_state, point_stamped
+from fwgp_ros.ros.messages import from_stamp, joint_state, point_stamped, reporting_node
 
 RUN_SIM_S = 11.0  # s of simulated motion recorded (the report needs > 8 s)
 PIPELINE_WALL_S = 120.0  # s: bound on the whole run
@@ -101,7 +101,7 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
 
     def count(msg: DiagnosticArray) -> None:
         for status in msg.status:
-            name = status.name.split(":")[0].split("/")[-1]
+            name = reporting_node(status)
             reports[name] = reports.get(name, 0) + 1
 
     probe.node.create_subscription(DiagnosticArray, "/diagnostics", count, 100)

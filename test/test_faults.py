@@ -37,7 +37,7 @@ from fwgp_ros.kinematics.wam_dh import (
 from fwgp_ros.metrics import tracking_errors
 from fwgp_ros.models.model_io import load_model
 from fwgp_ros.ros.array_blocks import unpack
-from fwgp_ros.ros.messages import from_stamp
+from fwgp_ros.ros.messages import from_stamp, reporting_node
 from sim_bridge.mjcf import TORQUE_LIMITS
 
 ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -98,7 +98,7 @@ class Watch:
 
     def on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            name = status.name.split(":")[0].split("/")[-1]
+            name = reporting_node(status)
             values = {kv.key: kv.value for kv in status.values}
             values["message"] = status.message
             values["stamp"] = str(from_stamp(msg.header.stamp))

@@ -18,7 +18,7 @@ from std_msgs.msg import Float64MultiArray, String
 from fwgp_ros.bringup import Pipeline, load_pipeline
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
 from fwgp_ros.metrics import tracking_errors, window_rmse
-from fwgp_ros.ros.messages import from_stamp
+from fwgp_ros.ros.messages import from_stamp, reporting_node
 from sim_bridge.mjcf import TORQUE_LIMITS
 
 ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -166,7 +166,7 @@ def test_realtime_pipeline_runs_every_node_until_each_reports_three_times(
 
     def on_diag(msg: DiagnosticArray) -> None:
         for status in msg.status:
-            name = status.name.split(":")[0].split("/")[-1]
+            name = reporting_node(status)
             seen.setdefault(name, []).append({kv.key: kv.value for kv in status.values})
 
     probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)

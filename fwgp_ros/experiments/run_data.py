@@ -19,7 +19,7 @@ import yaml
 from fwgp_ros.bag.errors import BagError
 from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.ros.message_types import decode
-from fwgp_ros.ros.messages import from_stamp
+from fwgp_ros.ros.messages import from_stamp, reporting_node
 
 TOPIC_TYPES = {"desired": "geometry_msgs/msg/PointStamped",
                "actual": "geometry_msgs/msg/PointStamped",
@@ -77,8 +77,7 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
             rows["status"].append(msg.data)
         else:
             for status in msg.status:
-                name = status.name.split(":")[0].strip("/").split("/")[-1]
-                diag_rows[name].append(
+                diag_rows[reporting_node(status)].append(
                     (1e-9 * m.log_time, {kv.key: kv.value for kv in status.values}))
     desired, actual = np.array(rows["desired"]), np.array(rows["actual"])
     if len(desired) < 2 or len(actual) == 0:

@@ -53,6 +53,11 @@ def point_stamped(stamp: Time, frame_id: str, xyz: np.ndarray) -> PointStamped:
     return msg
 
 
+def reporting_node(status: DiagnosticStatus) -> str:
+    """The node a status of :func:`diagnostic_status` is about: its name is ``/ns/node: what``."""
+    return status.name.split(":")[0].split("/")[-1]
+
+
 def diagnostic_status(
     name: str, hardware_id: str, figures: Mapping[str, float | int | str], problems: Sequence[str]
 ) -> DiagnosticStatus:
