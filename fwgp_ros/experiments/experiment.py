@@ -153,8 +153,14 @@ def _experiment(path: Path, raw: dict[str, Any]) -> Experiment:
     nodes = ("wam_sim", "torque_controller", "trajectory_commander", "forward_model_learner",
              *METHODS.values())
     own = _overrides(raw.get("node_parameters", {}), nodes, f"{path}: node_parameters")
-    files = {n: {**files.get(n, {}), **own.get(n, {})} for n in nodes}
-    params = {n: _node_params(files, n) for n in nodes}
+
+    def layered(world: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        """The parameter file, then what the world's user sets, then the experiment's own
+        setup (a payload, say), validated like the node validates them."""
+        changed = {n: {**files.get(n, {}), **world.get(n, {}), **own.get(n, {})} for n in nodes}
+        return {n: _node_params(changed, n) for n in nodes}
+
+    params = layered({})
     worlds = load_worlds(path.parent / raw.get("worlds_file", "worlds.yaml"))
     exp = Experiment(
         name=path.stem, params=params, duration=_number(raw, "duration", path),
@@ -172,11 +178,8 @@ def _experiment(path: Path, raw: dict[str, Any]) -> Experiment:
             raise ExperimentError(f"{path}: unknown world {name!r}, expected one of "
                                   f"{sorted(worlds)}")
         world, overrides = worlds[name]
-        overrides = _overrides(overrides, nodes, f"{path}: world {name!r}")
         exp.worlds.append(world)
-        # the experiment's own setup (a payload, say) over what the world's user sets
-        changed = {n: {**files[n], **overrides.get(n, {}), **own.get(n, {})} for n in nodes}
-        exp.world_params[name] = {n: _node_params(changed, n) for n in nodes}
+        exp.world_params[name] = layered(_overrides(overrides, nodes, f"{path}: world {name!r}"))
     check(exp, path)
     return exp
 
