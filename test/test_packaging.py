@@ -36,6 +36,7 @@ WARM_UP_TIMEOUT_S = 200.0  # numba compiles the installed copy's kernels: ~40 s 
 BRINGUP_WALL_LIMIT_S = 120.0  # bound on the lockstep pipeline's run (usually ~12 s)
 RUN_TIMEOUT_S = 60.0
 MIN_SIM_STEPS = 500  # joint_states in the bag: at least 1 s of sim at 500 Hz
+MATCH_MARGIN_STEPS = 500  # steps the probe waits beyond: the recorder's match may lag its log
 COPY_IGNORE = shutil.ignore_patterns(
     ".venv", ".git", "build", "install", "log", "__pycache__", "*.egg-info", ".pytest_cache",
     ".ruff_cache",
@@ -233,13 +234,22 @@ def test_installed_bringup_runs_the_pipeline_in_lockstep_and_fwgp_report_reads_i
     probe.node.create_subscription(JointState, "joint_states", states.append,
                                    QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
     log = tmp_path / "bringup.log"
+    recorded_from: list[int] = []  # the probe's count when the recorder took joint_states
+
+    def enough() -> bool:
+        """Judged by the simulator's steps since the recorder subscribed, not by wall time:
+        on a loaded machine the recorder can find /joint_states seconds into the run."""
+        if not recorded_from and "recording /joint_states" in log.read_text(errors="replace"):
+            recorded_from.append(len(states))
+        return bool(recorded_from) and (
+            len(states) - recorded_from[0] >= MIN_SIM_STEPS + MATCH_MARGIN_STEPS)
+
     with log.open("wb") as out:
         bringup = subprocess.Popen([str(exe / "fwgp_bringup"), "figure_eight", "--lockstep"],
                                    cwd=tmp_path, env=env, stdout=out, stderr=subprocess.STDOUT,
                                    umask=0o022)
-    try:  # judged by the simulator's steps, not wall time: a loaded machine starts slowly
-        probe.spin_until(lambda: len(states) >= MIN_SIM_STEPS + 200
-                         or bringup.poll() is not None, BRINGUP_WALL_LIMIT_S)
+    try:
+        probe.spin_until(lambda: enough() or bringup.poll() is not None, BRINGUP_WALL_LIMIT_S)
     finally:
         bringup.send_signal(signal.SIGINT)
         try:
