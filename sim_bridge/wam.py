@@ -159,13 +159,17 @@ class WamSim:
         mujoco.mj_solveM(self.model, d, self._dqacc, self._dtau)
         if _within(self._qvel, self._qacc, self._dqacc[0], self.control_period, self._guard):
             mujoco.mj_step(self.model, d, nstep=self.substeps)
-            return
-        limited = False
-        for _ in range(self.substeps):
-            limited |= self._limit_speed()
-            mujoco.mj_step(self.model, d)
-        self.speed_limited_steps += limited
-        self.applied_torque[:] = d.ctrl
+        else:
+            limited = False
+            for _ in range(self.substeps):
+                limited |= self._limit_speed()
+                mujoco.mj_step(self.model, d)
+            self.speed_limited_steps += limited
+            self.applied_torque[:] = d.ctrl
+        # mj_step computes positions before it integrates: without this the tool and the
+        # ball would be those of one sub-step ago (0.5 ms; 0.05 mm at 0.1 m/s), inconsistent
+        # with the joints, in every pair the learner learns from and every error measured.
+        mujoco.mj_kinematics(self.model, d)
 
     def _limit_speed(self) -> bool:
         """Change ``ctrl`` so that no joint ends the next sub-step beyond its speed limit;

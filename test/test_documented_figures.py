@@ -19,6 +19,7 @@ RUN_S = 20.0  # the table's first row: the runner is causal, so 20 s of the 300 
 # The runner repeats exactly on one machine; another CPU's vector width rounds numpy's sums
 # differently and early learning amplifies that (compiled against numpy code: 2 %).
 TOLERANCE = 0.1
+ROUNDING = 0.005  # mm: the table has two decimals (the analytic baseline's 0.02 mm is 2 of them)
 
 
 def documented(row: str) -> dict[str, float]:
@@ -47,4 +48,4 @@ def test_the_documented_20_s_figure_is_what_the_code_gives(method: str, world: s
                                                         if w.name == world))["rmse_at_mm"]
     got = measured[f"{RUN_S:g}"]
     print(f"\n{name} {world}: {got:.2f} mm, documented {published:.2f} mm")
-    assert got == pytest.approx(published, rel=TOLERANCE)
+    assert got == pytest.approx(published, rel=TOLERANCE, abs=ROUNDING)

@@ -27,7 +27,9 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 STOP_COMPLIANCE = 0.03  # rad a joint may sink into its limit (MuJoCo's default soft limit)
 EIGHT_PERIOD = 10.0  # s, config/figure_eight.yaml
 PIPELINE_WALL_S = 90.0  # s: bound on a realtime run that waits for every node's reports
-RMSE_BOUND = 0.03  # m over the last eight of 30 s (the bound); 2.5–7.4 mm measured
+LEARN_S = 20.0  # s of sim on the eight from an untrained model (lockstep runs at ~0.5x on CI)
+STAR_S = 8.0  # s of sim on the star after the switch
+RMSE_BOUND = 0.03  # m over the second eight (the bound)
 
 
 class Recorder:
@@ -96,10 +98,10 @@ def run_until(  # type: ignore[no-untyped-def]
 
 def test_learns_the_figure_eight_then_switches_to_the_star(probe, pipeline) -> None:
     rec = Recorder(probe)
-    run_until(probe, rec, pipeline, 30.0)
+    run_until(probe, rec, pipeline, LEARN_S)
     t, err = rec.errors()
-    last_eight = window_rmse(t, err, 30.0 - EIGHT_PERIOD, 30.0)
-    print(f"RMSE over the last eight of 30 s: {1e3 * last_eight:.2f} mm")
+    last_eight = window_rmse(t, err, LEARN_S - EIGHT_PERIOD, LEARN_S)
+    print(f"RMSE over the last eight of {LEARN_S:.0f} s: {1e3 * last_eight:.2f} mm")
     assert last_eight < RMSE_BOUND
     basis = int(rec.learner[-1]["basis_size"])
     assert 5 <= basis <= 40
@@ -108,7 +110,7 @@ def test_learns_the_figure_eight_then_switches_to_the_star(probe, pipeline) -> N
     # The star, a little off the eight's centre: a new task over partly new postures.
     rec.command_pub.publish(String(data="{shape: star, center: [0.5, 0.1, 0.3]}"))
     switch = rec.sim_time()
-    run_until(probe, rec, pipeline, switch + 12.0)
+    run_until(probe, rec, pipeline, switch + STAR_S)
     assert rec.status[-1]["state"] == "accepted" and rec.status[-1]["active"]["shape"] == "star"
     d = np.array(rec.desired)
     # Until the loop is closed the first desired point is sent again with each repeated state

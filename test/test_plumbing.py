@@ -40,17 +40,22 @@ def test_unmatched_samples_are_dropped_and_counted() -> None:
     assert pairer.dropped["unmatched"] == 4  # the older joints can never pair now
 
 
-def test_reference_differentiates_and_extrapolates_a_ramp() -> None:
-    ref = JointReference(velocity_tau=0.005, accel_tau=0.01, max_extrapolation=0.02, max_gap=0.1)
-    for k in range(200):
-        assert ref.add(0.002 * k, np.full(7, 0.5 * 0.002 * k))
-    q, qd, qdd = ref.at(0.002 * 199 + 0.006)
-    np.testing.assert_allclose(qd, 0.5, rtol=1e-6)
-    np.testing.assert_allclose(qdd, 0.0, atol=1e-6)
-    np.testing.assert_allclose(q, 0.5 * (0.002 * 199 + 0.006), rtol=1e-6)
+def test_reference_is_evaluated_at_the_state_s_time_behind_or_ahead_of_its_last_target() -> None:
+    """A target made one period ahead of the controlled state is evaluated back at the
+    state's time: the arm is not driven toward where it should be 2 ms later."""
+    ref = JointReference(velocity_tau=0.01, accel_tau=0.02, max_extrapolation=0.02, max_gap=0.1)
+    v = -0.3
+    for k in range(400):
+        assert ref.add(0.002 * k, np.full(7, 0.1 + v * 0.002 * k))
+    last = 0.002 * 399
+    for t in (last - 0.002, last, last + 0.006):
+        q, qd, qdd = ref.at(t)
+        np.testing.assert_allclose(q, 0.1 + v * t, rtol=1e-6)
+        np.testing.assert_allclose(qd, v, rtol=1e-6)
+        np.testing.assert_allclose(qdd, 0.0, atol=1e-6)
     assert not ref.add(0.1, np.zeros(7))  # older than the last target
-    q, _, _ = ref.at(10.0)  # extrapolation is capped
-    np.testing.assert_allclose(q, 0.5 * (0.002 * 199 + 0.02), rtol=1e-6)
+    for far, capped in ((10.0, last + 0.02), (-10.0, last - 0.02)):  # capped either way
+        np.testing.assert_allclose(ref.at(far)[0], 0.1 + v * capped, rtol=1e-6)
 
 
 def test_blocks_round_trip_and_bad_layouts_are_refused() -> None:

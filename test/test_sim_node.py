@@ -78,8 +78,11 @@ def test_lockstep_sim_streams_rejects_bad_commands_and_stops_on_sigterm(probe, s
     assert set(np.round(clock_times, 6)) <= set(np.round(stamps, 6))  # /clock: state stamps
     np.testing.assert_allclose(np.diff(clock_times), 0.01, atol=1e-6)  # every clock_period
     # Without noise the measured point is the flange, stamped like the state it belongs to.
+    # Each subscription matches when discovery gets to it: compare the stamps both received.
     by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): m.point for m in ee}
-    for m in measured:
+    both = [m for m in measured if (m.header.stamp.sec, m.header.stamp.nanosec) in by_stamp]
+    assert len(both) >= 300, (len(both), len(measured), len(ee))
+    for m in both:
         p = by_stamp[(m.header.stamp.sec, m.header.stamp.nanosec)]
         assert (m.point.x, m.point.y, m.point.z) == (p.x, p.y, p.z)
     values = diag_values(diags)

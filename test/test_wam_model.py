@@ -35,6 +35,22 @@ def test_tool_site_equals_dh_forward_kinematics(model: str) -> None:
     assert max(errors) < 1e-6
 
 
+@pytest.mark.parametrize("model", ["end_effector", "ball"])
+def test_points_read_after_a_step_are_those_of_the_joints_it_ends_at(model: str) -> None:
+    """A moving arm: the tool (and the ball) must be the new state's, not a sub-step old."""
+    sim = WamSim(model)
+    for k in range(200):
+        sim.step(sim.gravity_torque() + 3.0 * np.sin(0.05 * k + np.arange(7)))
+        assert np.linalg.norm(sim.tool_position() - forward_kinematics(sim.positions)) < 1e-9
+        if model == "ball":
+            hang = np.linalg.norm(sim.ball_position() - sim.tool_position())
+            expected = sim.data.site_xpos.copy()
+            mujoco.mj_kinematics(sim.model, sim.data)
+            np.testing.assert_array_equal(sim.data.site_xpos, expected)
+            assert hang == pytest.approx(mjcf.STRING_LENGTH, abs=1e-6)
+    assert np.abs(sim.velocities).max() > 0.1  # it did move
+
+
 def test_compiled_dh_kinematics_match_numpy() -> None:
     """The compiled flange position and Jacobian against the numpy DH chain (reference_cg.py)."""
     rng = np.random.default_rng(2)

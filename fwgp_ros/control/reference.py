@@ -3,9 +3,13 @@
 The IK publishes one target θ_d per period, each stamped with the time it is meant for, but
 delivery across processes jitters and sometimes skips. Velocity and acceleration are
 estimated from stamped differences and low-passed (a target stream is a position signal:
-differentiating it raw would amplify every ripple into a torque spike). The position is
-extrapolated along q̇_d to the time of the state being controlled, which cancels the latency
-of the pipeline.
+differentiating it raw would amplify every ripple into a torque spike).
+
+The reference is evaluated at the time of the state being controlled, before or after the
+last target's stamp (a target is made one period ahead; a late one is behind): the controller
+drives toward q_d(t), not q_d(t + lead). The filters' own lag (the velocity trails by
+dt/2 + ``velocity_tau``) is not carried forward along the acceleration: exact on a smooth path,
+it amplified a learned target stream's roughness (docs/algorithms.md, "The joint reference").
 """
 
 from __future__ import annotations
@@ -56,8 +60,11 @@ class JointReference:
         return True
 
     def at(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """q_d, q̇_d, q̈_d for a state stamped ``t`` (requires one target)."""
+        """q_d, q̇_d, q̈_d for a state stamped ``t`` (requires one target); ``t`` is at most
+        ``max_extrapolation`` from the last target's stamp, either way."""
         if self.stamp is None:
             raise RuntimeError("JointReference.at() before the first target")
-        ahead = float(np.clip(t - self.stamp, 0.0, self.max_extrapolation))
-        return self.target + ahead * self.velocity, self.velocity, self.accel
+        h = float(np.clip(t - self.stamp, -self.max_extrapolation, self.max_extrapolation))
+        velocity = self.velocity + h * self.accel
+        position = self.target + h * (velocity - 0.5 * h * self.accel)
+        return position, velocity, self.accel.copy()
