@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import pytest
 
 from fwgp_ros.executables import EXECUTABLES
@@ -52,6 +54,7 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
     from rclpy.parameter import Parameter
 
     from fwgp_ros.nodes.controller_node import TorqueControllerNode
+    from fwgp_ros.ros.params import Param, at_least_one, declare, fraction
 
     rclpy.init(domain_id=ros_domain_id)
     try:
@@ -78,6 +81,18 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
                 assert descriptor.read_only and "restart the node" in \
                     descriptor.additional_constraints
             assert not node.describe_parameter("kp").read_only
+            # Scalar ranges are declared, as ros2 param describe shows them.
+            rate = node.describe_parameter("rate_hz").floating_point_range
+            assert len(rate) == 1 and rate[0].from_value == 0.0 and rate[0].to_value > 1e300
+            miss = node.describe_parameter("diagnostics_miss_warn").floating_point_range
+            assert (miss[0].from_value, miss[0].to_value) == (0.0, 1.0)
+            assert not node.describe_parameter("kp").floating_point_range  # an array
+            extra = declare(node, [Param("test_count", 5, "", (at_least_one,)),
+                                   Param("test_share", 0.5, "", (fraction,), live=True)])
+            count = node.describe_parameter("test_count").integer_range[0]
+            assert (count.from_value, count.to_value, extra["test_count"]) == (1, sys.maxsize, 5)
+            wide = node.set_parameters([Parameter("test_share", value=1.5)])[0]
+            assert not wide.successful and extra["test_share"] == 0.5
             # Switched live, use_sim_time would stop the clock every watchdog reads.
             clock = node.set_parameters([Parameter("use_sim_time", value=True)])[0]
             assert not clock.successful and "read-only" in clock.reason

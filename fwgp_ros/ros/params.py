@@ -10,12 +10,22 @@ something from it at startup (a model, a filter, a subscription); its descriptor
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import InvalidParameterTypeException, ParameterException
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -47,8 +57,14 @@ def declare(node: Node, params: Sequence[Param],
         descriptor = ParameterDescriptor(
             description=p.description, read_only=not p.live,
             additional_constraints="settable at runtime" if p.live else READ_ONLY)
+        _add_range(descriptor, p)
         try:
             value = node.declare_parameter(p.name, p.default, descriptor).value
+        except InvalidParameterValueException as exc:
+            low, high = declared_range(p) or (math.nan, math.nan)
+            bound = f">= {low:g}" if high == LARGEST else f"in [{low:g}, {high:g}]"
+            raise ParameterError(f"parameter '{p.name}': must be {bound} (its declared range)"
+                                 ) from exc
         except (InvalidParameterTypeException, ParameterException) as exc:
             raise ParameterError(
                 f"parameter '{p.name}': wrong type (expected {type(p.default).__name__}"
@@ -62,6 +78,31 @@ def declare(node: Node, params: Sequence[Param],
         node.add_on_set_parameters_callback(
             lambda changed: _set_live(changed, live, values, on_change))
     return values
+
+
+def declared_range(p: Param) -> tuple[float, float] | None:
+    """The closed interval a scalar number's checks imply, for its descriptor (``ros2 param
+    describe`` shows it; rclpy refuses values outside it). The checks stay the judge: a
+    ``positive`` value's range starts at 0, which the check still refuses."""
+    if not _finite(p.default):
+        return None
+    bounds = [RANGES[c] for c in p.checks if c in RANGES]
+    if not bounds:
+        return None
+    return max(b[0] for b in bounds), min(b[1] for b in bounds)
+
+
+def _add_range(descriptor: ParameterDescriptor, p: Param) -> None:
+    bounds = declared_range(p)
+    if bounds is None:
+        return
+    low, high = bounds
+    if isinstance(p.default, int):
+        descriptor.integer_range = [IntegerRange(
+            from_value=math.ceil(low), to_value=min(math.floor(high), sys.maxsize), step=0)]
+    else:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=low, to_value=high, step=0.0)]
 
 
 def _set_live(changed: list[Parameter], live: dict[str, Param], values: dict[str, Any],
@@ -137,6 +178,13 @@ def all_non_negative(v: Any) -> str | None:
 
 def all_positive(v: Any) -> str | None:
     return None if all(_finite(x) and x > 0 for x in v) else "every element must be > 0"
+
+
+LARGEST = sys.float_info.max
+RANGES: dict[Check, tuple[float, float]] = {
+    positive: (0.0, LARGEST), non_negative: (0.0, LARGEST), at_least_one: (1.0, LARGEST),
+    fraction: (0.0, 1.0),
+}
 
 
 def _finite(v: Any) -> bool:
