@@ -101,3 +101,34 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
             node.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_noise_and_the_model_file_are_live(ros_domain_id, tmp_path) -> None:
+    """What a user tunes while the arm runs: the simulator's measurement noise (read every
+    tick) and the learner's model file (the next save goes there)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import Trigger
+
+    from fwgp_ros.nodes.learner_node import ForwardModelLearnerNode
+    from sim_bridge.sim_node import WamSimNode
+
+    rclpy.init(domain_id=ros_domain_id)
+    try:
+        sim, learner = WamSimNode(), ForwardModelLearnerNode()
+        try:
+            assert sim.set_parameters([Parameter("measurement_noise_std", value=0.002)])[0] \
+                .successful
+            assert sim.p["measurement_noise_std"] == 0.002
+            bad = sim.set_parameters([Parameter("measurement_noise_std", value=-1.0)])[0]
+            assert not bad.successful and sim.p["measurement_noise_std"] == 0.002
+            target = tmp_path / "live.npz"
+            assert learner.set_parameters([Parameter("model_file", value=str(target))])[0] \
+                .successful
+            reply = learner.on_save(Trigger.Request(), Trigger.Response())
+            assert reply.success and target.is_file(), reply.message
+        finally:
+            sim.destroy_node()
+            learner.destroy_node()
+    finally:
+        rclpy.shutdown()

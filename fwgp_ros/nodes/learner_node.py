@@ -52,7 +52,8 @@ PARAMS = (
     Param("model_publish_period", 0.02, "s of sample time between fwgp/model messages "
           "(0: after every update)", (non_negative,)),
     Param("initial_model", "", "model file to start from ('' = untrained)"),
-    Param("model_file", "fwgp_model.npz", "path of ~/save_model and ~/load_model"),
+    Param("model_file", "fwgp_model.npz", "path of ~/save_model and ~/load_model (live)",
+          live=True),
     Param("autosave_period", 0.0, "s between saves to model_file (0: off)", (non_negative,)),
     Param("outlier_chi2", 400.0, "refuse a sample whose squared residual exceeds this times "
           "the model's predictive variance (0: learn every sample)", (non_negative,)),
@@ -66,7 +67,7 @@ PARAMS = (
 class ForwardModelLearnerNode(PeriodicNode):
     def __init__(self) -> None:
         super().__init__("forward_model_learner")
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, self.on_parameter)
         self.p = p
         try:
             self.gp = builders.sparse_gp(p)
@@ -100,6 +101,14 @@ class ForwardModelLearnerNode(PeriodicNode):
         self.create_service(Trigger, "~/load_model", self.on_load)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.publish_model()
+
+    def on_parameter(self, name: str, value: object) -> None:
+        """``model_file`` set live: the next save or load uses it."""
+        if name == "model_file":
+            self.model_file = Path(str(value))
+            if not self.model_file.resolve().parent.is_dir():
+                self.get_logger().warning(f"model_file: no folder {self.model_file.parent}: "
+                                          "saves fail until it exists")
 
     def on_state(self, msg: JointState) -> None:
         try:
