@@ -9,6 +9,7 @@ EXECUTABLES: dict[str, str] = {
     "lwpr_ik": "fwgp_ros.nodes.lwpr_node",
     "torque_controller": "fwgp_ros.nodes.controller_node",
     "trajectory_commander": "fwgp_ros.nodes.commander_node",
+    "wam_markers": "fwgp_ros.nodes.markers_node",
     "fwgp_bringup": "fwgp_ros.bringup",
     "fwgp_demo": "fwgp_ros.demo",
     "mcap_recorder": "fwgp_ros.nodes.recorder_node",

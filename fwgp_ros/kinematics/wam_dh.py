@@ -90,6 +90,21 @@ def _joints(theta: ArrayLike) -> FloatArray:
     return theta
 
 
+def frame_origins(theta: ArrayLike) -> FloatArray:
+    """Origins [m] of frames 0…7 in ``wam_base`` (8×3; row 7 is the flange): the arm's
+    skeleton, as a viewer draws it. Plain numpy: it runs at a viewer's rate, not the loop's."""
+    theta = _joints(theta)
+    R, o = np.eye(3), np.zeros(3)
+    origins = [o]
+    for (a, alpha, d, offset), q in zip(DH_TABLE, theta, strict=True):
+        ct, st = math.cos(q + offset), math.sin(q + offset)
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        o = o + R @ np.array([a * ct, a * st, d])
+        R = R @ np.array([[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]])
+        origins.append(o)
+    return np.array(origins)
+
+
 def forward_kinematics(theta: ArrayLike) -> FloatArray:
     """Flange position [m] in ``wam_base`` for joint angles ``theta`` (7,)."""
     x = np.empty(3)

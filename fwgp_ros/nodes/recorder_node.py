@@ -46,7 +46,7 @@ PARAMS = (
     Param("chunk_size", DEFAULT_CHUNK_SIZE,
           "bytes per chunk: what a SIGKILL can lose (64 KiB ≈ 60 ms of the pipeline)", (positive,)),
     Param("queue_depth", 1000, "messages queued per topic: >= rate x worst stall "
-          "(500 Hz x 2 s; the VM stalls up to ~0.1 s)", (positive,)),
+          "(500 Hz x a 2 s stall of the recorder)", (positive,)),
     Param("rate_hz", 100.0, "how often the queues are emptied into the bag [Hz]", (positive,)),
     Param("discovery_period", 0.5, "s between looks for new topics and publishers", (positive,)),
     Param("diagnostics_period", 1.0, "s between /diagnostics messages", (positive,)),
