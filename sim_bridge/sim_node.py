@@ -36,6 +36,7 @@ from fwgp_ros.ros.params import (
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
 from sim_bridge.mjcf import STRING_DAMPING, TORQUE_LIMITS
+from sim_bridge.viewer import PassiveView, display_problem
 from sim_bridge.wam import WamSim
 
 PARAMS = (
@@ -68,6 +69,9 @@ PARAMS = (
     Param("initial_positions", THETA_REST.tolist(), "posture [rad] at start and on ~/reset",
           (length(7), all_finite)),
     Param("frame_id", "wam_base", "frame of the task-space points", ()),
+    Param("viewer", False, "open MuJoCo's passive viewer on the simulation (needs a display)"),
+    Param("viewer_rate_hz", 30.0, "frames a second the viewer draws, in its own thread",
+          (positive,)),
     Param("clock_period", 0.01, "lockstep: s of sim time between /clock messages (the nodes "
           "step on their inputs' stamps; /clock only sets their clocks, as rosbag2's player does "
           "at 40 Hz); 0: every period", (non_negative,)),
@@ -120,6 +124,13 @@ class WamSimNode(PeriodicNode):
         self.subscribe(Float64MultiArray, "effort_controller/commands",
                                  self.on_command, qos.COMMAND)
         self.create_service(Trigger, "~/reset", self.on_reset)
+        self.view: PassiveView | None = None
+        if p["viewer"]:
+            problem = display_problem()
+            if problem:
+                self.get_logger().warning(f"viewer: {problem}; running without it")
+            else:
+                self.view = PassiveView(self.sim.model, p["viewer_rate_hz"])
         self.get_logger().info(
             f"{p['mode']} {p['model']} model at {1 / self.period:g} Hz, "
             f"tracking {p['tracked_point']}, "
@@ -169,6 +180,8 @@ class WamSimNode(PeriodicNode):
         return self.command
 
     def publish_state(self) -> None:
+        if self.view is not None:
+            self.show()
         stamp = to_stamp(self.sim.time if self.lockstep else self.wall_offset + self.slot)
         self.pub_joints.publish(joint_state(stamp, JOINT_NAMES, self.sim.positions,
                                             self.sim.velocities, self.sim.applied_torque))
@@ -199,6 +212,20 @@ class WamSimNode(PeriodicNode):
             self.get_logger().warning("lockstep: no effort command within lockstep_timeout; "
                                       "stepping every period (wall) until one comes")
             self.trigger_timeout = self.period  # a dead controller must not stall the world
+
+    def show(self) -> None:
+        assert self.view is not None
+        if self.view.running():
+            self.view.offer(self.sim.data.qpos)
+            return
+        self.get_logger().info("viewer: window closed; the simulation goes on")
+        self.view.close()
+        self.view = None
+
+    def destroy_node(self) -> None:
+        if self.view is not None:
+            self.view.close()
+        super().destroy_node()
 
     def tick(self) -> None:
         """Realtime: publish the state of now, then step to the next deadline (as a robot

@@ -134,3 +134,18 @@ def test_bad_parameter_is_a_clear_startup_error(spawn) -> None:
     out = proc.log.read_text()
     assert "parameter 'hold_damping'" in out
     assert "Traceback" not in out
+
+
+def test_viewer_without_a_display_says_so_in_one_line_and_the_sim_runs_on(
+    probe, spawn, ros_env
+) -> None:
+    """MuJoCo aborts the process when GLFW cannot start: the simulator must probe first."""
+    for name in ("DISPLAY", "WAYLAND_DISPLAY"):
+        ros_env.pop(name, None)  # the dict spawn starts processes with
+    proc = spawn("-m", "sim_bridge.sim_node", "--ros-args", "-p", "viewer:=true")
+    states: list[JointState] = []
+    probe.node.create_subscription(JointState, "joint_states", states.append, RELIABLE)
+    assert probe.spin_until(lambda: len(states) >= 200, timeout=20), proc.poll()
+    assert proc.poll() is None
+    lines = [line for line in proc.log.read_text().splitlines() if "viewer" in line]
+    assert len(lines) == 1 and "no display" in lines[0] and "running without it" in lines[0]
