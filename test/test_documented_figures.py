@@ -4,6 +4,7 @@ again and compared with the table in docs/experiments.md."""
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import replace
 from pathlib import Path
@@ -14,7 +15,9 @@ from fwgp_ros.experiments import experiment
 from fwgp_ros.experiments.experiment import load_experiment
 from fwgp_ros.share import experiments_dir
 
-DOCS = Path(__file__).resolve().parent.parent / "docs" / "experiments.md"
+REPO = Path(__file__).resolve().parent.parent
+DOCS = REPO / "docs" / "experiments.md"
+RESULTS = REPO / "docs" / "results" / "figure_eight.json"  # fwgp_experiment's own summary
 RUN_S = 20.0  # the table's first row: the runner is causal, so 20 s of the 300 s run
 # The runner repeats exactly on one machine; another CPU's vector width rounds numpy's sums
 # differently and early learning amplifies that (compiled against numpy code: 2 %).
@@ -22,10 +25,10 @@ TOLERANCE = 0.1
 ROUNDING = 0.005  # mm: the table has two decimals (the analytic baseline's 0.02 mm is 2 of them)
 
 
-def documented(row: str) -> dict[str, float]:
-    """Column header → figure of one row of experiment A's table."""
-    text = DOCS.read_text()
-    section = text[text.index("## Experiment A"):]
+def documented(row: str, doc: Path = DOCS, start: str = "## Experiment A") -> dict[str, float]:
+    """Column header → figure of one row of experiment A's table in ``doc``."""
+    text = doc.read_text()
+    section = text[text.index(start):]
     lines = [line for line in section.splitlines() if line.startswith("|")]
     header = [c.strip() for c in lines[0].strip("|").split("|")]
     for line in lines[2:]:
@@ -49,3 +52,20 @@ def test_the_documented_20_s_figure_is_what_the_code_gives(method: str, world: s
     got = measured[f"{RUN_S:g}"]
     print(f"\n{name} {world}: {got:.2f} mm, documented {published:.2f} mm")
     assert got == pytest.approx(published, rel=TOLERANCE, abs=ROUNDING)
+
+
+def test_every_figure_of_the_tables_is_the_published_runner_output() -> None:
+    """The full 300 s run is too long for CI: its summary is committed, and the typed tables
+    (docs and README) must say what it says."""
+    runs = json.loads(RESULTS.read_text())["runs"]
+    names = {"fwgp": "FWGP", "lwpr": "LWPR", "analytic": "analytic"}
+    rows = {"after 20 s": lambda r: r["rmse_at_mm"]["20"],
+            "after 4 min": lambda r: r["rmse_at_mm"]["240"],
+            "star: RMSE of its 6th cycle, 290–300 s": lambda r: r["final_rmse_mm"]}
+    for row, figure in rows.items():
+        table = documented(row)
+        for run, result in runs.items():
+            method, world = run.split("/")
+            assert table[f"{names[method]} {world}"] == round(figure(result), 2), (row, run)
+    for row in ("after 20 s", "after 4 min"):
+        assert documented(row, REPO / "README.md", "## Results") == documented(row), row
