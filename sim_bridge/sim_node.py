@@ -181,7 +181,7 @@ class WamSimNode(PeriodicNode):
 
     def publish_state(self) -> None:
         if self.view is not None:
-            self.show()
+            self.show(self.view)
         stamp = to_stamp(self.sim.time if self.lockstep else self.wall_offset + self.slot)
         self.pub_joints.publish(joint_state(stamp, JOINT_NAMES, self.sim.positions,
                                             self.sim.velocities, self.sim.applied_torque))
@@ -213,13 +213,12 @@ class WamSimNode(PeriodicNode):
                                       "stepping every period (wall) until one comes")
             self.trigger_timeout = self.period  # a dead controller must not stall the world
 
-    def show(self) -> None:
-        assert self.view is not None
-        if self.view.running():
-            self.view.offer(self.sim.data.qpos)
+    def show(self, view: PassiveView) -> None:
+        if view.running():
+            view.offer(self.sim.data.qpos)
             return
         self.get_logger().info("viewer: window closed; the simulation goes on")
-        self.view.close()
+        view.close()
         self.view = None
 
     def destroy_node(self) -> None:

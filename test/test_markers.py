@@ -54,14 +54,15 @@ def test_node_draws_the_posture_it_receives_by_joint_name(probe, spawn) -> None:
                                    q[order]))
         bad = joint_state(to_stamp(99.0), JOINT_NAMES, np.full(7, np.nan))  # skipped
         states.publish(bad)
-        desired.publish(point_stamped(to_stamp(7.0), "wam_base", np.array([0.5, 0.0, 0.01 * k])))
+        near = np.array([0.5, 0.0, 0.2 + 0.01 * (k % 10)])  # within reach however many calls
+        desired.publish(point_stamped(to_stamp(7.0), "wam_base", near))
         ball.publish(point_stamped(to_stamp(7.0), "wam_base", forward_kinematics(q) - [0, 0, 0.2]))
 
     def drawn() -> bool:
         publish()
         return any(len({m.ns for m in a.markers} & {"arm", "ball", "desired"}) == 3 for a in got)
 
-    assert probe.spin_until(drawn, 30), (proc.poll(), len(got))
+    assert probe.spin_until(drawn, 30), (proc.poll(), {m.ns for a in got for m in a.markers})
     final = next(a for a in reversed(got) if {m.ns for m in a.markers} >= {"arm", "desired"})
     arm = next(m for m in final.markers if m.ns == "arm" and m.type == m.LINE_STRIP)
     assert {m.header.frame_id for m in final.markers} == {"wam_base"}

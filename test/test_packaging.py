@@ -296,7 +296,8 @@ def test_installed_experiment_runs_a_named_config(
 # are their own key), or a pin in requirements/runtime.txt (no key for noble).
 ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml",
                "matplotlib": "python3-matplotlib", "scipy": "python3-scipy"}
-PYPI_ONLY = {"mujoco": "mujoco", "mcap": "mcap", "numba": "numba", "zstandard": "mcap"}
+PYPI_ONLY = {"mujoco": "mujoco", "mcap": "mcap", "numba": "numba", "zstandard": "mcap",
+             "glfw": "mujoco"}  # the module → the requirement that brings it
 
 
 def _imported_top_level_modules() -> set[str]:

@@ -11,6 +11,8 @@ Foxglove's 3-D panel (docs/nodes/wam_markers.md).
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -24,7 +26,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
 from fwgp_ros.ros.messages import JointStateDecoder
-from fwgp_ros.ros.params import Param, declare, positive
+from fwgp_ros.ros.params import Param, declare, one_of, positive
 from fwgp_ros.ros.periodic import DrainedByOwner, drain
 from fwgp_ros.ros.runner import LoopingNode, run_node
 from fwgp_ros.scene import Scene
@@ -35,8 +37,8 @@ FRAME = "wam_base"
 PARAMS = (
     Param("rate_hz", 30.0, "markers published per second", (positive,)),
     Param("trail_s", 10.0, "s of the desired and tracked paths drawn", (positive,)),
-    Param("tracked_topic", "task_space/measured",
-          "the red trail: task_space/measured, task_space/end_effector or task_space/ball"),
+    Param("tracked_topic", "task_space/measured", "the red trail's topic",
+          (one_of("task_space/measured", "task_space/end_effector", "task_space/ball"),)),
 )
 INPUTS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 GREY, GREEN, RED, BLUE = ((0.6, 0.6, 0.6), (0.1, 0.8, 0.2), (0.9, 0.1, 0.1), (0.2, 0.3, 0.9))
@@ -50,6 +52,7 @@ class WamMarkersNode(LoopingNode):
         self.decoder = JointStateDecoder(JOINT_NAMES)
         self.stamp = Time()
         self.rejected = 0
+        self.warned_at = -1.0  # monotonic s of the last warning about bad input
         group = DrainedByOwner()
         topics = {"joint_states": JointState, "task_space/desired": PointStamped,
                   self.p["tracked_topic"]: PointStamped, "task_space/ball": PointStamped}
@@ -58,23 +61,37 @@ class WamMarkersNode(LoopingNode):
         self.pub = self.create_publisher(MarkerArray, "markers", 10)
 
     def take(self) -> None:
-        """The newest message of each input updates the scene; older ones are skipped."""
-        latest: dict[str, Any] = {}
+        """The newest valid message of each input updates the scene: a bad one never blanks
+        what is drawn, and older ones of the same batch are not needed."""
+        batches: dict[str, list[Any]] = {t: [] for t in self.subs}
         for topic, sub in self.subs.items():
-            drain(sub, lambda msg, t=topic: latest.__setitem__(t, msg))
-        if (msg := latest.get("joint_states")) is not None:
-            try:
-                ok = self.scene.set_joints(self.decoder.decode(msg, "position"))
-            except ValueError:
-                ok = False
-            if ok:
-                self.stamp = msg.header.stamp
-            self.rejected += not ok
+            drain(sub, batches[topic].append)
+        self.newest_valid(batches["joint_states"], self.set_joints)
         for topic, keep in (("task_space/desired", self.scene.desired.add),
                             (self.p["tracked_topic"], self.scene.measured.add),
                             ("task_space/ball", self.scene.set_ball)):
-            if (msg := latest.get(topic)) is not None:
-                self.rejected += not keep(np.array([msg.point.x, msg.point.y, msg.point.z]))
+            self.newest_valid(batches[topic], lambda msg, keep=keep: keep(
+                np.array([msg.point.x, msg.point.y, msg.point.z])))
+        if self.rejected and time.monotonic() - self.warned_at >= 1.0:  # one line a second
+            self.warned_at = time.monotonic()
+            self.get_logger().warning(f"not drawn: {self.rejected} inputs with NaN, "
+                                      "unknown joints or out of the arm's reach")
+            self.rejected = 0
+
+    def newest_valid(self, batch: list[Any], keep: Callable[[Any], bool]) -> None:
+        for msg in reversed(batch):
+            if keep(msg):
+                return
+            self.rejected += 1
+
+    def set_joints(self, msg: JointState) -> bool:
+        try:
+            ok = self.scene.set_joints(self.decoder.decode(msg, "position"))
+        except ValueError:
+            return False
+        if ok:
+            self.stamp = msg.header.stamp
+        return ok
 
     def markers(self) -> MarkerArray:
         s = self.scene
