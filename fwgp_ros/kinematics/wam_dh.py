@@ -92,17 +92,12 @@ def _joints(theta: ArrayLike) -> FloatArray:
 
 def frame_origins(theta: ArrayLike) -> FloatArray:
     """Origins [m] of frames 0…7 in ``wam_base`` (8×3; row 7 is the flange): the arm's
-    skeleton, as a viewer draws it. Plain numpy: it runs at a viewer's rate, not the loop's."""
+    skeleton, as a viewer draws it. Frame i's origin is the tip of the chain's first i rows."""
     theta = _joints(theta)
-    R, o = np.eye(3), np.zeros(3)
-    origins = [o]
-    for (a, alpha, d, offset), q in zip(DH_TABLE, theta, strict=True):
-        ct, st = math.cos(q + offset), math.sin(q + offset)
-        ca, sa = math.cos(alpha), math.sin(alpha)
-        o = o + R @ np.array([a * ct, a * st, d])
-        R = R @ np.array([[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]])
-        origins.append(o)
-    return np.array(origins)
+    origins = np.empty((len(DH_TABLE) + 1, 3))
+    for i in range(len(origins)):
+        dh_forward(DH_TABLE[:i], theta, origins[i], _NO_JACOBIAN)
+    return origins
 
 
 def forward_kinematics(theta: ArrayLike) -> FloatArray:
