@@ -29,6 +29,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
   <!-- scipy: the simulated drives' bounded least squares (sim_bridge/wam.py). -->
   <exec_depend>python3-scipy</exec_depend>
 

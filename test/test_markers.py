@@ -70,3 +70,24 @@ def test_node_draws_the_posture_it_receives_by_joint_name(probe, spawn) -> None:
     tip = arm.points[-1]
     np.testing.assert_allclose([tip.x, tip.y, tip.z], forward_kinematics(q), atol=1e-9)
     assert proc.poll() is None
+
+
+def test_the_foxglove_layout_shows_the_markers_in_wam_base_and_names_only_real_topics() -> None:
+    import json
+    import re
+
+    from fwgp_ros.share import config_dir
+
+    layout = json.loads((config_dir() / "fwgp.foxglove.json").read_text())
+    panels = layout["configById"]
+    three_d = next(v for k, v in panels.items() if k.startswith("3D!"))
+    assert three_d["followTf"] == "wam_base" and three_d["topics"]["/markers"]["visible"]
+    named = set(re.findall(r'"(/[a-z_/]+)', json.dumps(panels)))
+    published = {"/markers", "/task_space/desired", "/task_space/measured", "/trajectory/status",
+                 "/diagnostics"}
+    assert named <= published, named - published
+
+    def leaves(node: object) -> set[str]:
+        return {node} if isinstance(node, str) else leaves(node["first"]) | leaves(node["second"])
+
+    assert leaves(layout["layout"]) == set(panels)  # every panel is placed, none is missing

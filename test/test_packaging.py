@@ -295,9 +295,9 @@ def test_installed_experiment_runs_a_named_config(
 # What the code imports → where it comes from on a Jazzy install: a rosdep key (ROS packages
 # are their own key), or a pin in requirements/runtime.txt (no key for noble).
 ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml",
-               "matplotlib": "python3-matplotlib", "scipy": "python3-scipy"}
+               "matplotlib": "python3-matplotlib", "scipy": "python3-scipy", "PIL": "python3-pil"}
 PYPI_ONLY = {"mujoco": "mujoco", "mcap": "mcap", "numba": "numba", "zstandard": "mcap",
-             "glfw": "mujoco"}  # the module → the requirement that brings it
+             "glfw": "mujoco", "imageio_ffmpeg": "imageio-ffmpeg"}  # module → its requirement
 
 
 def _imported_top_level_modules() -> set[str]:
@@ -336,7 +336,8 @@ def test_package_xml_and_runtime_requirements_cover_every_import() -> None:
     runtime = _pins("runtime.txt")
     assert {PYPI_ONLY[m] for m in imported & set(PYPI_ONLY)} <= set(runtime)
     # A Jazzy user installs runtime.txt on top of apt's ROS, numpy and PyYAML: none of those.
-    assert not [n for n in runtime if n.startswith("ros-") or n in ("numpy", "pyyaml", "scipy")]
+    assert not [n for n in runtime if n.startswith("ros-") or n in ("numpy", "pyyaml", "scipy",
+                                                                   "pillow")]
     wheels, test = _pins("ros-wheels.txt"), _pins("test.txt")
     assert not (set(runtime) & set(wheels) or set(runtime) & set(test) or set(wheels) & set(test))
     assert "scipy" in wheels and "python3-scipy" in {d.name for d in package.exec_depends}

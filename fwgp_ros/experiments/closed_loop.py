@@ -14,6 +14,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,10 +47,12 @@ class World:
 @dataclass
 class Trace:
     """What a run produced, one row per control period, plus the method's figures once per
-    ``figures_period``; ``diverged`` says why a run was stopped early ('' if it was not)."""
+    ``figures_period`` and the commander's description of each command it accepted;
+    ``diverged`` says why a run was stopped early ('' if it was not)."""
 
     columns: dict[str, FloatArray]
     figures: list[tuple[float, dict[str, float]]] = field(default_factory=list)
+    commands: list[tuple[float, dict[str, Any]]] = field(default_factory=list)  # as accepted
     diverged: str = ""
     wall_seconds: float = 0.0
     lookahead: float = 0.002  # s: row k's desired point is for t[k] + lookahead
@@ -105,7 +108,7 @@ class ClosedLoop:
         for k in range(n):
             t = self.sim.time
             while pending and pending[0][0] <= t + 1e-9:
-                self.commander.command(pending.pop(0)[1], t)
+                trace.commands.append((t, self.commander.command(pending.pop(0)[1], t)))
             q, qd = self.sim.positions, self.sim.velocities
             actual = self.tracked_point()
             measured = actual

@@ -321,7 +321,7 @@ def run_one(exp: Experiment, method: str, world: World, out: Path, quiet: bool) 
     if exp.model == "ball":
         ball = trace.actual if exp.tracked == "ball" else None
     folder = out / f"{method}_{world.name}"
-    write_trace_bag(folder, trace, METHODS[method], exp.commands, models, ball)
+    write_trace_bag(folder, trace, METHODS[method], models, ball)
     figures = outcomes.summarise(exp, trace)
     return RunResult(method, world.name, trace, folder, figures)
 

@@ -1,8 +1,11 @@
 """``fwgp_report``: metrics and plots of recorded runs, one bag per method.
 
-For each bag: the tracking RMSE of the tracked point against the desired path per window and
-per trajectory cycle, the final RMSE (last full window), the basis size over time, IK solve-time
-statistics and every node's loop rate and deadline misses (from /diagnostics). Writes
+For each bag, over its controlled span (first to last joint command: no start-up or shutdown
+tail): the tracking RMSE of the tracked point against the desired path per segment of what was
+commanded (:mod:`fwgp_ros.experiments.segments`), each shape over windows of its own period; the
+final RMSE (the last segment's last full window, named); RMSE per fixed window; the basis size
+over time, IK solve-time statistics and every node's loop rate and deadline misses (from
+/diagnostics). Writes
 ``report.json``, ``report.md`` and the PNG plots of :mod:`fwgp_ros.experiments.plots` to OUT.
 
     fwgp_report BAG [BAG ...] -o OUT [--labels GP,LWPR] [--window 5] [--tracked end_effector]
@@ -21,8 +24,10 @@ import numpy as np
 
 from fwgp_ros.bag.errors import BagError
 from fwgp_ros.bag.reader import BagReader
-from fwgp_ros.experiments.plots import write_plots
+from fwgp_ros.experiments.plots import safe_name, write_plots
 from fwgp_ros.experiments.run_data import RunData, load_run
+from fwgp_ros.experiments.segments import segment_figures, segments
+from fwgp_ros.experiments.video import VideoError, frames, read_streams, write_video
 from fwgp_ros.metrics import rmse, tracking_errors, window_rmse
 
 BAR_TIMES = (20.0, 240.0)  # s: the paper's Fig. 2(c) compares methods after 20 s and 4 min
@@ -74,23 +79,37 @@ def ik_figures(run: RunData) -> dict[str, Any]:
             "max_p99_ms": float(np.max(p99)), "p50_ms": p50, "p99_ms": p99}
 
 
-def run_metrics(run: RunData, window: float, period: float | None) -> dict[str, Any]:
+def controlled_errors(run: RunData) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
+    """The tracking errors inside the run's controlled span (first to last joint command, or
+    the whole tracking stream when the bag has no joint commands), and that span."""
     t, err = errors(run)
-    period = period or run.trajectory.get("period")
-    wins = windows(t, err, window)
-    cycles = windows(t, err, float(period)) if period else []
+    span = run.controlled or ((float(t[0]), float(t[-1])) if t.size else (0.0, 0.0))
+    inside = (t >= span[0]) & (t <= span[1])
+    return t[inside], err[inside], span
+
+
+def run_metrics(run: RunData, window: float, period: float | None) -> dict[str, Any]:
+    """The run's figures; ``period`` is the window of a commanded shape that has none."""
+    t, err, span = controlled_errors(run)
+    wins = [w for w in windows(t, err, window) if w["end"] <= span[1] + 1e-9]
+    parts = [segment_figures(s, t, err)
+             for s in segments(run.commands, span, period or window)]
+    last = next((p for p in reversed(parts) if p["last_rmse_mm"] is not None), None)
+    whole = 1e3 * rmse(err)
+    final = last["last_rmse_mm"] if last else (wins[-1]["rmse_mm"] if wins else whole)
     basis = run.basis
     at_times = {f"{at:g}": 1e3 * window_rmse(t, err, at - window, at)
                 for at in BAR_TIMES if t.size and at <= t[-1] + 1e-9}
     return {
         "duration_s": run.duration,
+        "controlled_s": list(span),
         "samples": int(t.size),
-        "rmse_mm": 1e3 * rmse(err),
-        "final_rmse_mm": wins[-1]["rmse_mm"] if wins else 1e3 * rmse(err),
-        "rmse_at_mm": {**at_times, "final": wins[-1]["rmse_mm"] if wins else 1e3 * rmse(err)},
+        "rmse_mm": whole,
+        "final_rmse_mm": final,
+        "final_segment": last["name"] if last else None,
+        "rmse_at_mm": {**at_times, "final": final},
         "windows": wins,
-        "cycle_period_s": period,
-        "cycles": cycles,
+        "segments": parts,
         "basis_size": {"final": int(basis[-1, 1]) if len(basis) else None,
                        "max": int(basis[:, 1].max()) if len(basis) else None,
                        "at_window_ends": [int(basis[basis[:, 0] <= w["end"], 1][-1])
@@ -102,22 +121,46 @@ def run_metrics(run: RunData, window: float, period: float | None) -> dict[str, 
     }
 
 
+def render_video(bag: Path, label: str, metrics: dict[str, Any],
+                 args: argparse.Namespace) -> tuple[str, int]:
+    """video_<label>.<format> of one bag; its name and frame count."""
+    streams = read_streams(BagReader(bag), args.tracked, args.video_fps, args.video_speed,
+                           args.namespace)
+    name = f"video_{safe_name(label)}.{args.video}"
+    images = frames(streams, args.video_fps, args.video_speed, metrics["segments"])
+    return name, write_video(args.output / name, images, args.video_fps)
+
+
+def _mm(value: float | None) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value:.2f}"
+
+
 def markdown(report: dict[str, Any]) -> str:
     runs = report["runs"]
-    lines = [f"# Tracking report ({report['window_s']:g} s windows)", "",
-             "| method | duration [s] | RMSE [mm] | final RMSE [mm] | basis size | "
+    lines = [f"# Tracking report ({report['window_s']:g} s windows where a shape has no period)",
+             "", "| method | controlled [s] | RMSE [mm] | final RMSE [mm] (of) | basis size | "
              "IK solve p50 / p99 [ms] |", "|---|---|---|---|---|---|"]
     for label, m in runs.items():
         ik = m["ik_solve_time"]
         ik_text = (f"{ik['median_of_p50_ms']:.3f} / {ik['max_p99_ms']:.3f}" if ik else "-")
-        lines.append(f"| {label} | {m['duration_s']:.1f} | {m['rmse_mm']:.2f} | "
-                     f"{m['final_rmse_mm']:.2f} | {m['basis_size']['final']} | {ik_text} |")
+        a, b = m["controlled_s"]
+        of = f" ({m['final_segment']}, last full window)" if m["final_segment"] else ""
+        lines.append(f"| {label} | {a:.1f}–{b:.1f} | {_mm(m['rmse_mm'])} | "
+                     f"{_mm(m['final_rmse_mm'])}{of} | {m['basis_size']['final']} | {ik_text} |")
     for label, m in runs.items():
-        lines += ["", f"## {label}", "", "| window [s] | RMSE [mm] |", "|---|---|"]
-        lines += [f"| {w['start']:g}–{w['end']:g} | {w['rmse_mm']:.2f} |" for w in m["windows"]]
-        if m["cycles"]:
-            lines += ["", f"RMSE per cycle of {m['cycle_period_s']:g} s [mm]: "
-                      + ", ".join(f"{c['rmse_mm']:.2f}" for c in m["cycles"])]
+        lines += ["", f"## {label}", "", "What was commanded, each shape over windows of its own "
+                  "period (counted from its command):", "",
+                  "| segment | from–to [s] | window [s] | RMSE after the blend [mm] | "
+                  "first / last full window [mm] | windows |", "|---|---|---|---|---|---|"]
+        for p in m["segments"]:
+            wins = p["windows"]
+            ends = f"{_mm(wins[0]['rmse_mm'])} / {_mm(wins[-1]['rmse_mm'])}" if wins else "-"
+            lines.append(f"| {p['name']} | {p['start']:.1f}–{p['end']:.1f} | "
+                         f"{p['window_s']:g} | {_mm(p['rmse_mm'])} | {ends} | {len(wins)} |")
+        for p in m["segments"]:
+            if p["windows"]:
+                lines += ["", f"{p['name']} from {p['start']:.1f} s, RMSE per window [mm]: "
+                          + ", ".join(_mm(w["rmse_mm"]) for w in p["windows"])]
         lines += ["", "| node | rate [Hz] | deadline misses | miss % |", "|---|---|---|---|"]
         lines += [f"| {n} | {f['rate_hz_median']:.1f} | {f['deadline_misses']:.0f} | "
                   f"{f['deadline_miss_pct']:.2f} |" for n, f in m["nodes"].items()]
@@ -132,11 +175,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--labels", help="comma-separated method names (default: bag names)")
     parser.add_argument("--window", type=float, default=5.0, help="RMSE window [s] (5)")
     parser.add_argument("--period", type=float,
-                        help="trajectory period [s] (default: from trajectory/status)")
+                        help="window [s] of a commanded shape without a period (default: "
+                        "--window)")
     parser.add_argument("--tracked", default="end_effector",
                         choices=("end_effector", "ball", "measured"),
                         help="task_space/<tracked> is compared with task_space/desired")
     parser.add_argument("--namespace", default="", help="the robot's namespace in the bags")
+    parser.add_argument("--video", nargs="?", const="mp4", choices=("mp4", "gif"),
+                        help="also render each bag's arm offscreen to video_<label>.mp4 (or "
+                        ".gif)")
+    parser.add_argument("--video-speed", type=float, default=1.0,
+                        help="run seconds per video second (1)")
+    parser.add_argument("--video-fps", type=float, default=30.0, help="video frame rate (30)")
     return parser.parse_args(argv)
 
 
@@ -150,6 +200,10 @@ def main(argv: list[str] | None = None) -> int:
         problem = f"--window must be > 0, got {args.window}"
     elif args.period is not None and not args.period > 0:
         problem = f"--period must be > 0, got {args.period}"
+    elif not (args.video_speed > 0 and math.isfinite(args.video_speed)
+              and 1 <= args.video_fps <= 120):
+        problem = (f"--video-speed must be > 0 and --video-fps 1-120, got {args.video_speed}, "
+                   f"{args.video_fps}")
     if problem:
         print(f"fwgp_report: {problem}", file=sys.stderr)
         return 2
@@ -159,16 +213,21 @@ def main(argv: list[str] | None = None) -> int:
         args.output.mkdir(parents=True, exist_ok=True)
         metrics = {run.label: run_metrics(run, args.window, args.period) for run in runs}
         plots = write_plots(runs, metrics, args.output)
+        videos = [render_video(bag, run.label, metrics[run.label], args)
+                  for bag, run in zip(args.bags, runs)] if args.video else []
         report = {"bags": [str(b) for b in args.bags], "window_s": args.window,
                   "tracked": args.tracked, "runs": metrics, "plots": plots}
         (args.output / "report.json").write_text(json.dumps(report, indent=2))
         (args.output / "report.md").write_text(markdown(report))
-    except (BagError, OSError) as exc:
+    except (BagError, OSError, VideoError) as exc:
         print(f"fwgp_report: {exc}", file=sys.stderr)
         return 1
     for label, m in metrics.items():
-        print(f"{label}: RMSE {m['rmse_mm']:.2f} mm, final {m['final_rmse_mm']:.2f} mm, "
+        of = f" ({m['final_segment']})" if m["final_segment"] else ""
+        print(f"{label}: RMSE {_mm(m['rmse_mm'])} mm, final {_mm(m['final_rmse_mm'])} mm{of}, "
               f"basis {m['basis_size']['final']}")
+    for name, n in videos:
+        print(f"fwgp_report: {name}: {n} frames")
     print(f"fwgp_report: wrote report.json, report.md and {len(plots)} plots to {args.output}")
     return 0
 

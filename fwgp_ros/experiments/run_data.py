@@ -25,6 +25,7 @@ TOPIC_TYPES = {"desired": "geometry_msgs/msg/PointStamped",
                "actual": "geometry_msgs/msg/PointStamped",
                "flange": "geometry_msgs/msg/PointStamped",
                "model": "std_msgs/msg/Float64MultiArray", "status": "std_msgs/msg/String",
+               "command": "sensor_msgs/msg/JointState",
                "diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
 
 
@@ -37,6 +38,8 @@ class RunData:
     diagnostics: dict[str, list[tuple[float, dict[str, str]]]] = field(default_factory=dict)
     trajectory: dict[str, Any] = field(default_factory=dict)  # the last active command
     flange: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))  # when the ball is tracked
+    commands: list[tuple[float, dict[str, Any]]] = field(default_factory=list)  # (t, accepted)
+    controlled: tuple[float, float] | None = None  # first and last joint_command stamp [s]
 
     @property
     def duration(self) -> float:
@@ -49,7 +52,7 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     topics = {"desired": f"{ns}/task_space/desired", "actual": f"{ns}/task_space/{tracked}",
               "model": f"{ns}/fwgp/model", "status": f"{ns}/trajectory/status",
-              "diagnostics": "/diagnostics"}
+              "command": f"{ns}/joint_command", "diagnostics": "/diagnostics"}
     if tracked != "end_effector":
         topics["flange"] = f"{ns}/task_space/end_effector"
     for key in ("desired", "actual"):
@@ -75,6 +78,9 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
             rows["model"].append((1e-9 * m.log_time, size))
         elif kind == "status":
             rows["status"].append(msg.data)
+            rows["status_time"].append(1e-9 * m.log_time)
+        elif kind == "command":
+            rows["command"].append(from_stamp(msg.header.stamp))
         else:
             for status in msg.status:
                 diag_rows[reporting_node(status)].append(
@@ -90,7 +96,12 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
     flange[:, 0] -= t0
 
     def on_axis(log_times: np.ndarray) -> np.ndarray:
-        return np.interp(log_times, clock[:, 0], clock[:, 1]) - t0
+        """Interpolated inside the desired stream; beyond it, at its first or last offset."""
+        inside = np.interp(log_times, clock[:, 0], clock[:, 1])
+        before, after = log_times < clock[0, 0], log_times > clock[-1, 0]
+        inside[before] = log_times[before] + (clock[0, 1] - clock[0, 0])
+        inside[after] = log_times[after] + (clock[-1, 1] - clock[-1, 0])
+        return inside - t0
 
     model = np.array(rows["model"], dtype=float).reshape(-1, 2)
     model[:, 0] = on_axis(model[:, 0])
@@ -98,20 +109,28 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
     for name, entries in diag_rows.items():
         times = on_axis(np.array([t for t, _ in entries]))
         diagnostics[name] = [(float(t), values) for t, (_, values) in zip(times, entries)]
-    return RunData(label, desired, actual, model, diagnostics, _last_trajectory(rows["status"]),
-                   flange)
+    statuses = [_status(text) for text in rows["status"]]
+    accepted = [(float(t), s["active"]) for t, s in
+                zip(on_axis(np.array(rows["status_time"], dtype=float)), statuses)
+                if s.get("state", "accepted") == "accepted" and s["active"]]
+    last = next((s["active"] for s in reversed(statuses) if s["active"]), {})
+    stamps = np.array(rows["command"], dtype=float) - t0
+    controlled = (float(stamps.min()), float(stamps.max())) if stamps.size else None
+    return RunData(label, desired, actual, model, diagnostics, last, flange, accepted,
+                   controlled)
 
 
-def _last_trajectory(statuses: list[str]) -> dict[str, Any]:
-    """The active command of the last trajectory/status (JSON, or YAML from other commanders)."""
-    for text in reversed(statuses):
+def _status(text: str) -> dict[str, Any]:
+    """A trajectory/status (JSON, or YAML from other commanders) with a mapping as 'active'
+    ({} when it has none or cannot be read)."""
+    try:
+        status = json.loads(text)
+    except ValueError:
         try:
-            status = json.loads(text)
-        except ValueError:
-            try:
-                status = yaml.safe_load(text)
-            except yaml.YAMLError:
-                continue
-        if isinstance(status, dict) and isinstance(status.get("active"), dict):
-            return status["active"]
-    return {}
+            status = yaml.safe_load(text)
+        except yaml.YAMLError:
+            status = None
+    if not isinstance(status, dict):
+        return {"active": {}}
+    active = status.get("active")
+    return {**status, "active": active if isinstance(active, dict) else {}}

@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64MultiArray, String
 
@@ -30,7 +29,7 @@ LATCHED = [offer("reliable", "transient_local", "keep_last", 1)]
 POINTS = ("desired", "end_effector", "measured")
 
 
-def write_trace_bag(folder: Path, trace: Trace, node: str, commands: list[tuple[float, str]],
+def write_trace_bag(folder: Path, trace: Trace, node: str,
                     models: list[tuple[float, Float64MultiArray]], ball: np.ndarray | None,
                     frame: str = "wam_base") -> None:
     """``node``: the IK node the method stands for (its diagnostics' name)."""
@@ -56,9 +55,9 @@ def write_trace_bag(folder: Path, trace: Trace, node: str, commands: list[tuple[
             ns = round(t * 1e9)
             bag.write(ch[name], serialize(msg), ns, ns)  # the wire's bytes (ros/cdr.py)
 
-        for at, text in commands:
+        for at, active in trace.commands:  # as the commander node reports them
             write("trajectory/status", at, String(data=json.dumps(
-                {"state": "accepted", "active": _active(text)})))
+                {"state": "accepted", "active": active})))
         for at, msg in models:
             write("fwgp/model", at, msg)
         t = trace.t
@@ -88,11 +87,6 @@ def write_trace_bag(folder: Path, trace: Trace, node: str, commands: list[tuple[
 
 def _absolute(name: str) -> str:
     return name if name.startswith("/") else "/" + name
-
-
-def _active(text: str) -> dict[str, Any]:
-    value = yaml.safe_load(text)
-    return value if isinstance(value, dict) else {}
 
 
 def _windows(trace: Trace, node: str) -> list[tuple[float, dict[str, float | int | str]]]:
