@@ -82,7 +82,8 @@ def _path(run: RunData, metrics: dict[str, Any], out: Path) -> list[str]:
                 ax.plot(f[:, 1 + a], f[:, 1 + b], "C0", lw=0.8, label="flange")
             ax.plot(x[:, 1 + a], x[:, 1 + b], "C3", lw=1.0,
                     label="ball" if run.flange.size else "actual")
-            ax.set_title(f"{run.label}, {segment}:\n{title} ({start:.1f}–{stop:.1f} s)",
+            begin = round(start, 1) + 0.0  # no "-0.0" for a window a stamp's offset early
+            ax.set_title(f"{run.label}, {segment}:\n{title} ({begin:.1f}–{stop:.1f} s)",
                          fontsize=10)
             ax.set_xlabel(f"{'xyz'[a]} [m]")
             ax.set_aspect("equal", adjustable="datalim")
