@@ -126,7 +126,8 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
     assert done.returncode == 0, done.stderr
     report = json.loads((out / "report.json").read_text())
     gp = report["runs"]["GP"]
-    assert gp["duration_s"] > 8.0 and len(gp["windows"]) >= 4
+    assert gp["duration_s"] > 8.0 and gp["controlled_s"][1] - gp["controlled_s"][0] > 5.0
+    assert [s["name"] for s in gp["segments"]][-1] == "figure_eight (10 s)"
     assert np.isfinite(gp["rmse_mm"]) and np.isfinite(gp["final_rmse_mm"])
     assert gp["basis_size"]["final"] >= 1
     assert gp["ik_solve_time"]["windows"] >= 3

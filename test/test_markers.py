@@ -3,6 +3,9 @@ state's stamp; bad input is skipped, not drawn."""
 
 from __future__ import annotations
 
+import json
+import re
+
 import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -12,6 +15,7 @@ from visualization_msgs.msg import MarkerArray
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, THETA_REST, forward_kinematics, frame_origins
 from fwgp_ros.ros.messages import joint_state, point_stamped, to_stamp
 from fwgp_ros.scene import Scene
+from fwgp_ros.share import config_dir
 
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -73,11 +77,6 @@ def test_node_draws_the_posture_it_receives_by_joint_name(probe, spawn) -> None:
 
 
 def test_the_foxglove_layout_shows_the_markers_in_wam_base_and_names_only_real_topics() -> None:
-    import json
-    import re
-
-    from fwgp_ros.share import config_dir
-
     layout = json.loads((config_dir() / "fwgp.foxglove.json").read_text())
     panels = layout["configById"]
     three_d = next(v for k, v in panels.items() if k.startswith("3D!"))

@@ -339,7 +339,7 @@ def run(exp: Experiment, out: Path, methods: list[str], worlds: list[World],
             r = run_one(exp, method, world, out, quiet)
             results.append(r)
             # The bag must read back as a run: the report's own figure of it (its "final" is
-            # its last complete window counted from the first desired point).
+            # the last commanded shape's last full period).
             metrics = run_metrics(load_run(BagReader(r.bag), f"{method}_{world.name}",
                                            exp.tracked), exp.window, None)
             summary["runs"][f"{method}/{world.name}"] = {

@@ -93,14 +93,15 @@ def end_effector_vs_path(trace: Trace, window: float) -> dict[str, float]:
             "ball_height_m": ball_h, "ball_radius_m": ball_r}
 
 
-def _mm(value: float | None) -> str:
+def mm_text(value: float | None) -> str:
+    """A figure in mm for a table, '-' where there is none."""
     return "-" if value is None or not np.isfinite(value) else f"{value:.2f}"
 
 
 def one_line(method: str, world: str, f: dict[str, Any]) -> str:
-    at = ", ".join(f"{k} s: {_mm(v)} mm" for k, v in f["rmse_at_mm"].items())
+    at = ", ".join(f"{k} s: {mm_text(v)} mm" for k, v in f["rmse_at_mm"].items())
     state = f" DIVERGED ({f['diverged']})" if f["diverged"] else ""
-    return (f"{method}/{world}: RMSE {at}; final {_mm(f['final_rmse_mm'])} mm; "
+    return (f"{method}/{world}: RMSE {at}; final {mm_text(f['final_rmse_mm'])} mm; "
             f"basis {f['basis_final']}; {f['real_time_factor']:.2f}x real time{state}")
 
 
@@ -115,7 +116,8 @@ def markdown(summary: dict[str, Any]) -> str:
     for name, f in runs.items():
         switch = f.get("switch", {})
         recovery = switch.get("recovery_s")
-        cells = [name, *(_mm(f["rmse_at_mm"].get(k)) for k in times), _mm(f["final_rmse_mm"]),
+        cells = [name, *(mm_text(f["rmse_at_mm"].get(k)) for k in times),
+                 mm_text(f["final_rmse_mm"]),
                  str(f["basis_final"] if f["basis_final"] is not None else "-"),
                  "-" if switch.get("bases_added") is None else str(switch["bases_added"]),
                  "-" if recovery is None else f"{recovery:.1f}",

@@ -39,11 +39,15 @@ def plane_axes(run: RunData, command: dict[str, Any] | None = None) -> tuple[int
 
 
 def _mark_commands(ax: Any, segments: list[dict[str, Any]], color: str = "0.4") -> None:
-    """A dotted line and the shape's name where each command took over."""
+    """A dotted line where each command took over, its shape named above the axes."""
     for seg in segments:
         ax.axvline(seg["start"], color=color, ls=":", lw=0.9)
-        ax.text(seg["start"], 1.0, f" {seg['name']}", transform=ax.get_xaxis_transform(),
-                rotation=90, va="top", ha="left", fontsize=7, color=color)
+        ax.text(seg["start"], 1.01, seg["name"], transform=ax.get_xaxis_transform(),
+                rotation=30, va="bottom", ha="left", fontsize=7, color=color, clip_on=False)
+
+
+def _mm(value: float | None) -> float:
+    return np.nan if value is None else value
 
 
 Spans = list[tuple[str, float, float]]
@@ -106,7 +110,7 @@ def _heights(run: RunData, metrics: dict[str, Any], out: Path) -> str:
     _mark_commands(ax, metrics["segments"])
     ax.set_xlabel("t [s]")
     ax.set_ylabel("z [m]")
-    ax.set_title(f"{run.label}: heights")
+    ax.set_title(f"{run.label}: heights", pad=28)
     ax.grid(alpha=0.3)
     ax.legend(loc="best")
     name = f"heights_{safe_name(run.label)}.png"
@@ -122,13 +126,13 @@ def _rmse_over_time(metrics: dict[str, dict[str, Any]], out: Path) -> str:
             w = seg["windows"]
             if w:  # each window's RMSE drawn across the window
                 ax.plot([t for x in w for t in (x["start"], x["end"])],
-                        [x["rmse_mm"] for x in w for _ in range(2)], "-", lw=1.5,
+                        [_mm(x["rmse_mm"]) for x in w for _ in range(2)], "-", lw=1.5,
                         color=f"C{i}", label=label if j == 0 else None)
         _mark_commands(ax, m["segments"], f"C{i}" if len(metrics) > 1 else "0.4")
     ax.set_yscale("log")
-    ax.set_xlabel("time [s] (each line spans its window: the commanded shape's period)")
+    ax.set_xlabel("time [s] (each line spans its window: the shape's period, else --window)")
     ax.set_ylabel("RMSE of the window [mm]")
-    ax.set_title("Tracking error over time (dotted: a new command)")
+    ax.set_title("Tracking error over time (dotted: a new command)", pad=28)
     ax.grid(alpha=0.3, which="both")
     if ax.get_legend_handles_labels()[0]:
         ax.legend()
@@ -145,7 +149,7 @@ def _basis(runs: list[RunData], metrics: dict[str, dict[str, Any]], out: Path) -
         _mark_commands(ax, metrics[run.label]["segments"], f"C{i}" if len(runs) > 1 else "0.4")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("basis size m")
-    ax.set_title("Sparse GP basis size (fwgp/model)")
+    ax.set_title("Sparse GP basis size (fwgp/model)", pad=28)
     ax.grid(alpha=0.3)
     if any(len(r.basis) for r in runs):
         ax.legend()
@@ -179,12 +183,12 @@ def _bars(metrics: dict[str, dict[str, Any]], out: Path) -> str:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     width = 0.8 / max(len(metrics), 1)
     for i, (label, m) in enumerate(metrics.items()):
-        heights = [m["rmse_at_mm"].get(t, np.nan) for t in times]
+        heights = [_mm(m["rmse_at_mm"].get(t)) for t in times]
         ax.bar(np.arange(len(times)) + i * width, heights, width, label=label)
     ax.set_xticks(np.arange(len(times)) + 0.4 - width / 2)
     ax.set_xticklabels([t if t == "final" else f"{t} s" for t in times])
-    ax.set_ylabel("RMSE of the window ending then [mm]")
-    ax.set_title("RMSE per method")
+    ax.set_ylabel("RMSE of the period ending then [mm]")
+    ax.set_title("RMSE per method (over one period of the shape then commanded)")
     ax.legend()
     _save(fig, out / "rmse_bars.png")
     return "rmse_bars.png"

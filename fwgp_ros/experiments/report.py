@@ -9,6 +9,7 @@ over time, IK solve-time statistics and every node's loop rate and deadline miss
 ``report.json``, ``report.md`` and the PNG plots of :mod:`fwgp_ros.experiments.plots` to OUT.
 
     fwgp_report BAG [BAG ...] -o OUT [--labels GP,LWPR] [--window 5] [--tracked end_effector]
+                [--video [mp4|gif]] [--video-speed 1] [--video-fps 30]
 """
 
 from __future__ import annotations
@@ -24,10 +25,17 @@ import numpy as np
 
 from fwgp_ros.bag.errors import BagError
 from fwgp_ros.bag.reader import BagReader
+from fwgp_ros.experiments.outcomes import mm_text
 from fwgp_ros.experiments.plots import safe_name, write_plots
 from fwgp_ros.experiments.run_data import RunData, load_run
 from fwgp_ros.experiments.segments import segment_figures, segments
-from fwgp_ros.experiments.video import VideoError, frames, read_streams, write_video
+from fwgp_ros.experiments.video import (
+    MAX_GIF_FRAMES,
+    VideoError,
+    frame_count,
+    frames,
+    write_video,
+)
 from fwgp_ros.metrics import rmse, tracking_errors, window_rmse
 
 BAR_TIMES = (20.0, 240.0)  # s: the paper's Fig. 2(c) compares methods after 20 s and 4 min
@@ -36,14 +44,6 @@ BAR_TIMES = (20.0, 240.0)  # s: the paper's Fig. 2(c) compares methods after 20 
 def errors(run: RunData) -> tuple[np.ndarray, np.ndarray]:
     return tracking_errors(run.desired[:, 0], run.desired[:, 1:], run.actual[:, 0],
                            run.actual[:, 1:])
-
-
-def windows(t: np.ndarray, err: np.ndarray, length: float) -> list[dict[str, float]]:
-    """RMSE [mm] of each full window [k·length, (k+1)·length) of the run."""
-    n = math.floor((t[-1] if t.size else 0.0) / length + 1e-9)
-    return [{"start": k * length, "end": (k + 1) * length,
-             "rmse_mm": 1e3 * window_rmse(t, err, k * length, (k + 1) * length)}
-            for k in range(n)]
 
 
 def _float(values: dict[str, str], key: str) -> float | None:
@@ -80,26 +80,34 @@ def ik_figures(run: RunData) -> dict[str, Any]:
 
 
 def controlled_errors(run: RunData) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
-    """The tracking errors inside the run's controlled span (first to last joint command, or
-    the whole tracking stream when the bag has no joint commands), and that span."""
+    """The tracking errors inside the run's controlled span (:func:`load_run`; the whole
+    tracking stream when the bag has no joint commands), and that span."""
     t, err = errors(run)
     span = run.controlled or ((float(t[0]), float(t[-1])) if t.size else (0.0, 0.0))
     inside = (t >= span[0]) & (t <= span[1])
     return t[inside], err[inside], span
 
 
+def _bar(parts: list[dict[str, Any]], t: np.ndarray, err: np.ndarray, at: float) -> float | None:
+    """RMSE [mm] of the window of the segment in force at ``at`` ending then (the paper's bars
+    at 20 s and 4 min: one period of the shape), None if no segment covers it."""
+    part = next((p for p in parts if p["start"] < at <= p["end"] + 1e-9), None)
+    if part is None:
+        return None
+    value = window_rmse(t, err, at - part["window_s"], at)
+    return 1e3 * value if math.isfinite(value) else None
+
+
 def run_metrics(run: RunData, window: float, period: float | None) -> dict[str, Any]:
-    """The run's figures; ``period`` is the window of a commanded shape that has none."""
+    """The run's figures; ``window`` (or ``period``) is that of a segment without a period."""
     t, err, span = controlled_errors(run)
-    wins = [w for w in windows(t, err, window) if w["end"] <= span[1] + 1e-9]
     parts = [segment_figures(s, t, err)
              for s in segments(run.commands, span, period or window)]
     last = next((p for p in reversed(parts) if p["last_rmse_mm"] is not None), None)
-    whole = 1e3 * rmse(err)
-    final = last["last_rmse_mm"] if last else (wins[-1]["rmse_mm"] if wins else whole)
+    whole = 1e3 * rmse(err) if t.size else None
+    final = last["last_rmse_mm"] if last else whole
     basis = run.basis
-    at_times = {f"{at:g}": 1e3 * window_rmse(t, err, at - window, at)
-                for at in BAR_TIMES if t.size and at <= t[-1] + 1e-9}
+    at_times = {f"{at:g}": _bar(parts, t, err, at) for at in BAR_TIMES if at <= span[1] + 1e-9}
     return {
         "duration_s": run.duration,
         "controlled_s": list(span),
@@ -108,45 +116,44 @@ def run_metrics(run: RunData, window: float, period: float | None) -> dict[str, 
         "final_rmse_mm": final,
         "final_segment": last["name"] if last else None,
         "rmse_at_mm": {**at_times, "final": final},
-        "windows": wins,
         "segments": parts,
         "basis_size": {"final": int(basis[-1, 1]) if len(basis) else None,
-                       "max": int(basis[:, 1].max()) if len(basis) else None,
-                       "at_window_ends": [int(basis[basis[:, 0] <= w["end"], 1][-1])
-                                          if np.any(basis[:, 0] <= w["end"]) else 0
-                                          for w in wins] if len(basis) else []},
+                       "max": int(basis[:, 1].max()) if len(basis) else None},
         "ik_solve_time": ik_figures(run),
         "nodes": node_figures(run),
         "trajectory": run.trajectory,
     }
 
 
-def render_video(bag: Path, label: str, metrics: dict[str, Any],
-                 args: argparse.Namespace) -> tuple[str, int]:
-    """video_<label>.<format> of one bag; its name and frame count."""
-    streams = read_streams(BagReader(bag), args.tracked, args.video_fps, args.video_speed,
-                           args.namespace)
-    name = f"video_{safe_name(label)}.{args.video}"
-    images = frames(streams, args.video_fps, args.video_speed, metrics["segments"])
-    return name, write_video(args.output / name, images, args.video_fps)
+def render_video(run: RunData, metrics: dict[str, Any], args: argparse.Namespace) -> str:
+    """video_<label>.<format> of one run; its name and frame count, for the log."""
+    name = f"video_{safe_name(run.label)}.{args.video}"
+    images = frames(run, args.video_fps, args.video_speed, metrics["segments"])
+    n = write_video(args.output / name, images, args.video_fps)
+    return f"{name}: {n} frames"
 
 
-def _mm(value: float | None) -> str:
-    return "-" if value is None or not math.isfinite(value) else f"{value:.2f}"
+def check_video(runs: list[RunData], args: argparse.Namespace) -> None:
+    """VideoError before anything is rendered: no joint states, or a GIF too long to hold."""
+    for run in runs:
+        n = frame_count(run, args.video_fps, args.video_speed)
+        if args.video == "gif" and n > MAX_GIF_FRAMES:
+            raise VideoError(f"{run.label}: a GIF of {n} frames (at most {MAX_GIF_FRAMES}): "
+                             "raise --video-speed or use --video mp4")
 
 
 def markdown(report: dict[str, Any]) -> str:
     runs = report["runs"]
     lines = [f"# Tracking report ({report['window_s']:g} s windows where a shape has no period)",
-             "", "| method | controlled [s] | RMSE [mm] | final RMSE [mm] (of) | basis size | "
-             "IK solve p50 / p99 [ms] |", "|---|---|---|---|---|---|"]
+             "", "| method | controlled [s] | final RMSE [mm] (of) | RMSE, whole span [mm] | "
+             "basis size | IK solve p50 / p99 [ms] |", "|---|---|---|---|---|---|"]
     for label, m in runs.items():
         ik = m["ik_solve_time"]
         ik_text = (f"{ik['median_of_p50_ms']:.3f} / {ik['max_p99_ms']:.3f}" if ik else "-")
         a, b = m["controlled_s"]
         of = f" ({m['final_segment']}, last full window)" if m["final_segment"] else ""
-        lines.append(f"| {label} | {a:.1f}–{b:.1f} | {_mm(m['rmse_mm'])} | "
-                     f"{_mm(m['final_rmse_mm'])}{of} | {m['basis_size']['final']} | {ik_text} |")
+        lines.append(f"| {label} | {a:.1f}–{b:.1f} | {mm_text(m['final_rmse_mm'])}{of} | "
+                     f"{mm_text(m['rmse_mm'])} | {m['basis_size']['final']} | {ik_text} |")
     for label, m in runs.items():
         lines += ["", f"## {label}", "", "What was commanded, each shape over windows of its own "
                   "period (counted from its command):", "",
@@ -154,13 +161,14 @@ def markdown(report: dict[str, Any]) -> str:
                   "first / last full window [mm] | windows |", "|---|---|---|---|---|---|"]
         for p in m["segments"]:
             wins = p["windows"]
-            ends = f"{_mm(wins[0]['rmse_mm'])} / {_mm(wins[-1]['rmse_mm'])}" if wins else "-"
+            ends = (f"{mm_text(wins[0]['rmse_mm'])} / {mm_text(wins[-1]['rmse_mm'])}" if wins
+                    else "-")
             lines.append(f"| {p['name']} | {p['start']:.1f}–{p['end']:.1f} | "
-                         f"{p['window_s']:g} | {_mm(p['rmse_mm'])} | {ends} | {len(wins)} |")
+                         f"{p['window_s']:g} | {mm_text(p['rmse_mm'])} | {ends} | {len(wins)} |")
         for p in m["segments"]:
             if p["windows"]:
                 lines += ["", f"{p['name']} from {p['start']:.1f} s, RMSE per window [mm]: "
-                          + ", ".join(_mm(w["rmse_mm"]) for w in p["windows"])]
+                          + ", ".join(mm_text(w["rmse_mm"]) for w in p["windows"])]
         lines += ["", "| node | rate [Hz] | deadline misses | miss % |", "|---|---|---|---|"]
         lines += [f"| {n} | {f['rate_hz_median']:.1f} | {f['deadline_misses']:.0f} | "
                   f"{f['deadline_miss_pct']:.2f} |" for n, f in m["nodes"].items()]
@@ -208,27 +216,31 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fwgp_report: {problem}", file=sys.stderr)
         return 2
     try:
-        runs = [load_run(BagReader(bag), label, args.tracked, args.namespace)
+        runs = [load_run(BagReader(bag), label, args.tracked, args.namespace, bool(args.video))
                 for bag, label in zip(args.bags, labels)]
         args.output.mkdir(parents=True, exist_ok=True)
         metrics = {run.label: run_metrics(run, args.window, args.period) for run in runs}
         plots = write_plots(runs, metrics, args.output)
-        videos = [render_video(bag, run.label, metrics[run.label], args)
-                  for bag, run in zip(args.bags, runs)] if args.video else []
         report = {"bags": [str(b) for b in args.bags], "window_s": args.window,
                   "tracked": args.tracked, "runs": metrics, "plots": plots}
-        (args.output / "report.json").write_text(json.dumps(report, indent=2))
+        (args.output / "report.json").write_text(json.dumps(report, indent=2, allow_nan=False))
         (args.output / "report.md").write_text(markdown(report))
-    except (BagError, OSError, VideoError) as exc:
+    except (BagError, OSError) as exc:
         print(f"fwgp_report: {exc}", file=sys.stderr)
         return 1
     for label, m in metrics.items():
         of = f" ({m['final_segment']})" if m["final_segment"] else ""
-        print(f"{label}: RMSE {_mm(m['rmse_mm'])} mm, final {_mm(m['final_rmse_mm'])} mm{of}, "
-              f"basis {m['basis_size']['final']}")
-    for name, n in videos:
-        print(f"fwgp_report: {name}: {n} frames")
+        print(f"{label}: final {mm_text(m['final_rmse_mm'])} mm{of}, whole span "
+              f"{mm_text(m['rmse_mm'])} mm, basis {m['basis_size']['final']}")
     print(f"fwgp_report: wrote report.json, report.md and {len(plots)} plots to {args.output}")
+    if args.video:  # after the report: a machine that cannot render still gets it
+        try:
+            check_video(runs, args)
+            for run in runs:
+                print(f"fwgp_report: {render_video(run, metrics[run.label], args)}")
+        except (VideoError, OSError) as exc:
+            print(f"fwgp_report: {exc}", file=sys.stderr)
+            return 1
     return 0
 
 

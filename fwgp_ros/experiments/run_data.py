@@ -18,15 +18,18 @@ import yaml
 
 from fwgp_ros.bag.errors import BagError
 from fwgp_ros.bag.reader import BagReader
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
 from fwgp_ros.ros.message_types import decode
-from fwgp_ros.ros.messages import from_stamp, reporting_node
+from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, reporting_node
 
 TOPIC_TYPES = {"desired": "geometry_msgs/msg/PointStamped",
                "actual": "geometry_msgs/msg/PointStamped",
                "flange": "geometry_msgs/msg/PointStamped",
                "model": "std_msgs/msg/Float64MultiArray", "status": "std_msgs/msg/String",
                "command": "sensor_msgs/msg/JointState",
+               "effort": "std_msgs/msg/Float64MultiArray", "joints": "sensor_msgs/msg/JointState",
                "diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+TAKE_OVER = ("active", "accepted")  # the commander's states that start what is in force
 
 
 @dataclass
@@ -38,8 +41,9 @@ class RunData:
     diagnostics: dict[str, list[tuple[float, dict[str, str]]]] = field(default_factory=dict)
     trajectory: dict[str, Any] = field(default_factory=dict)  # the last active command
     flange: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))  # when the ball is tracked
-    commands: list[tuple[float, dict[str, Any]]] = field(default_factory=list)  # (t, accepted)
-    controlled: tuple[float, float] | None = None  # first and last joint_command stamp [s]
+    commands: list[tuple[float, dict[str, Any]]] = field(default_factory=list)  # took over
+    controlled: tuple[float, float] | None = None  # span under control [s]
+    joints: np.ndarray = field(default_factory=lambda: np.empty((0, 8)))  # t, θ1…θ7 if loaded
 
     @property
     def duration(self) -> float:
@@ -47,14 +51,22 @@ class RunData:
 
 
 def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
-             namespace: str = "") -> RunData:
-    """The run in ``reader``; BagError if it lacks the desired or the tracked stream."""
+             namespace: str = "", joints: bool = False) -> RunData:
+    """The run in ``reader`` (with every joint state if ``joints``: for a video); BagError if
+    it lacks the desired or the tracked stream.
+
+    The controlled span runs from the first moment both the IK's ``joint_command`` and the
+    controller's torques are flowing to the last joint command, within the desired stream:
+    before it the arm is not driven, after it the pipeline is shutting down."""
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     topics = {"desired": f"{ns}/task_space/desired", "actual": f"{ns}/task_space/{tracked}",
               "model": f"{ns}/fwgp/model", "status": f"{ns}/trajectory/status",
-              "command": f"{ns}/joint_command", "diagnostics": "/diagnostics"}
+              "command": f"{ns}/joint_command", "effort": f"{ns}/effort_controller/commands",
+              "diagnostics": "/diagnostics"}
     if tracked != "end_effector":
         topics["flange"] = f"{ns}/task_space/end_effector"
+    if joints:
+        topics["joints"] = f"{ns}/joint_states"
     for key in ("desired", "actual"):
         if topics[key] not in reader.topics:
             raise BagError(f"{reader.folder}: no {topics[key]} in the bag, so no tracking error "
@@ -65,8 +77,12 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
     rows: dict[str, list[Any]] = defaultdict(list)
     diag_rows: dict[str, list[tuple[float, dict[str, str]]]] = defaultdict(list)
     by_topic = {v: k for k, v in topics.items()}
+    joint_decoder = JointStateDecoder(JOINT_NAMES)
     for m in reader.messages([t for t in topics.values() if t in reader.topics]):
         kind = by_topic[m.topic]
+        if kind == "effort":  # only when torques flowed: no need to decode them
+            rows["effort"].append(1e-9 * m.log_time)
+            continue
         msg = decode(m.type, m.data)
         if kind in ("desired", "actual", "flange"):
             rows[kind].append((from_stamp(msg.header.stamp), msg.point.x, msg.point.y,
@@ -81,6 +97,12 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
             rows["status_time"].append(1e-9 * m.log_time)
         elif kind == "command":
             rows["command"].append(from_stamp(msg.header.stamp))
+        elif kind == "joints":
+            try:
+                rows["joints"].append((from_stamp(msg.header.stamp),
+                                       *joint_decoder.decode(msg, "position")))
+            except ValueError:  # not our joints, or not finite: no posture to draw
+                pass
         else:
             for status in msg.status:
                 diag_rows[reporting_node(status)].append(
@@ -109,15 +131,32 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
     for name, entries in diag_rows.items():
         times = on_axis(np.array([t for t, _ in entries]))
         diagnostics[name] = [(float(t), values) for t, (_, values) in zip(times, entries)]
-    statuses = [_status(text) for text in rows["status"]]
-    accepted = [(float(t), s["active"]) for t, s in
-                zip(on_axis(np.array(rows["status_time"], dtype=float)), statuses)
-                if s.get("state", "accepted") == "accepted" and s["active"]]
-    last = next((s["active"] for s in reversed(statuses) if s["active"]), {})
-    stamps = np.array(rows["command"], dtype=float) - t0
-    controlled = (float(stamps.min()), float(stamps.max())) if stamps.size else None
-    return RunData(label, desired, actual, model, diagnostics, last, flange, accepted,
-                   controlled)
+    statuses = list(zip(on_axis(np.array(rows["status_time"], dtype=float)),
+                        [_status(text) for text in rows["status"]]))
+    controlled = _controlled(np.array(rows["command"], dtype=float) - t0,
+                             on_axis(np.array(rows["effort"], dtype=float)), desired[-1, 0])
+    commands = [(float(t), s["active"]) for t, s in statuses
+                if s.get("state", "accepted") in TAKE_OVER and s["active"]]
+    if statuses and controlled and statuses[0][0] > controlled[0] and statuses[0][1]["active"]:
+        # the recorder got the latched status after control began: it is what ran since then
+        if commands and commands[0][0] == statuses[0][0]:
+            commands.pop(0)
+        commands.insert(0, (controlled[0], statuses[0][1]["active"]))
+    last = next((s["active"] for _, s in reversed(statuses) if s["active"]), {})
+    joint_rows = np.array(rows["joints"], dtype=float).reshape(-1, 8)
+    joint_rows[:, 0] -= t0
+    return RunData(label, desired, actual, model, diagnostics, last, flange, commands,
+                   controlled, joint_rows)
+
+
+def _controlled(commands: np.ndarray, torques: np.ndarray,
+                end: float) -> tuple[float, float] | None:
+    """From when joint commands and torques both flow (and the path has begun) to the last
+    joint command within the path; None without joint commands (then the tracking stream)."""
+    if commands.size == 0:
+        return None
+    begin = max(float(commands.min()), float(torques.min()) if torques.size else 0.0, 0.0)
+    return begin, min(float(commands.max()), end)
 
 
 def _status(text: str) -> dict[str, Any]:

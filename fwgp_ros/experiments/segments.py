@@ -1,13 +1,13 @@
 """A run cut into what was commanded, so a report's figures belong to one shape each.
 
 A bag of a real session holds several commands (an eight, a star, holds, a point, the eight
-again) and tails where nothing was controlled (before the first joint command, after the
-last). One window for the whole bag mixes shapes and tails: the report's "final" figure was
-the shutdown tangle and its "cycles" assumed one period across every shape. Here each accepted
-command (``trajectory/status``) starts a segment that lasts until the next; a periodic shape's
-window is its own period, counted from the command (the path's own cycles); an aperiodic one
-(hold, point, path) gets the report's default window. The run's controlled span — from the
-first to the last ``joint_command`` that the bag holds — bounds every segment.
+again) and tails where nothing was controlled (before the first torque command, after the
+last joint command). One window for the whole bag mixes shapes and tails: the report's "final"
+figure was the shutdown tangle and its "cycles" assumed one period across every shape. Here
+each command that took over (``trajectory/status``) starts a segment that lasts until the
+next; a periodic shape's window is its own period, counted from the command (the path's own
+cycles); an aperiodic one (hold, point, path) gets the report's default window. The run's
+controlled span (:func:`fwgp_ros.experiments.run_data.load_run`) bounds every segment.
 """
 
 from __future__ import annotations
@@ -34,9 +34,9 @@ class Segment:
 
     @property
     def name(self) -> str:
-        shape = str(self.command.get("shape", "run"))
+        shape = str(self.command.get("shape", "no command"))
         period = self.command.get("period")
-        return f"{shape} ({period:g} s)" if _is_number(period) else shape
+        return f"{shape} ({period:g} s)" if _is_number(period) and period > 0 else shape
 
     def windows(self) -> list[tuple[float, float]]:
         """The full windows [origin + k·window, origin + (k+1)·window) inside [start, end],
@@ -53,37 +53,42 @@ def _is_number(value: Any) -> bool:
 
 def segments(commands: list[tuple[float, dict[str, Any]]], controlled: tuple[float, float],
              default_window: float) -> list[Segment]:
-    """The run's segments: one per accepted command, cut to the controlled span; a run with no
-    command in its bag is one segment of the default window."""
+    """The run's segments: one per command that took over (``commands``: time, the
+    commander's description), cut to the controlled span. Before the first command, or in a
+    bag without any, the span is one segment without a command, of the default window."""
     begin, finish = controlled
     if finish <= begin:
         return []
     timed = sorted(((t, c) for t, c in commands if t < finish), key=lambda tc: tc[0])
-    # the command in force when control began, and every later one; with none before it, the
-    # first is taken as in force from the start (a latched status the recorder got late)
+    # the command in force when control began, and every later one
     in_force = [tc for tc in timed if tc[0] <= begin][-1:] + [tc for tc in timed if tc[0] > begin]
-    if not in_force:
-        in_force = [(begin, {})]
-    elif in_force[0][0] > begin:
-        in_force[0] = (begin, in_force[0][1])
+    if not in_force or in_force[0][0] > begin:
+        in_force.insert(0, (begin, {}))
     out = []
     for i, (at, command) in enumerate(in_force):
         start = max(at, begin)
         end = in_force[i + 1][0] if i + 1 < len(in_force) else finish
+        if end <= start:  # replaced at once (the start-up hold before the initial command)
+            continue
         period = command.get("period")
         window = float(period) if _is_number(period) and period > 0 else default_window
         out.append(Segment(command, start, end, window, at))
     return out
 
 
+def _mm_or_none(metres: float) -> float | None:
+    """mm, or None where there was nothing to measure (JSON has no NaN)."""
+    return 1e3 * metres if math.isfinite(metres) else None
+
+
 def segment_figures(segment: Segment, t: FloatArray, err: FloatArray) -> dict[str, Any]:
     """RMSE [mm] of each of the segment's full windows, the last of them, and of the whole
-    segment (after its blend, when the command had one)."""
+    segment after its blend (None where a window or the segment has no samples)."""
     blend = segment.command.get("blend_s")
-    settled = segment.start + (float(blend) if _is_number(blend) else 0.0)
-    wins = [{"start": a, "end": b, "rmse_mm": 1e3 * window_rmse(t, err, a, b)}
+    settled = max(segment.start, segment.origin + (float(blend) if _is_number(blend) else 0.0))
+    wins = [{"start": a, "end": b, "rmse_mm": _mm_or_none(window_rmse(t, err, a, b))}
             for a, b in segment.windows()]
     return {"name": segment.name, "command": segment.command, "start": segment.start,
             "end": segment.end, "window_s": segment.window, "windows": wins,
             "last_rmse_mm": wins[-1]["rmse_mm"] if wins else None,
-            "rmse_mm": 1e3 * window_rmse(t, err, min(settled, segment.end), segment.end)}
+            "rmse_mm": _mm_or_none(window_rmse(t, err, min(settled, segment.end), segment.end))}
