@@ -6,6 +6,7 @@ import signal
 import time
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -149,3 +150,36 @@ def test_viewer_without_a_display_says_so_in_one_line_and_the_sim_runs_on(
     assert proc.poll() is None
     lines = [line for line in proc.log.read_text().splitlines() if "viewer" in line]
     assert len(lines) == 1 and "no display" in lines[0] and "running without it" in lines[0]
+
+
+def test_viewer_on_a_display_draws_the_arm_and_the_loop_keeps_its_rate(
+    probe, spawn, ros_env, tmp_path
+) -> None:
+    """On a virtual display (Xvfb, Mesa's GL): the window opens and shows the arm, and the
+    loop's 500 Hz is judged by the simulator's own stamps, not by wall time."""
+    import shutil
+    import subprocess
+
+    from PIL import ImageGrab
+
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Xvfb not installed (./fwgp installs it with the EGL packages)")
+    display = f":{200 + int(ros_env['ROS_DOMAIN_ID'])}"
+    xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.0)
+        ros_env["DISPLAY"] = display
+        proc = spawn("-m", "sim_bridge.sim_node", "--ros-args", "-p", "viewer:=true")
+        states: list[JointState] = []
+        probe.node.create_subscription(JointState, "joint_states", states.append, RELIABLE)
+        assert probe.spin_until(lambda: len(states) >= 1500, timeout=40), proc.poll()
+        assert proc.poll() is None
+        assert "running without it" not in proc.log.read_text()
+        stamps = np.array([from_stamp(m.header.stamp) for m in states[-1000:]])
+        assert np.median(np.diff(stamps)) == pytest.approx(0.002, rel=0.05)  # 500 Hz
+        shot = np.asarray(ImageGrab.grab(xdisplay=display), dtype=float)
+        assert shot.std() > 20.0  # a window with the arm and the viewer's panels, not black
+    finally:
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
