@@ -186,7 +186,9 @@ def _bars(metrics: dict[str, dict[str, Any]], out: Path) -> str:
         heights = [_mm(m["rmse_at_mm"].get(t)) for t in times]
         ax.bar(np.arange(len(times)) + i * width, heights, width, label=label)
     ax.set_xticks(np.arange(len(times)) + 0.4 - width / 2)
-    ax.set_xticklabels([t if t == "final" else f"{t} s" for t in times])
+    finals = {m["final_segment"] for m in metrics.values()}
+    end = f"end: {finals.pop()}" if len(finals) == 1 and None not in finals else "end"
+    ax.set_xticklabels([end if t == "final" else f"{t} s" for t in times])
     ax.set_ylabel("RMSE of the period ending then [mm]")
     ax.set_title("RMSE per method (over one period of the shape then commanded)")
     ax.legend()
