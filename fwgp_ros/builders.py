@@ -38,7 +38,8 @@ def sparse_gp(p: Params) -> SparseOnlineGP:
     kernel = SquaredExponential(p["kernel_amplitude"],
                                 width[0] if len(width) == 1 else np.array(width))
     return SparseOnlineGP(7, 3, kernel, noise_var=p["noise_var"],
-                          eps_tol=p["novelty_threshold"], max_size=p["max_basis_size"])
+                          eps_tol=p["novelty_threshold"], max_size=p["max_basis_size"],
+                          removal_floor=p["removal_floor"])
 
 
 def rate_limited_ik(p: Params, period: float, lower: FloatArray,

@@ -45,9 +45,10 @@ def test_offline_learning_from_a_bag_equals_online_learning(probe, spawn, tmp_pa
     assert probe.spin_until(
         lambda: js.get_subscription_count() > 0 and pt.get_subscription_count() > 0, 20)
     # The online learner's view: every pair, in stamp order, into the figure eight's GP
-    # (config/figure_eight.yaml: noise 1e-4, novelty 1e-2, 25 bases; SE C = 1, w = 0.7).
+    # (config/figure_eight.yaml: noise 1e-4, novelty 1e-2, 25 bases, removal floor 0.1; SE C = 1,
+    # w = 0.7).
     online = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7), noise_var=1e-4, eps_tol=1e-2,
-                            max_size=25)
+                            max_size=25, removal_floor=0.1)
     rng = np.random.default_rng(3)
     theta = THETA_REST.copy()
     for k in range(800):

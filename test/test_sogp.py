@@ -126,6 +126,28 @@ def test_removal_applies_the_papers_correction_of_alpha_c_and_q() -> None:
     np.testing.assert_allclose(Q_hat, np.linalg.inv(unlimited.kernel(X[r])), rtol=1e-9, atol=1e-12)
 
 
+def test_removal_near_the_input_lets_the_basis_follow_the_task() -> None:
+    """A full basis learned in one region, then a stream in another far from it: with the
+    plain score the first region's points keep their place (each new point beside the others
+    is the lowest-scoring one); with a removal floor they give way to the new region's."""
+    rng = np.random.default_rng(4)
+    def g(x: np.ndarray) -> np.ndarray:
+        return np.stack([np.sin(x[:, 0]), np.cos(x[:, 1]), x[:, 2]], axis=1)
+    old = rng.uniform(-1.0, 1.0, (12, 7)) + np.r_[2.5, np.zeros(6)]  # where the arm was
+    new = rng.uniform(-0.3, 0.3, (400, 7))  # where it is now, 2.5 rad away on J1
+    results = {}
+    for floor in (None, 0.1):
+        gp = learn(SparseOnlineGP(7, 3, noise_var=1e-4, max_size=12, removal_floor=floor),
+                   old, g(old))
+        learn(gp, new, g(new))
+        results[floor] = (int((gp.basis[:, 0] > 1.0).sum()),
+                          float(np.abs(gp.predict_batch(new)[0] - g(new)).max()))
+    print(results)  # measured: 9 of the 12 old points kept by the plain score, 3 with the floor
+    assert results[None][0] >= 6  # the plain score keeps most of the old region's points
+    assert results[0.1][0] <= results[None][0] / 3  # with the floor the basis moved
+    assert results[0.1][1] < results[None][1]  # and predicts better there
+
+
 def test_projected_update_still_learns_without_growing_the_basis() -> None:
     """Samples that are not novel change α and C (the paper's point), not the basis."""
     thetas, xs = stream(600)
@@ -317,6 +339,7 @@ def test_bad_prediction_inputs_raise(trained: SparseOnlineGP) -> None:
         {"noise_var": np.nan},
         {"eps_tol": -1.0},
         {"max_size": 0},
+        {"removal_floor": -0.1},
         {"input_dim": 0},
         {"kernel": SquaredExponential(1.0, np.ones(6))},
     ],
@@ -337,13 +360,9 @@ def test_state_round_trip_is_bit_identical(trained: SparseOnlineGP) -> None:
         "Q": (15, 15),
     }
     copy = SparseOnlineGP.from_state(state)
-    assert (copy.size, copy.n_seen, copy.max_size, copy.noise_var, copy.eps_tol) == (
-        trained.size,
-        trained.n_seen,
-        trained.max_size,
-        trained.noise_var,
-        trained.eps_tol,
-    )
+    assert (copy.size, copy.n_seen, copy.max_size, copy.noise_var, copy.eps_tol,
+            copy.removal_floor) == (trained.size, trained.n_seen, trained.max_size,
+                                    trained.noise_var, trained.eps_tol, trained.removal_floor)
     thetas = near_path(np.random.default_rng(10), 30, 0.05)[0]
     assert_identical(copy, trained, thetas)
     # Learning continues from the copy exactly as from the original.

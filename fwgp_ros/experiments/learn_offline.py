@@ -26,7 +26,6 @@ from fwgp_ros import builders
 from fwgp_ros.bag.errors import BagError
 from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, plausible_joints, plausible_point
-from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
 from fwgp_ros.models.outlier_gate import OutlierGate
 from fwgp_ros.models.sogp import SparseOnlineGP
@@ -67,15 +66,6 @@ def learner_parameters(
         raise LearnError(f"parameter 'kernel_width': {len(values['kernel_width'])} values, "
                          f"expected 1 or 7")
     return values
-
-
-def new_model(p: dict[str, Any]) -> SparseOnlineGP:
-    """An untrained GP exactly as the learner node constructs it."""
-    width = p["kernel_width"]
-    kernel = SquaredExponential(p["kernel_amplitude"],
-                                width[0] if len(width) == 1 else np.array(width))
-    return SparseOnlineGP(7, 3, kernel, noise_var=p["noise_var"],
-                          eps_tol=p["novelty_threshold"], max_size=p["max_basis_size"])
 
 
 @dataclass
@@ -155,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     try:
         p = learner_parameters(args.params_file)
-        gp = load_model(args.initial_model, 7, 3) if args.initial_model else new_model(p)
+        gp = (load_model(args.initial_model, 7, 3) if args.initial_model
+              else builders.sparse_gp(p))
         reader = BagReader(args.bag)
         counts = Counts()
         pairs = pairs_from_bag(reader, f"{ns}/joint_states", f"{ns}/task_space/measured",

@@ -59,6 +59,7 @@ def save_model(model: SparseOnlineGP, path: str | os.PathLike[str]) -> None:
             "noise_var": model.noise_var,
             "eps_tol": model.eps_tol,
             "max_size": model.max_size,
+            "removal_floor": model.removal_floor,
         },
         "input_dim": model.input_dim,
         "output_dim": model.output_dim,
@@ -121,6 +122,8 @@ def load_model(
         "eps_tol": hyper["eps_tol"],
         "max_size": hyper["max_size"] or 0,
         "n_seen": metadata["n_seen"],
+        # files written before it learned with the plain removal score (None)
+        "removal_floor": -1.0 if hyper.get("removal_floor") is None else hyper["removal_floor"],
     }
     try:
         return SparseOnlineGP.from_state(state)

@@ -14,6 +14,15 @@ still improves α and C without growing the model — the point the paper stress
 ``max_size`` points the one with the lowest score ε_i = ‖α_i‖ / Q_ii (‖·‖ over the D outputs) is
 removed and its contribution projected onto the others.
 
+**Removal near the input** (``removal_floor``, beyond the paper). Csató–Opper's score keeps a
+point that carries much of the mean where no other point is (small Q_ii), wherever it is, and
+drops a new point beside others (large Q_ii) at once. A tracking arm that once wandered keeps a
+basis spread over where it no longer goes, and cannot refine the map where it is: the slow ball
+circle's realistic seed 2 ended at 49.4 mm with its 25 points spread over 1.7 rad of J3 and J5
+(docs/ball.md). With a floor κ the score is ε_i (κ + k(θ, θ_i)/k(θ, θ)): far from the current
+input θ a point counts κ/(κ + 1) as much, so the basis follows the task while a point near it
+is kept as before. ``None``: the plain score.
+
 **Coordinates.** The recursion runs on the posterior of f *at the basis points*, m_B = K_B α
 (m×D) and Σ_B = K_B + K_B C K_B (m×m); α = Q m_B and C = Q (Σ_B − K_B) Q are derived on demand.
 This is the same algorithm — Csató's s = C k + ê is Q Σ_B ê, so the updates read
@@ -103,8 +112,10 @@ class SparseOnlineGP:
         noise_var: float = 1e-4,
         eps_tol: float = 1e-2,
         max_size: int | None = 25,
+        removal_floor: float | None = None,
     ) -> None:
-        """``noise_var`` σ_n² [m²]; ``eps_tol`` novelty threshold; ``max_size=None``: no limit."""
+        """``noise_var`` σ_n² [m²]; ``eps_tol`` novelty threshold; ``max_size=None``: no limit;
+        ``removal_floor`` κ ≥ 0 of the removal near the input, ``None``: the plain score."""
         if int(input_dim) < 1 or int(output_dim) < 1:
             raise ValueError(f"dimensions must be >= 1, got {input_dim}, {output_dim}")
         if not (np.isfinite(noise_var) and noise_var > 0.0):
@@ -113,6 +124,8 @@ class SparseOnlineGP:
             raise ValueError(f"eps_tol must be finite and >= 0, got {eps_tol}")
         if max_size is not None and int(max_size) < 1:
             raise ValueError(f"max_size must be >= 1 or None, got {max_size}")
+        if removal_floor is not None and not (np.isfinite(removal_floor) and removal_floor >= 0):
+            raise ValueError(f"removal_floor must be finite and >= 0 or None, got {removal_floor}")
         self.kernel = SquaredExponential() if kernel is None else kernel
         self.kernel.check_input_dim(int(input_dim))
         self.input_dim = int(input_dim)
@@ -120,6 +133,7 @@ class SparseOnlineGP:
         self.noise_var = float(noise_var)
         self.eps_tol = float(eps_tol)
         self.max_size = None if max_size is None else int(max_size)
+        self.removal_floor = None if removal_floor is None else float(removal_floor)
         self.reset()
 
     # ----------------------------------------------------------------------------- state
@@ -185,7 +199,8 @@ class SparseOnlineGP:
         return self._Q[: self._m, : self._m].copy()
 
     def state(self) -> dict[str, FloatArray]:
-        """Everything that defines the model, as plain arrays (max_size 0 = unlimited)."""
+        """Everything that defines the model, as plain arrays (max_size 0 = unlimited,
+        removal_floor -1 = the plain score)."""
         m = self._m
         return {
             "basis": self.basis,
@@ -198,13 +213,15 @@ class SparseOnlineGP:
             "eps_tol": np.array(self.eps_tol),
             "max_size": np.array(0 if self.max_size is None else self.max_size),
             "n_seen": np.array(self.n_seen),
+            "removal_floor": np.array(-1.0 if self.removal_floor is None else self.removal_floor),
         }
 
     @classmethod
     def from_state(cls, state: Mapping[str, ArrayLike]) -> SparseOnlineGP:
         """A new model from :meth:`state` output (its arrays taken as they are); ValueError if
         incomplete or inconsistent. A state with ``alpha`` and ``C`` instead of ``M`` and ``S``
-        (the older layout) is converted: m_B = K_B α, Σ_B = K_B + K_B C K_B."""
+        (the older layout) is converted: m_B = K_B α, Σ_B = K_B + K_B C K_B. A state without
+        ``removal_floor`` (older files and bags) keeps the plain score it learned with."""
         old_layout = "M" not in state and "S" not in state and {"alpha", "C"} <= state.keys()
         keys = [k for k in STATE_KEYS if not (old_layout and k in ("M", "S"))]
         keys += ["alpha", "C"] if old_layout else []
@@ -215,6 +232,9 @@ class SparseOnlineGP:
         for key, value in a.items():
             if not np.isfinite(value).all():
                 raise ValueError(f"model state '{key}' contains NaN or Inf")
+        floor = np.asarray(state.get("removal_floor", -1.0), dtype=float)
+        if floor.size != 1 or not np.isfinite(floor).all():
+            raise ValueError("model state 'removal_floor' must be one finite number")
         for key in ("amplitude", "noise_var", "eps_tol", "max_size", "n_seen"):
             if a[key].size != 1:
                 raise ValueError(f"model state '{key}' must be one number, has {a[key].size}")
@@ -240,6 +260,7 @@ class SparseOnlineGP:
             noise_var=float(a["noise_var"]),
             eps_tol=float(a["eps_tol"]),
             max_size=max_size or None,
+            removal_floor=None if float(floor) < 0 else float(floor),
         )
         K = model.kernel(basis)
         if np.abs(Q @ K - np.eye(m)).max(initial=0.0) > 1e-3:
@@ -258,7 +279,8 @@ class SparseOnlineGP:
         """Condition on one observation x (D,) of g(θ) at θ (n,); invalid input changes nothing.
 
         A novel θ (γ > ε_tol, within the Q growth guard) joins the basis; beyond ``max_size``
-        the point with the lowest score ε_i = ‖α_i‖ / Q_ii is then removed (module docstring).
+        the point with the lowest score ε_i = ‖α_i‖ / Q_ii (weighted near θ with a
+        ``removal_floor``) is then removed (module docstring).
         With ``outlier_chi2`` > 0 an x whose squared residual ‖x − μ(θ)‖² exceeds that times
         σ_n² + σ²(θ) is refused and changes nothing; returns whether x was learned.
         """
@@ -269,7 +291,8 @@ class SparseOnlineGP:
         m, added, refused = sogp_jit.update(
             self._B, self._M, self._S, self._Q, self._m, theta, x, self.kernel.amplitude,
             self._inv_w, self.noise_var, self.eps_tol,
-            -1 if self.max_size is None else self.max_size, Q_GROWTH_MAX, outlier_chi2)
+            -1 if self.max_size is None else self.max_size, Q_GROWTH_MAX, outlier_chi2,
+            -1.0 if self.removal_floor is None else self.removal_floor)
         if refused:
             return False
         self._m = m

@@ -166,11 +166,13 @@ def update(
     max_size: int,
     q_growth_max: float,
     outlier_chi2: float,
+    removal_floor: float,
 ) -> tuple[int, bool, bool]:
     """One observation x of g(θ), in place on the buffers (capacity > m); the new basis size,
     whether θ was added, and whether x was refused (nothing changed) because its squared
     residual exceeds ``outlier_chi2`` (> 0) times the predictive variance σ_n² + σ²(θ).
-    ``max_size`` < 0: no limit."""
+    ``max_size`` < 0: no limit. ``removal_floor`` ≥ 0 weights each removal score by
+    (floor + k(θ, θ_i)/k(θ, θ))², so that a point far from θ goes first; < 0: the plain score."""
     D = x.shape[0]
     kxx = amplitude
     k = np.empty(m)
@@ -231,7 +233,12 @@ def update(
         for b in range(m1):
             Q[a, b] += w[a] * w[b]
     if 0 <= max_size < m1:
-        _remove_lowest_score(B, M, S, Q, m1)
+        weight = np.ones(m1)
+        if removal_floor >= 0.0:
+            for a in range(m):
+                weight[a] = (removal_floor + k[a] / kxx) ** 2
+            weight[m] = (removal_floor + 1.0) ** 2
+        _remove_lowest_score(B, M, S, Q, m1, weight)
         return m, True, False
     return m1, True, False
 
@@ -251,9 +258,9 @@ def _observe(M: FloatArray, S: FloatArray, u: FloatArray, q: FloatArray, scale: 
 
 @njit
 def _remove_lowest_score(B: FloatArray, M: FloatArray, S: FloatArray, Q: FloatArray,
-                         m: int) -> None:
-    """Drop the point with the lowest ‖α_i‖/Q_ii: marginalise it out of m_B and Σ_B, downdate
-    Q by Q_ri Q_ir / Q_ii; the last point takes its place."""
+                         m: int, weight: FloatArray) -> None:
+    """Drop the point with the lowest weight_i·‖α_i‖²/Q_ii²: marginalise it out of m_B and
+    Σ_B, downdate Q by Q_ri Q_ir / Q_ii; the last point takes its place."""
     best, i = np.inf, 0
     for a in range(m):
         norm2 = 0.0
@@ -262,7 +269,7 @@ def _remove_lowest_score(B: FloatArray, M: FloatArray, S: FloatArray, Q: FloatAr
             for b in range(m):
                 s += Q[a, b] * M[b, d]
             norm2 += s * s
-        score = norm2 / (Q[a, a] * Q[a, a])
+        score = weight[a] * norm2 / (Q[a, a] * Q[a, a])
         if score < best:
             best, i = score, a
     col = Q[:m, i] * (1.0 / math.sqrt(Q[i, i]))
