@@ -121,7 +121,7 @@ def trained_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     core = TrajectoryCommander(forward_kinematics(THETA_REST), ShapeDefaults())
     core.command("{shape: figure_eight}", 0.0)
     gp = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7), noise_var=1e-4, eps_tol=1e-2,
-                        max_size=25)
+                        max_size=25, removal_floor=0.1)
     q = THETA_REST.copy()
     for k in range(10_000):
         x_d = core.position(0.002 * k)

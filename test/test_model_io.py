@@ -203,3 +203,26 @@ def test_a_file_without_a_basis_bound_or_beyond_the_callers_is_refused(
     assert load_model(bounded, 7, 3, max_size=25).size == model.size
     with pytest.raises(ModelFileError, match="allows at most 10"):
         load_model(bounded, 7, 3, max_size=10)
+
+
+def test_the_removal_floor_is_saved_and_an_older_or_bad_one_is_handled(tmp_path: Path) -> None:
+    gp = learn(SparseOnlineGP(7, 3, max_size=15, removal_floor=0.1), *stream(2000))
+    path = tmp_path / "floor.npz"
+    save_model(gp, path)
+    assert load_model(path, 7, 3).removal_floor == 0.1
+
+    def with_floor(value: object) -> None:
+        with np.load(path, allow_pickle=False) as npz:
+            metadata = json.loads(bytes(npz["metadata"]).decode())
+        if value is ...:
+            del metadata["hyperparameters"]["removal_floor"]  # a file from before the floor
+        else:
+            metadata["hyperparameters"]["removal_floor"] = value
+        rewrite(path, hyperparameters=metadata["hyperparameters"])
+
+    with_floor(...)
+    assert load_model(path, 7, 3).removal_floor is None  # it learned with the plain score
+    for bad in ("0.1", True, [0.1], 0, -1):
+        with_floor(bad)
+        with pytest.raises(ModelFileError, match="removal_floor"):
+            load_model(path, 7, 3)

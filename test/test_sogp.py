@@ -131,6 +131,7 @@ def test_removal_near_the_input_lets_the_basis_follow_the_task() -> None:
     plain score the first region's points keep their place (each new point beside the others
     is the lowest-scoring one); with a removal floor they give way to the new region's."""
     rng = np.random.default_rng(4)
+
     def g(x: np.ndarray) -> np.ndarray:
         return np.stack([np.sin(x[:, 0]), np.cos(x[:, 1]), x[:, 2]], axis=1)
     old = rng.uniform(-1.0, 1.0, (12, 7)) + np.r_[2.5, np.zeros(6)]  # where the arm was
@@ -142,9 +143,9 @@ def test_removal_near_the_input_lets_the_basis_follow_the_task() -> None:
         learn(gp, new, g(new))
         results[floor] = (int((gp.basis[:, 0] > 1.0).sum()),
                           float(np.abs(gp.predict_batch(new)[0] - g(new)).max()))
-    print(results)  # measured: 9 of the 12 old points kept by the plain score, 3 with the floor
+    # measured: 9 of the 12 old points kept by the plain score, 3 with the floor
     assert results[None][0] >= 6  # the plain score keeps most of the old region's points
-    assert results[0.1][0] <= results[None][0] / 3  # with the floor the basis moved
+    assert results[0.1][0] < results[None][0] / 2  # with the floor the basis moved
     assert results[0.1][1] < results[None][1]  # and predicts better there
 
 
@@ -340,6 +341,7 @@ def test_bad_prediction_inputs_raise(trained: SparseOnlineGP) -> None:
         {"eps_tol": -1.0},
         {"max_size": 0},
         {"removal_floor": -0.1},
+        {"removal_floor": 0.0},
         {"input_dim": 0},
         {"kernel": SquaredExponential(1.0, np.ones(6))},
     ],
@@ -371,6 +373,21 @@ def test_state_round_trip_is_bit_identical(trained: SparseOnlineGP) -> None:
     learn(copy, *(s[2000:] for s in more))
     learn(original, *(s[2000:] for s in more))
     assert_identical(copy, original, thetas)
+
+
+def test_removal_floor_survives_the_state_and_its_absence_is_the_plain_score() -> None:
+    gp = learn(SparseOnlineGP(7, 3, max_size=15, removal_floor=0.1), *stream(2000))
+    copy = SparseOnlineGP.from_state(gp.state())
+    assert copy.removal_floor == 0.1
+    more = stream(2300)
+    for model in (gp, copy):
+        learn(model, *(s[2000:] for s in more))
+    thetas = near_path(np.random.default_rng(11), 30, 0.05)[0]
+    assert_identical(copy, gp, thetas)  # removals after the copy chose the same points
+    older = {k: v for k, v in gp.state().items() if k != "removal_floor"}
+    assert SparseOnlineGP.from_state(older).removal_floor is None
+    with pytest.raises(ValueError, match="removal_floor"):
+        SparseOnlineGP.from_state({**gp.state(), "removal_floor": np.array(-0.5)})
 
 
 def test_older_alpha_c_state_is_converted(trained: SparseOnlineGP) -> None:

@@ -167,4 +167,7 @@ def _metadata_problem(metadata: object) -> str | None:
     keys = ("amplitude", "width", "noise_var", "eps_tol", "max_size")
     if not isinstance(hyper, dict) or any(key not in hyper for key in keys):
         return f"metadata 'hyperparameters' must have {keys}"
+    floor = hyper.get("removal_floor")
+    if floor is not None and (type(floor) not in (int, float) or not 0 < floor < float("inf")):
+        return f"metadata 'removal_floor' must be a number > 0 or null, got {floor!r}"
     return None

@@ -19,9 +19,10 @@ point that carries much of the mean where no other point is (small Q_ii), wherev
 drops a new point beside others (large Q_ii) at once. A tracking arm that once wandered keeps a
 basis spread over where it no longer goes, and cannot refine the map where it is: the slow ball
 circle's realistic seed 2 ended at 49.4 mm with its 25 points spread over 1.7 rad of J3 and J5
-(docs/ball.md). With a floor κ the score is ε_i (κ + k(θ, θ_i)/k(θ, θ)): far from the current
-input θ a point counts κ/(κ + 1) as much, so the basis follows the task while a point near it
-is kept as before. ``None``: the plain score.
+(docs/ball.md). With a floor κ > 0 the score is ε_i (κ + k(θ, θ_i)/k(θ, θ))/(κ + 1): far from
+the current input θ a point counts κ/(κ + 1) as much, so the basis follows the task while a
+point near it is kept as before; a larger κ approaches the plain score. ``None``: the plain
+score.
 
 **Coordinates.** The recursion runs on the posterior of f *at the basis points*, m_B = K_B α
 (m×D) and Σ_B = K_B + K_B C K_B (m×m); α = Q m_B and C = Q (Σ_B − K_B) Q are derived on demand.
@@ -115,7 +116,7 @@ class SparseOnlineGP:
         removal_floor: float | None = None,
     ) -> None:
         """``noise_var`` σ_n² [m²]; ``eps_tol`` novelty threshold; ``max_size=None``: no limit;
-        ``removal_floor`` κ ≥ 0 of the removal near the input, ``None``: the plain score."""
+        ``removal_floor`` κ > 0 of the removal near the input, ``None``: the plain score."""
         if int(input_dim) < 1 or int(output_dim) < 1:
             raise ValueError(f"dimensions must be >= 1, got {input_dim}, {output_dim}")
         if not (np.isfinite(noise_var) and noise_var > 0.0):
@@ -124,8 +125,8 @@ class SparseOnlineGP:
             raise ValueError(f"eps_tol must be finite and >= 0, got {eps_tol}")
         if max_size is not None and int(max_size) < 1:
             raise ValueError(f"max_size must be >= 1 or None, got {max_size}")
-        if removal_floor is not None and not (np.isfinite(removal_floor) and removal_floor >= 0):
-            raise ValueError(f"removal_floor must be finite and >= 0 or None, got {removal_floor}")
+        if removal_floor is not None and not (np.isfinite(removal_floor) and removal_floor > 0):
+            raise ValueError(f"removal_floor must be finite and > 0 or None, got {removal_floor}")
         self.kernel = SquaredExponential() if kernel is None else kernel
         self.kernel.check_input_dim(int(input_dim))
         self.input_dim = int(input_dim)
@@ -233,8 +234,8 @@ class SparseOnlineGP:
             if not np.isfinite(value).all():
                 raise ValueError(f"model state '{key}' contains NaN or Inf")
         floor = np.asarray(state.get("removal_floor", -1.0), dtype=float)
-        if floor.size != 1 or not np.isfinite(floor).all():
-            raise ValueError("model state 'removal_floor' must be one finite number")
+        if floor.size != 1 or not (float(floor) == -1.0 or 0.0 < float(floor) < math.inf):
+            raise ValueError("model state 'removal_floor' must be one number > 0, or -1")
         for key in ("amplitude", "noise_var", "eps_tol", "max_size", "n_seen"):
             if a[key].size != 1:
                 raise ValueError(f"model state '{key}' must be one number, has {a[key].size}")
@@ -260,7 +261,7 @@ class SparseOnlineGP:
             noise_var=float(a["noise_var"]),
             eps_tol=float(a["eps_tol"]),
             max_size=max_size or None,
-            removal_floor=None if float(floor) < 0 else float(floor),
+            removal_floor=None if float(floor) == -1.0 else float(floor),
         )
         K = model.kernel(basis)
         if np.abs(Q @ K - np.eye(m)).max(initial=0.0) > 1e-3:

@@ -171,8 +171,9 @@ def update(
     """One observation x of g(θ), in place on the buffers (capacity > m); the new basis size,
     whether θ was added, and whether x was refused (nothing changed) because its squared
     residual exceeds ``outlier_chi2`` (> 0) times the predictive variance σ_n² + σ²(θ).
-    ``max_size`` < 0: no limit. ``removal_floor`` ≥ 0 weights each removal score by
-    (floor + k(θ, θ_i)/k(θ, θ))², so that a point far from θ goes first; < 0: the plain score."""
+    ``max_size`` < 0: no limit. ``removal_floor`` κ > 0 weights each (squared) removal score by
+    ((κ + k(θ, θ_i)/k(θ, θ)) / (κ + 1))², so that a point far from θ goes first; < 0: the plain
+    score."""
     D = x.shape[0]
     kxx = amplitude
     k = np.empty(m)
@@ -233,11 +234,10 @@ def update(
         for b in range(m1):
             Q[a, b] += w[a] * w[b]
     if 0 <= max_size < m1:
-        weight = np.ones(m1)
-        if removal_floor >= 0.0:
+        weight = np.ones(m1)  # the new point's: k(θ, θ)/k(θ, θ) = 1
+        if removal_floor >= 0.0:  # in (0, 1], so no κ overflows; κ → ∞: the plain score
             for a in range(m):
-                weight[a] = (removal_floor + k[a] / kxx) ** 2
-            weight[m] = (removal_floor + 1.0) ** 2
+                weight[a] = ((removal_floor + k[a] / kxx) / (removal_floor + 1.0)) ** 2
         _remove_lowest_score(B, M, S, Q, m1, weight)
         return m, True, False
     return m1, True, False

@@ -50,8 +50,8 @@ PARAMS = (
     Param("max_basis_size", 25, "largest basis; beyond it the lowest-scoring point goes",
           (positive,)),
     Param("removal_floor", 0.1, "κ: each basis point's removal score is weighted by "
-          "κ + k(θ, θ_i)/C, so points far from the input θ go first (docs/algorithms.md); a "
-          "large value gives Csató–Opper's plain score", (non_negative,)),
+          "κ + k(θ, θ_i)/k(θ, θ), so points far from the input θ go first (docs/algorithms.md); "
+          "a larger κ approaches Csató–Opper's plain score", (positive,)),
     Param("model_publish_period", 0.02, "s of sample time between fwgp/model messages "
           "(0: after every update)", (non_negative,)),
     Param("initial_model", "", "model file to start from ('' = untrained)"),
