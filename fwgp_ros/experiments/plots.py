@@ -46,7 +46,8 @@ def _mark_commands(ax: Any, segments: list[dict[str, Any]], color: str = "0.4") 
                 rotation=30, va="bottom", ha="left", fontsize=7, color=color, clip_on=False)
 
 
-def _mm(value: float | None) -> float:
+def _plottable(value: float | None) -> float:
+    """A figure matplotlib draws as a gap where there is none."""
     return np.nan if value is None else value
 
 
@@ -126,7 +127,7 @@ def _rmse_over_time(metrics: dict[str, dict[str, Any]], out: Path) -> str:
             w = seg["windows"]
             if w:  # each window's RMSE drawn across the window
                 ax.plot([t for x in w for t in (x["start"], x["end"])],
-                        [_mm(x["rmse_mm"]) for x in w for _ in range(2)], "-", lw=1.5,
+                        [_plottable(x["rmse_mm"]) for x in w for _ in range(2)], "-", lw=1.5,
                         color=f"C{i}", label=label if j == 0 else None)
         _mark_commands(ax, m["segments"], f"C{i}" if len(metrics) > 1 else "0.4")
     ax.set_yscale("log")
@@ -183,7 +184,7 @@ def _bars(metrics: dict[str, dict[str, Any]], out: Path) -> str:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     width = 0.8 / max(len(metrics), 1)
     for i, (label, m) in enumerate(metrics.items()):
-        heights = [_mm(m["rmse_at_mm"].get(t)) for t in times]
+        heights = [_plottable(m["rmse_at_mm"].get(t)) for t in times]
         ax.bar(np.arange(len(times)) + i * width, heights, width, label=label)
     ax.set_xticks(np.arange(len(times)) + 0.4 - width / 2)
     finals = {m["final_segment"] for m in metrics.values()}

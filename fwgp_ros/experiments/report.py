@@ -1,9 +1,9 @@
 """``fwgp_report``: metrics and plots of recorded runs, one bag per method.
 
-For each bag, over its controlled span (first to last joint command: no start-up or shutdown
-tail): the tracking RMSE of the tracked point against the desired path per segment of what was
-commanded (:mod:`fwgp_ros.experiments.segments`), each shape over windows of its own period; the
-final RMSE (the last segment's last full window, named); RMSE per fixed window; the basis size
+For each bag, over its controlled span (:func:`~fwgp_ros.experiments.run_data.load_run`: no
+start-up or shutdown tail): the tracking RMSE of the tracked point against the desired path per
+segment of what was commanded (:mod:`fwgp_ros.experiments.segments`), each shape over windows of
+its own period; the final RMSE (the last segment's last full window, named); the basis size
 over time, IK solve-time statistics and every node's loop rate and deadline misses (from
 /diagnostics). Writes
 ``report.json``, ``report.md`` and the PNG plots of :mod:`fwgp_ros.experiments.plots` to OUT.
