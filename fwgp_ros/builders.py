@@ -39,7 +39,8 @@ def sparse_gp(p: Params) -> SparseOnlineGP:
                                 width[0] if len(width) == 1 else np.array(width))
     return SparseOnlineGP(7, 3, kernel, noise_var=p["noise_var"],
                           eps_tol=p["novelty_threshold"], max_size=p["max_basis_size"],
-                          removal_floor=p["removal_floor"])
+                          removal_floor=p["removal_floor"],
+                          refine_after=p["novelty_refine_after"])
 
 
 def rate_limited_ik(p: Params, period: float, lower: FloatArray,

@@ -226,3 +226,26 @@ def test_the_removal_floor_is_saved_and_an_older_or_bad_one_is_handled(tmp_path:
         with_floor(bad)
         with pytest.raises(ModelFileError, match="removal_floor"):
             load_model(path, 7, 3)
+
+
+def test_the_refinement_is_saved_and_an_older_or_bad_one_is_handled(tmp_path: Path) -> None:
+    gp = learn(SparseOnlineGP(7, 3, eps_tol=0.1, max_size=40, refine_after=500), *stream(3200))
+    assert gp.refinements >= 1 and gp.since_added > 0
+    path = tmp_path / "refine.npz"
+    save_model(gp, path)
+    loaded = load_model(path, 7, 3)
+    assert (loaded.refine_after, loaded.refinements, loaded.since_added) == (
+        500, gp.refinements, gp.since_added)
+    with np.load(path, allow_pickle=False) as npz:
+        metadata = json.loads(bytes(npz["metadata"]).decode())
+    hyper = {k: v for k, v in metadata["hyperparameters"].items() if k != "refine_after"}
+    rewrite(path, hyperparameters=hyper)  # a file from before the refinement
+    assert load_model(path, 7, 3).refine_after == 0
+    for key, bad in (("refinements", -1), ("since_added", 1.5), ("refinements", "2")):
+        rewrite(path, **{key: bad})
+        with pytest.raises(ModelFileError, match=key):
+            load_model(path, 7, 3)
+        rewrite(path, **{key: 0})
+    rewrite(path, hyperparameters={**hyper, "refine_after": -5})
+    with pytest.raises(ModelFileError, match="refine_after"):
+        load_model(path, 7, 3)

@@ -11,7 +11,7 @@ from gp_cases import assert_identical, learn, near_path, stream
 from reference_cg import GpReference
 
 from fwgp_ros.models.kernels import SquaredExponential
-from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.models.sogp import REFINEMENTS_MAX, SparseOnlineGP
 
 
 def assert_same_state(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> None:
@@ -388,6 +388,52 @@ def test_removal_floor_survives_the_state_and_its_absence_is_the_plain_score() -
     assert SparseOnlineGP.from_state(older).removal_floor is None
     with pytest.raises(ValueError, match="removal_floor"):
         SparseOnlineGP.from_state({**gp.state(), "removal_floor": np.array(-0.5)})
+
+
+def test_a_stalled_basis_refines_where_the_stream_dwells_and_a_full_one_does_not() -> None:
+    """ε_tol = 0.1 spans the path with 14 points and then no sample is novel: the error stays
+    at millimetres for good. Refining halves the threshold after 500 samples without a new
+    point; measured: 15 points, 0.6 mm instead of 5.7 mm."""
+    thetas, xs = stream(2000)  # one period of the path
+    held_out = near_path(np.random.default_rng(3), 200, 0.0)
+    results = {}
+    for refine_after in (0, 500):
+        gp = learn(SparseOnlineGP(7, 3, eps_tol=0.1, max_size=40, refine_after=refine_after),
+                   thetas, xs)
+        first_period = gp.size
+        for _ in range(3):
+            learn(gp, thetas, xs)
+        error = float(np.abs(gp.predict_batch(held_out[0])[0] - held_out[1]).max())
+        results[refine_after] = (first_period, gp.size, gp.refinements, error)
+    plain, refined = results[0], results[500]
+    assert plain[1] == plain[0] and plain[2] == 0  # stalled for good
+    assert refined[1] > plain[1] and refined[2] == REFINEMENTS_MAX
+    assert refined[3] < plain[3] / 3
+    full = learn(SparseOnlineGP(7, 3, eps_tol=0.1, max_size=plain[0], refine_after=500),
+                 thetas, xs)
+    for _ in range(3):
+        learn(full, thetas, xs)
+    assert full.refinements == 0  # a full basis replaces at ε_tol: nothing to refine into
+
+
+def test_the_refinement_survives_the_state_and_its_absence_never_refines() -> None:
+    thetas, xs = stream(2000)
+    gp = learn(SparseOnlineGP(7, 3, eps_tol=0.1, max_size=40, refine_after=500), thetas, xs)
+    learn(gp, thetas[:1200], xs[:1200])  # mid-way: one refinement done, counting to the next
+    assert gp.refinements >= 1 and gp.since_added > 0
+    copy = SparseOnlineGP.from_state(gp.state())
+    assert (copy.refine_after, copy.refinements, copy.since_added) == (
+        500, gp.refinements, gp.since_added)
+    for model in (gp, copy):
+        learn(model, thetas, xs)
+    assert_identical(copy, gp, near_path(np.random.default_rng(5), 30, 0.05)[0])
+    older = {k: v for k, v in gp.state().items()
+             if k not in ("refine_after", "refinements", "since_added")}
+    assert SparseOnlineGP.from_state(older).refine_after == 0
+    for key, bad in (("refine_after", -1), ("refinements", REFINEMENTS_MAX + 1),
+                     ("since_added", 0.5), ("refinements", np.array([1, 2]))):
+        with pytest.raises(ValueError, match=key):
+            SparseOnlineGP.from_state({**gp.state(), key: np.array(bad)})
 
 
 def test_older_alpha_c_state_is_converted(trained: SparseOnlineGP) -> None:

@@ -60,11 +60,14 @@ def save_model(model: SparseOnlineGP, path: str | os.PathLike[str]) -> None:
             "eps_tol": model.eps_tol,
             "max_size": model.max_size,
             "removal_floor": model.removal_floor,
+            "refine_after": model.refine_after,
         },
         "input_dim": model.input_dim,
         "output_dim": model.output_dim,
         "size": model.size,
         "n_seen": model.n_seen,
+        "refinements": model.refinements,
+        "since_added": model.since_added,
     }
     blob = np.frombuffer(json.dumps(metadata).encode("utf-8"), dtype=np.uint8)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -124,6 +127,10 @@ def load_model(
         "n_seen": metadata["n_seen"],
         # files written before it learned with the plain removal score (None)
         "removal_floor": -1.0 if hyper.get("removal_floor") is None else hyper["removal_floor"],
+        # files written before the refinement never refine
+        "refine_after": hyper.get("refine_after", 0),
+        "refinements": metadata.get("refinements", 0),
+        "since_added": metadata.get("since_added", 0),
     }
     try:
         return SparseOnlineGP.from_state(state)
@@ -159,8 +166,9 @@ def _metadata_problem(metadata: object) -> str | None:
                 f"{sorted(ARRAYS_BY_VERSION)})")
     if metadata.get("kernel") != SquaredExponential.name:
         return f"unknown kernel {metadata.get('kernel')!r}"
-    for key in ("input_dim", "output_dim", "size", "n_seen"):
-        value = metadata.get(key)
+    optional = {"refinements": 0, "since_added": 0}  # files from before the refinement
+    for key in ("input_dim", "output_dim", "size", "n_seen", *optional):
+        value = metadata.get(key, optional.get(key))
         if type(value) is not int or value < 0:
             return f"metadata '{key}' must be a non-negative integer, got {value!r}"
     hyper = metadata.get("hyperparameters")
@@ -170,4 +178,7 @@ def _metadata_problem(metadata: object) -> str | None:
     floor = hyper.get("removal_floor")
     if floor is not None and (type(floor) not in (int, float) or not 0 < floor < float("inf")):
         return f"metadata 'removal_floor' must be a number > 0 or null, got {floor!r}"
+    refine_after = hyper.get("refine_after", 0)
+    if type(refine_after) is not int or refine_after < 0:
+        return f"metadata 'refine_after' must be a non-negative integer, got {refine_after!r}"
     return None

@@ -24,6 +24,14 @@ the current input θ a point counts κ/(κ + 1) as much, so the basis follows th
 point near it is kept as before; a larger κ approaches the plain score. ``None``: the plain
 score.
 
+**Refining where the task dwells** (``refine_after``, beyond the paper). ε_tol sets how far
+apart basis points lie, and with it how finely the model can resolve g: a slow, wide path can
+be spanned to γ < ε_tol by a few points that still leave millimetres of error, and the basis
+then stops growing far below ``max_size`` (the 20 s star of docs/generalisation.md: 11 points,
+6 mm, for good). With ``refine_after`` N > 0, while the basis has room each N samples in a row
+without a new point halve the novelty threshold, at most ``REFINEMENTS_MAX`` times; a full
+basis replaces points at ε_tol itself, so a task that fills it (the ball) is not churned.
+
 **Coordinates.** The recursion runs on the posterior of f *at the basis points*, m_B = K_B α
 (m×D) and Σ_B = K_B + K_B C K_B (m×m); α = Q m_B and C = Q (Σ_B − K_B) Q are derived on demand.
 This is the same algorithm — Csató's s = C k + ê is Q Σ_B ê, so the updates read
@@ -89,6 +97,7 @@ STATE_KEYS = (
     "max_size",
     "n_seen",
 )
+REFINEMENTS_MAX = 3  # the threshold refines to ε_tol / 8 at most
 
 
 def check_vector(name: str, value: ArrayLike, n: int) -> FloatArray:
@@ -114,9 +123,11 @@ class SparseOnlineGP:
         eps_tol: float = 1e-2,
         max_size: int | None = 25,
         removal_floor: float | None = None,
+        refine_after: int = 0,
     ) -> None:
         """``noise_var`` σ_n² [m²]; ``eps_tol`` novelty threshold; ``max_size=None``: no limit;
-        ``removal_floor`` κ > 0 of the removal near the input, ``None``: the plain score."""
+        ``removal_floor`` κ > 0 of the removal near the input, ``None``: the plain score;
+        ``refine_after`` samples without a new point before the threshold halves (0: never)."""
         if int(input_dim) < 1 or int(output_dim) < 1:
             raise ValueError(f"dimensions must be >= 1, got {input_dim}, {output_dim}")
         if not (np.isfinite(noise_var) and noise_var > 0.0):
@@ -127,6 +138,8 @@ class SparseOnlineGP:
             raise ValueError(f"max_size must be >= 1 or None, got {max_size}")
         if removal_floor is not None and not (np.isfinite(removal_floor) and removal_floor > 0):
             raise ValueError(f"removal_floor must be finite and > 0 or None, got {removal_floor}")
+        if int(refine_after) != refine_after or refine_after < 0:
+            raise ValueError(f"refine_after must be an integer >= 0, got {refine_after}")
         self.kernel = SquaredExponential() if kernel is None else kernel
         self.kernel.check_input_dim(int(input_dim))
         self.input_dim = int(input_dim)
@@ -135,6 +148,7 @@ class SparseOnlineGP:
         self.eps_tol = float(eps_tol)
         self.max_size = None if max_size is None else int(max_size)
         self.removal_floor = None if removal_floor is None else float(removal_floor)
+        self.refine_after = int(refine_after)
         self.reset()
 
     # ----------------------------------------------------------------------------- state
@@ -143,6 +157,8 @@ class SparseOnlineGP:
         self._allocate(32 if self.max_size is None else min(32, self.max_size + 1))  # grows
         self._m = 0
         self.n_seen = 0
+        self.refinements = 0  # times the novelty threshold was halved (refine_after)
+        self.since_added = 0  # samples learned since the last new basis point
         self.n_added = 0  # points that ever entered the basis (not saved: a run statistic)
         self._invalidate()
 
@@ -215,6 +231,9 @@ class SparseOnlineGP:
             "max_size": np.array(0 if self.max_size is None else self.max_size),
             "n_seen": np.array(self.n_seen),
             "removal_floor": np.array(-1.0 if self.removal_floor is None else self.removal_floor),
+            "refine_after": np.array(self.refine_after),
+            "refinements": np.array(self.refinements),
+            "since_added": np.array(self.since_added),
         }
 
     @classmethod
@@ -222,7 +241,8 @@ class SparseOnlineGP:
         """A new model from :meth:`state` output (its arrays taken as they are); ValueError if
         incomplete or inconsistent. A state with ``alpha`` and ``C`` instead of ``M`` and ``S``
         (the older layout) is converted: m_B = K_B α, Σ_B = K_B + K_B C K_B. A state without
-        ``removal_floor`` (older files and bags) keeps the plain score it learned with."""
+        ``removal_floor`` (older files and bags) keeps the plain score it learned with, one
+        without ``refine_after`` never refines."""
         old_layout = "M" not in state and "S" not in state and {"alpha", "C"} <= state.keys()
         keys = [k for k in STATE_KEYS if not (old_layout and k in ("M", "S"))]
         keys += ["alpha", "C"] if old_layout else []
@@ -236,6 +256,14 @@ class SparseOnlineGP:
         floor = np.asarray(state.get("removal_floor", -1.0), dtype=float)
         if floor.size != 1 or not (float(floor) == -1.0 or 0.0 < float(floor) < math.inf):
             raise ValueError("model state 'removal_floor' must be one number > 0, or -1")
+        refine = {}
+        for key in ("refine_after", "refinements", "since_added"):
+            value = np.asarray(state.get(key, 0), dtype=float)
+            if value.size != 1 or not (0 <= float(value) < 2**53 and float(value) % 1 == 0):
+                raise ValueError(f"model state '{key}' must be one integer >= 0")
+            refine[key] = int(value)
+        if refine["refinements"] > REFINEMENTS_MAX:
+            raise ValueError(f"model state 'refinements' exceeds {REFINEMENTS_MAX}")
         for key in ("amplitude", "noise_var", "eps_tol", "max_size", "n_seen"):
             if a[key].size != 1:
                 raise ValueError(f"model state '{key}' must be one number, has {a[key].size}")
@@ -262,6 +290,7 @@ class SparseOnlineGP:
             eps_tol=float(a["eps_tol"]),
             max_size=max_size or None,
             removal_floor=None if float(floor) == -1.0 else float(floor),
+            refine_after=refine["refine_after"],
         )
         K = model.kernel(basis)
         if np.abs(Q @ K - np.eye(m)).max(initial=0.0) > 1e-3:
@@ -273,6 +302,7 @@ class SparseOnlineGP:
         model._S[:m, :m], model._Q[:m, :m] = S, Q
         model._m = m
         model.n_seen = int(a["n_seen"])
+        model.refinements, model.since_added = refine["refinements"], refine["since_added"]
         return model
 
     # ---------------------------------------------------------------------------- update
@@ -289,18 +319,31 @@ class SparseOnlineGP:
         x = check_vector("x", x, self.output_dim)
         if self._m == self._B.shape[0]:
             self._grow()
+        eps_tol, refinements, since = self._refinement()
         m, added, refused = sogp_jit.update(
             self._B, self._M, self._S, self._Q, self._m, theta, x, self.kernel.amplitude,
-            self._inv_w, self.noise_var, self.eps_tol,
+            self._inv_w, self.noise_var, eps_tol,
             -1 if self.max_size is None else self.max_size, Q_GROWTH_MAX, outlier_chi2,
             -1.0 if self.removal_floor is None else self.removal_floor)
         if refused:
             return False
         self._m = m
+        self.refinements, self.since_added = refinements, 0 if added else since + 1
         self.n_seen += 1
         self._invalidate()
         self.n_added += added
         return True
+
+    def _refinement(self) -> tuple[float, int, int]:
+        """The novelty threshold for the next sample and the (refinements, since_added) it
+        implies: ε_tol, halved once per ``refine_after`` samples without a new point while the
+        basis has room (module docstring); a full basis replaces at ε_tol."""
+        refinements, since = self.refinements, self.since_added
+        if not self.refine_after or (self.max_size is not None and self._m >= self.max_size):
+            return self.eps_tol, refinements, since
+        if since >= self.refine_after and refinements < REFINEMENTS_MAX:
+            refinements, since = refinements + 1, 0
+        return self.eps_tol * 0.5**refinements, refinements, since
 
     # ------------------------------------------------------------------------ prediction
     def predict(self, theta: ArrayLike) -> tuple[FloatArray, float]:
