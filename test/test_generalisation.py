@@ -18,8 +18,9 @@ from fwgp_ros.share import experiments_dir
 EXPERIMENT_DIR = experiments_dir()
 
 SUITE = EXPERIMENT_DIR / "generalisation.yaml"
-# RMSE at 20 s, ideal world: the suite's 8 seeds measured 4.6-13.4 mm (seed 0: 13.3 mm; the
-# previous release 202 mm for good); the bound is twice the worst seed.
+# RMSE at 20 s, ideal world, seed 0: 6.86 mm (docs/results/generalisation.json; seeds 0-7
+# 6.6-45.6 mm, all at 1.8-3.9 mm after 4 min). Lost, as an earlier release was, it is 202 mm:
+# the bound, four times seed 0, tells the two apart with room for another CPU's round-off.
 REGRESSION_BOUNDS_MM = {"eight_xz_right": 27.0}
 
 
