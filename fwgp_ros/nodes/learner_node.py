@@ -22,6 +22,7 @@ from std_srvs.srv import Trigger
 from fwgp_ros import builders
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, POINT_REACH, plausible_joints, plausible_point
 from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
+from fwgp_ros.models.sogp import REFINEMENTS_MAX
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, stamp_key
@@ -53,8 +54,8 @@ PARAMS = (
           "κ + k(θ, θ_i)/k(θ, θ), so points far from the input θ go first (docs/algorithms.md); "
           "a larger κ approaches Csató–Opper's plain score", (positive,)),
     Param("novelty_refine_after", 0, "samples in a row without a new basis point, while the "
-          "basis has room, after which ε_tol halves (at most 3 times; docs/algorithms.md); "
-          "0: never", (non_negative,)),
+          f"basis has room, after which ε_tol halves (at most {REFINEMENTS_MAX} times; "
+          "docs/algorithms.md); 0: never", (non_negative,)),
     Param("model_publish_period", 0.02, "s of sample time between fwgp/model messages "
           "(0: after every update)", (non_negative,)),
     Param("initial_model", "", "model file to start from ('' = untrained)"),
