@@ -46,6 +46,43 @@ def test_a_suite_runs_every_case_and_seed_and_writes_its_table_and_plot(tmp_path
     assert (tmp_path / "tiny" / "rmse.png").stat().st_size > 10_000
 
 
+def test_a_resumed_suite_runs_only_what_is_missing_or_configured_otherwise(
+        tmp_path: Path) -> None:
+    def config(period: float) -> Path:
+        path = tmp_path / "tiny.yaml"
+        path.write_text(
+            f"params: {EXPERIMENT_DIR.parent / 'figure_eight.yaml'}\n"
+            f"worlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\n"
+            "duration: 1.0\nrmse_at: [1.0]\nmethods: [analytic]\nworlds: [ideal]\n"
+            f"cases:\n  a: '{{shape: circle, radius: 0.05, period: {period}}}'\n"
+            "  b: '{shape: circle, radius: 0.05, period: 0.5}'\n")
+        return path
+
+    def runs() -> list[dict]:
+        return json.loads((tmp_path / "tiny" / "summary.json").read_text())["runs"]
+
+    def figures(found: list[dict]) -> list[tuple]:  # not the wall-clock ones
+        return [(r["case"], r["seed"], r["fingerprint"], r["rmse_at_mm"]) for r in found]
+
+    args = ["-o", str(tmp_path), "--quiet", "--jobs", "1", "--seeds", "2"]
+    assert experiment.main([str(config(1.0)), *args]) == 0
+    first = runs()
+    assert len(first) == 4
+    # a stopped suite: drop one run and mark another as made with another configuration
+    kept = {"fingerprint": "0" * 16, **{k: v for k, v in first[1].items() if k != "fingerprint"}}
+    (tmp_path / "tiny" / "summary.json").write_text(json.dumps(
+        {"runs": [first[0], {**kept, "rmse_at_mm": {"1": -1.0}}, first[3]]}))
+    assert experiment.main([str(config(1.0)), *args, "--resume"]) == 0
+    assert figures(runs()) == figures(first)  # deterministic: the two reruns equal
+    # a changed case is rerun, the unchanged one kept
+    (tmp_path / "tiny" / "summary.json").write_text(json.dumps(
+        {"runs": [{**r, "rmse_at_mm": {"1": -float(i + 1)}} for i, r in enumerate(first)]}))
+    assert experiment.main([str(config(0.8)), *args, "--resume"]) == 0
+    assert [r["rmse_at_mm"]["1"] < 0 for r in runs()] == [False, False, True, True]
+    assert experiment.main(
+        [str(EXPERIMENT_DIR / "figure_eight.yaml"), "-o", str(tmp_path), "--resume"]) == 2
+
+
 @pytest.mark.parametrize(("change", "message"), [
     ("cases: {a: '{shape: circle}'}", "must give its period"),
     ("cases: {a: '{shape: blob, period: 3}'}", "unknown shape"),

@@ -362,6 +362,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, help="override the seed")
     parser.add_argument("--seeds", type=int, help="a suite: override its number of seeds")
     parser.add_argument("--jobs", type=int, help="a suite: parallel runs (default: all cores)")
+    parser.add_argument("--resume", action="store_true",
+                        help="a suite: keep the runs of the output's summary.json that match "
+                             "this configuration, run the rest")
     parser.add_argument("-o", "--output", type=Path, default=Path("fwgp_experiments"),
                         help="results folder; one subfolder per experiment")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -418,6 +421,8 @@ def main(argv: list[str] | None = None) -> int:
                 if not exp.cases or args.seeds < 1:
                     raise ExperimentError(f"{exp.name}: --seeds needs a suite and >= 1")
                 exp.seeds = args.seeds
+            if args.resume and not exp.cases:
+                raise ExperimentError(f"{exp.name}: --resume needs a suite")
             if args.world:
                 known = {w.name: w for w in exp.worlds}
                 if bad := [w for w in args.world if w not in known]:
@@ -432,7 +437,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     for exp in experiments:
         if exp.cases:
-            run_suite(exp, args.output / exp.name, run_figures, args.jobs)
+            run_suite(exp, args.output / exp.name, run_figures, args.jobs, args.resume)
             print(f"fwgp_experiment: {exp.name}: summary.md and rmse.png in "
                   f"{args.output / exp.name}")
             continue

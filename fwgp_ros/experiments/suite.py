@@ -7,16 +7,20 @@ experiment with that single command, from t = 0, an untrained model and the case
 go to a process pool (``--jobs``), each written to ``summary.json`` as it finishes, and leave
 no bags (one run of the suite is one run of ``fwgp_experiment`` with that case's command: rerun
 it there to get its bag). The summary gives per case the median and the worst over the seeds;
-``summary.json`` keeps every run.
+``summary.json`` keeps every run, with a fingerprint of what decides its figures (the node
+parameters in its world, the command, the seed, the durations, the method and the world), so
+that ``--resume`` reruns only what is missing or was run with another configuration. The
+fingerprint does not cover the code: after a code change, run the suite afresh.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -36,31 +40,61 @@ def case_experiment(exp: Experiment, case: Case, seed: int) -> Experiment:
                    seed=seed, switch=None)
 
 
-def run_suite(exp: Experiment, out: Path, runner: Runner,
-              jobs: int | None = None) -> dict[str, Any]:
-    """Every case × seed × method × world; summary.json, summary.md and rmse.png in ``out``."""
+def fingerprint(exp: Experiment, method: str, world: World) -> str:
+    """Equal for two runs of one code whose figures must be equal (the runs are deterministic)."""
+    exp = exp.in_world(world)
+    decides = {"params": exp.params, "commands": exp.commands, "duration": exp.duration,
+               "model": exp.model, "tracked": exp.tracked, "seed": exp.seed,
+               "window": exp.window, "rmse_at": exp.rmse_at, "method": method,
+               "world": asdict(world)}
+    blob = json.dumps(decides, sort_keys=True, default=repr)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def finished_runs(out: Path) -> dict[str, dict[str, Any]]:
+    """The runs of an earlier ``summary.json`` in ``out``, by fingerprint; none if unreadable."""
+    try:
+        runs = json.loads((out / "summary.json").read_text())["runs"]
+        return {r["fingerprint"]: r for r in runs if isinstance(r.get("fingerprint"), str)}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}
+
+
+def run_suite(exp: Experiment, out: Path, runner: Runner, jobs: int | None = None,
+              resume: bool = False) -> dict[str, Any]:
+    """Every case × seed × method × world; summary.json, summary.md and rmse.png in ``out``.
+    With ``resume``, the runs of ``out``'s summary.json whose fingerprint matches are kept."""
     out.mkdir(parents=True, exist_ok=True)
     cases = exp.cases
-    keys, work = [], []
+    keys, work, prints = [], [], []
     for case in cases:
         for seed in range(exp.seeds):
             for world in exp.worlds:
                 for method in exp.methods:
+                    run_exp = case_experiment(exp, case, seed)
                     keys.append((case.name, seed, method, world.name))
-                    work.append((case_experiment(exp, case, seed), method, world))
+                    work.append((run_exp, method, world))
+                    prints.append(fingerprint(run_exp, method, world))
+    finished = finished_runs(out) if resume else {}
     summary: dict[str, Any] = {
         "suite": exp.name, "duration_s": exp.duration, "seeds": exp.seeds,
         "rmse_at": [f"{t:g}" for t in exp.rmse_at],
         "cases": {c.name: {"command": c.command, "window_s": c.period} for c in cases},
         "runs": [], "planned_runs": len(work),
     }
+    todo = []
+    for key, job, fp in zip(keys, work, prints, strict=True):
+        if fp in finished:
+            summary["runs"].append({**finished[fp], "case": key[0], "seed": key[1]})
+        else:
+            todo.append((key, job, fp))
     # Each run is written as it finishes: a suite stopped after an hour keeps that hour.
     with ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
-        pending = {pool.submit(runner, *job): key for key, job in zip(keys, work, strict=True)}
+        pending = {pool.submit(runner, *job): (key, fp) for key, job, fp in todo}
         for done in as_completed(pending):
-            c, s, m, w = pending[done]
+            (c, s, m, w), fp = pending[done]
             summary["runs"].append({"case": c, "seed": s, "method": m, "world": w,
-                                    **done.result()})
+                                    "fingerprint": fp, **done.result()})
             (out / "summary.json").write_text(json.dumps(summary, indent=1))
     order = {key: i for i, key in enumerate(keys)}
     summary["runs"].sort(key=lambda r: order[(r["case"], r["seed"], r["method"], r["world"])])
