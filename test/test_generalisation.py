@@ -53,7 +53,8 @@ def test_a_resumed_suite_runs_only_what_is_missing_or_configured_otherwise(
         path.write_text(
             f"params: {EXPERIMENT_DIR.parent / 'figure_eight.yaml'}\n"
             f"worlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\n"
-            "duration: 1.0\nrmse_at: [1.0]\nmethods: [analytic]\nworlds: [ideal]\n"
+            "duration: 1.0\nrmse_at: [1.0]\nmethods: [analytic, fwgp]\nworlds: [ideal]\n"
+            "seeds: {analytic: 2, fwgp: 1}\n"
             f"cases:\n  a: '{{shape: circle, radius: 0.05, period: {period}}}'\n"
             "  b: '{shape: circle, radius: 0.05, period: 0.5}'\n")
         return path
@@ -62,23 +63,26 @@ def test_a_resumed_suite_runs_only_what_is_missing_or_configured_otherwise(
         return json.loads((tmp_path / "tiny" / "summary.json").read_text())["runs"]
 
     def figures(found: list[dict]) -> list[tuple]:  # not the wall-clock ones
-        return [(r["case"], r["seed"], r["fingerprint"], r["rmse_at_mm"]) for r in found]
+        return [(r["case"], r["seed"], r["method"], r["fingerprint"], r["rmse_at_mm"])
+                for r in found]
 
-    args = ["-o", str(tmp_path), "--quiet", "--jobs", "1", "--seeds", "2"]
+    args = ["-o", str(tmp_path), "--quiet", "--jobs", "1"]
     assert experiment.main([str(config(1.0)), *args]) == 0
     first = runs()
-    assert len(first) == 4
+    assert [(r["case"], r["seed"], r["method"]) for r in first] == [
+        (c, s, m) for c in "ab" for s, m in ((0, "analytic"), (0, "fwgp"), (1, "analytic"))]
     # a stopped suite: drop one run and mark another as made with another configuration
     kept = {"fingerprint": "0" * 16, **{k: v for k, v in first[1].items() if k != "fingerprint"}}
     (tmp_path / "tiny" / "summary.json").write_text(json.dumps(
-        {"runs": [first[0], {**kept, "rmse_at_mm": {"1": -1.0}}, first[3]]}))
+        {"runs": [first[0], {**kept, "rmse_at_mm": {"1": -1.0}}, *first[3:]]}))
     assert experiment.main([str(config(1.0)), *args, "--resume"]) == 0
     assert figures(runs()) == figures(first)  # deterministic: the two reruns equal
     # a changed case is rerun, the unchanged one kept
     (tmp_path / "tiny" / "summary.json").write_text(json.dumps(
         {"runs": [{**r, "rmse_at_mm": {"1": -float(i + 1)}} for i, r in enumerate(first)]}))
     assert experiment.main([str(config(0.8)), *args, "--resume"]) == 0
-    assert [r["rmse_at_mm"]["1"] < 0 for r in runs()] == [False, False, True, True]
+    assert [r["rmse_at_mm"]["1"] < 0 for r in runs()] == [False] * 3 + [True] * 3
+    assert "seeds (analytic 2, fwgp 1)" in (tmp_path / "tiny" / "summary.md").read_text()
     assert experiment.main(
         [str(EXPERIMENT_DIR / "figure_eight.yaml"), "-o", str(tmp_path), "--resume"]) == 2
 
@@ -88,6 +92,8 @@ def test_a_resumed_suite_runs_only_what_is_missing_or_configured_otherwise(
     ("cases: {a: '{shape: blob, period: 3}'}", "unknown shape"),
     ("cases: []", "'cases' must map"),
     ("cases: {a: '{shape: circle, period: 3}'}\nseeds: 0", "seeds must be >= 1"),
+    ("cases: {a: '{shape: circle, period: 3}'}\nseeds: {lwpr: 2}", "one per method"),
+    ("cases: {a: '{shape: circle, period: 3}'}\nseeds: 2.5", "seeds must be >= 1"),
 ])
 def test_a_bad_suite_names_its_problem(change: str, message: str, tmp_path: Path) -> None:
     config = tmp_path / "bad.yaml"

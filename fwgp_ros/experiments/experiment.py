@@ -61,9 +61,13 @@ class Experiment:
     rmse_at: list[float] = field(default_factory=list)  # window ends reported [s]
     switch: float | None = None  # s, the task switch whose recovery is measured
     cases: list[Case] = field(default_factory=list)  # a suite's paths (fwgp_ros.experiments.suite)
-    seeds: int = 1  # a suite's seeds per case: 0 … seeds − 1
+    # a suite's seeds per case and method: 0 … n − 1 (one count for all, or per method)
+    seeds: int | dict[str, int] = 1
     # world name → node → its parameters there (the world's node_parameters applied)
     world_params: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+
+    def seeds_of(self, method: str) -> int:
+        return self.seeds[method] if isinstance(self.seeds, dict) else self.seeds
 
     def in_world(self, world: World) -> Experiment:
         """This experiment with the node parameters of ``world``."""
@@ -172,7 +176,7 @@ def _experiment(path: Path, raw: dict[str, Any]) -> Experiment:
         rmse_at=[float(x) for x in raw.get("rmse_at", [])],
         switch=float(raw["switch"]) if raw.get("switch") is not None else None,
         cases=load_cases(raw["cases"], path) if "cases" in raw else [],
-        seeds=int(raw.get("seeds", 1)))
+        seeds=raw.get("seeds", 1))
     for name in raw.get("worlds", ["ideal"]):
         if name not in worlds:
             raise ExperimentError(f"{path}: unknown world {name!r}, expected one of "
@@ -224,8 +228,11 @@ def check(exp: Experiment, path: Path) -> None:
         raise ExperimentError(f"{path}: window must be > 0 and every rmse_at in (0, duration]")
     commander = TrajectoryCommander(np.array([0.55, 0.0, 0.25]),
                                     builders.shape_defaults(exp.params["trajectory_commander"]))
-    if exp.seeds < 1:
-        raise ExperimentError(f"{path}: seeds must be >= 1, got {exp.seeds}")
+    counts = exp.seeds.values() if isinstance(exp.seeds, dict) else [exp.seeds]
+    if any(type(n) is not int or n < 1 for n in counts) or (
+            isinstance(exp.seeds, dict) and set(exp.seeds) != set(exp.methods)):
+        raise ExperimentError(f"{path}: seeds must be >= 1, one count or one per method "
+                              f"{exp.methods}, got {exp.seeds!r}")
     for at, text in [*exp.commands, *((0.0, case.command) for case in exp.cases)]:
         try:
             commander.command(text, at)
@@ -360,7 +367,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="only this world (repeatable; default: the config's)")
     parser.add_argument("--duration", type=float, help="override the duration [s]")
     parser.add_argument("--seed", type=int, help="override the seed")
-    parser.add_argument("--seeds", type=int, help="a suite: override its number of seeds")
+    parser.add_argument("--seeds", type=int,
+                        help="a suite: override its number of seeds (of every method)")
     parser.add_argument("--jobs", type=int, help="a suite: parallel runs (default: all cores)")
     parser.add_argument("--resume", action="store_true",
                         help="a suite: keep the runs of the output's summary.json that match "

@@ -2,15 +2,16 @@
 
 A suite config (``config/experiments/generalisation.yaml``) is an experiment config whose
 ``cases`` map a name to one trajectory command (each with its own ``period``, which is the RMSE
-window of that case) and whose ``seeds`` count the seeds of every case. Each run is the
-experiment with that single command, from t = 0, an untrained model and the case's seed. Runs
-go to a process pool (``--jobs``), each written to ``summary.json`` as it finishes, and leave
-no bags (one run of the suite is one run of ``fwgp_experiment`` with that case's command: rerun
-it there to get its bag). The summary gives per case the median and the worst over the seeds;
-``summary.json`` keeps every run, with a fingerprint of what decides its figures (the node
-parameters in its world, the command, the seed, the durations, the method and the world), so
-that ``--resume`` reruns only what is missing or was run with another configuration. The
-fingerprint does not cover the code: after a code change, run the suite afresh.
+window of that case) and whose ``seeds`` count the seeds of every case: one count, or one per
+method (a slow baseline on fewer seeds). Each run is the experiment with that single command,
+from t = 0, an untrained model and the case's seed. Runs go to a process pool (``--jobs``),
+each written to ``summary.json`` as it finishes, and leave no bags (one run of the suite is one
+run of ``fwgp_experiment`` with that case's command: rerun it there to get its bag). The
+summary gives per case the median and the worst over the seeds; ``summary.json`` keeps every
+run, with a fingerprint of what decides its figures (the node parameters in its world, the
+command, the seed, the durations, the method and the world), so that ``--resume`` reruns only
+what is missing or was run with another configuration. The fingerprint does not cover the
+code: after a code change, run the suite afresh.
 """
 
 from __future__ import annotations
@@ -68,16 +69,17 @@ def run_suite(exp: Experiment, out: Path, runner: Runner, jobs: int | None = Non
     cases = exp.cases
     keys, work, prints = [], [], []
     for case in cases:
-        for seed in range(exp.seeds):
+        for seed in range(max(exp.seeds_of(m) for m in exp.methods)):
             for world in exp.worlds:
-                for method in exp.methods:
+                for method in [m for m in exp.methods if seed < exp.seeds_of(m)]:
                     run_exp = case_experiment(exp, case, seed)
                     keys.append((case.name, seed, method, world.name))
                     work.append((run_exp, method, world))
                     prints.append(fingerprint(run_exp, method, world))
     finished = finished_runs(out) if resume else {}
     summary: dict[str, Any] = {
-        "suite": exp.name, "duration_s": exp.duration, "seeds": exp.seeds,
+        "suite": exp.name, "duration_s": exp.duration,
+        "seeds": {m: exp.seeds_of(m) for m in exp.methods},
         "rmse_at": [f"{t:g}" for t in exp.rmse_at],
         "cases": {c.name: {"command": c.command, "window_s": c.period} for c in cases},
         "runs": [], "planned_runs": len(work),
@@ -128,7 +130,8 @@ def markdown(summary: dict[str, Any]) -> str:
     for method in methods:
         for world in worlds:
             head += [f"{method} {world} {at} s: median / worst" for at in summary["rmse_at"]]
-    lines = [f"# {summary['suite']}: {len(summary['cases'])} cases × {summary['seeds']} seeds, "
+    seeds = ", ".join(f"{m} {n}" for m, n in summary["seeds"].items())
+    lines = [f"# {summary['suite']}: {len(summary['cases'])} cases × seeds ({seeds}), "
              f"{summary['duration_s']:g} s each (RMSE [mm] over the case's period ending at the "
              "time; 'lost' = diverged)", "", "| " + " | ".join(head) + " |",
              "|" + "---|" * len(head)]
