@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fwgp_ros.experiments import experiment
+from fwgp_ros.experiments import experiment, outcomes
 from fwgp_ros.experiments.experiment import (
     ExperimentError,
     build_loop,
@@ -208,3 +208,15 @@ def test_fwgp_learns_the_slow_ball_circle_with_the_ball_hanging_below_the_flange
     assert last < 1e3 * BALL_SLOW_BOUND
     assert abs(e["flange_height_m"] - e["ball_height_m"] - 0.2) < STRING_LENGTH_TOLERANCE
     assert f["basis_final"] <= 25
+
+
+def test_the_settling_time_is_judged_by_whole_cycles_not_by_where_a_cycle_ends() -> None:
+    """A star's corners: 0.5 s of 12 mm in every 10 s cycle of 3 mm (a cycle's RMSE 3.9 mm)."""
+    t = np.arange(0.0, 60.0, 0.002)
+    corners = np.where(t % 10.0 > 9.5, 0.012, 0.003)
+    transient = np.where(t < 20.0, 0.02, 0.0)  # 20 mm for the first 20 s after the switch
+    err = np.hypot(corners, transient)
+    settled = outcomes.settling_time(t, err, 0.0, 60.0, 10.0, 0.005)
+    assert settled is not None and 20.0 < settled < 30.0  # within a cycle of its end
+    assert outcomes.settling_time(t, corners, 0.0, 60.0, 10.0, 0.005) == 0.0
+    assert outcomes.settling_time(t, corners, 0.0, 60.0, 10.0, 0.003) is None  # never below

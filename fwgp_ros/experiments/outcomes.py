@@ -3,9 +3,11 @@ bases added by a task switch and the time to recover from it, and for the ball w
 end-effector goes. Also their table.
 
 Definitions (docs/experiments.md): the RMSE "at t" is over the window [t − window, t) —
-one cycle of the path; recovery after a switch at t_s is the settling time: from t_s to the end of
-the last 0.5 s window [t − 0.5 s, t) whose RMSE exceeds max(2 × the RMSE of the cycle before
-the switch, 5 mm) (0 if none does; None if the run ends unsettled).
+one cycle of the path; recovery after a switch at t_s is the settling time: from t_s to the end t
+of the last window [max(t_s, t − window), t), t ≥ t_s + 0.5 s, whose RMSE exceeds max(2 × the
+RMSE of the cycle before the switch, 5 mm) (0 if none does; None if the run ends unsettled).
+A whole cycle, not a shorter window: the star's corners give 0.5 s windows twice the cycle's
+RMSE, so a shorter window would measure where in its cycle the run happens to end.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from fwgp_ros.metrics import tracking_errors, window_rmse
 if TYPE_CHECKING:
     from fwgp_ros.experiments.experiment import Experiment
 
-RECOVERY_WINDOW = 0.5  # s
+RECOVERY_MIN = 0.5  # s, the shortest window after the switch
 RECOVERY_FLOOR = 0.005  # m
 
 
@@ -38,6 +40,17 @@ def errors_of(trace: Trace, rows: slice) -> tuple[np.ndarray, np.ndarray]:
 def _basis_at(trace: Trace, t: float, key: str = "basis_size") -> int | None:
     values = [f[key] for at, f in trace.figures if at <= t + 1e-9 and key in f]
     return int(values[-1]) if values else None
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, switch: float, end: float, window: float,
+                  threshold: float) -> float | None:
+    """From ``switch`` to the end of the last window since it (at most ``window`` long) whose
+    RMSE exceeds ``threshold``: 0 if none does, None if the last one does."""
+    ends = np.arange(switch + RECOVERY_MIN, end + 1e-9, 0.05)
+    above = [at for at in ends if window_rmse(t, err, max(switch, at - window), at) > threshold]
+    if not above:
+        return 0.0
+    return None if above[-1] >= ends[-1] - 1e-9 else float(above[-1] - switch)
 
 
 def summarise(exp: Experiment, trace: Trace) -> dict[str, Any]:
@@ -59,11 +72,7 @@ def summarise(exp: Experiment, trace: Trace) -> dict[str, Any]:
     if exp.switch is not None and exp.switch < end:
         before = window_rmse(t, err, exp.switch - exp.window, exp.switch)
         threshold = max(2.0 * before, RECOVERY_FLOOR)
-        ends = np.arange(exp.switch + RECOVERY_WINDOW, end + 1e-9, 0.05)
-        above = [at for at in ends if window_rmse(t, err, at - RECOVERY_WINDOW, at) > threshold]
-        recovered: float | None = float(above[-1] - exp.switch) if above else 0.0
-        if above and above[-1] >= ends[-1] - 1e-9:
-            recovered = None  # still above at the end
+        recovered = settling_time(t, err, exp.switch, end, exp.window, threshold)
         added_before = _basis_at(trace, exp.switch, "basis_added")
         added_after = _basis_at(trace, end, "basis_added")
         out["switch"] = {
