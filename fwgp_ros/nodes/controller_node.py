@@ -20,7 +20,8 @@ from std_msgs.msg import Float64MultiArray
 
 from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
-from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER, MAX_JOINT_SPEED
+from fwgp_ros.control.speed_guard import SpeedGuard
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp
 from fwgp_ros.ros.params import (
@@ -78,6 +79,7 @@ class TorqueControllerNode(PeriodicNode):
                                   self.period)
         self.reference = JointReference(p["velocity_filter_tau"], p["accel_filter_tau"],
                                         p["max_extrapolation"], max_gap=p["command_timeout"])
+        self.speed_guard = SpeedGuard(self.period)
         self.decoder = JointStateDecoder(JOINT_NAMES)
         self.q = self.qd = np.zeros(7)
         self.state_stamp: float | None = None
@@ -165,20 +167,16 @@ class TorqueControllerNode(PeriodicNode):
                 and self.reference.stamp >= self.state_stamp - STAMP_TOLERANCE)
 
     def guard(self, stamp: float, target: np.ndarray) -> np.ndarray:
-        """Clip a target into the joint limits and limit its step to the joint speed limits:
-        whatever an IK sends (a restarted one, a user), no torque spike follows. The step's
-        time is the stamps' difference, but never more than this node's clock has seen pass
-        since the last target: forged stamps far apart buy no larger step."""
-        limited = np.clip(target, JOINT_LOWER, JOINT_UPPER)
+        """Clip a target into the joint limits and its step to the joint speed limits on this
+        node's clock (:mod:`fwgp_ros.control.speed_guard`): whatever an IK or a user sends, at
+        any rate and with any stamps, no torque spike and no joint faster than its limit."""
         previous = self.reference.stamp
-        start = self.reference.target if previous is not None else self.q
-        if previous is not None or self.state_stamp is not None:
-            dt = self.period
-            if previous is not None:
-                elapsed = self.now() - self.command_received
-                dt = max(min(stamp - previous, elapsed), self.period)
-            step = MAX_JOINT_SPEED * dt
-            limited = start + np.clip(limited - start, -step, step)
+        if previous is None and self.state_stamp is None:
+            limited = np.clip(target, JOINT_LOWER, JOINT_UPPER)  # nothing to step from yet
+        else:
+            start = self.reference.target if previous is not None else self.q
+            step = None if previous is None else stamp - previous
+            limited = self.speed_guard.limit(self.now(), start, target, step)
         if not np.array_equal(limited, target):
             self.counts["limited_commands"] += 1
             self.throttled("warning", "joint_command beyond the joint limits or speed limits: "

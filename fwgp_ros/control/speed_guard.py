@@ -1,0 +1,44 @@
+"""The controller's last line against a target that would move a joint too fast.
+
+Whatever arrives on ``joint_command`` (a restarted IK, a user, a flood at any rate, stamps
+forged far apart), the reference a target is added to moves at most at the joint speed limits
+on the controller's own clock, plus a burst of a few periods. The time a target may use is its
+stamps' step, paid out of a bank that the clock fills and that holds at most ``BURST_PERIODS``
+periods: a regular stream at the control rate never notices it, a flood of targets in one
+period shares one period's motion, and stamps 0.9 s apart buy no more than the clock has seen
+pass.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, FloatArray
+
+BURST_PERIODS = 5  # the bank's size: the IK's jitter, the pipelined start's early targets
+
+
+class SpeedGuard:
+    def __init__(self, period: float, speed: FloatArray = MAX_JOINT_SPEED) -> None:
+        self.period = period
+        self.speed = np.asarray(speed, dtype=float)
+        self.bank = 0.0  # s of motion at the speed limits not yet used
+        self.banked_at: float | None = None
+
+    def limit(self, now: float, start: FloatArray, target: FloatArray,
+              stamp_step: float | None) -> FloatArray:
+        """``target`` clipped into the joint limits and to a step from ``start`` that the
+        speed limits allow in the time it may use. ``stamp_step`` None: a first target (after a
+        start or a restart of the reference), one period's step, and a full bank."""
+        limited = np.clip(target, JOINT_LOWER, JOINT_UPPER)
+        if stamp_step is None or self.banked_at is None:
+            dt = self.period
+            self.bank = BURST_PERIODS * self.period
+        else:
+            self.bank = min(self.bank + max(now - self.banked_at, 0.0),
+                            BURST_PERIODS * self.period)
+            dt = min(max(stamp_step, 0.0), self.bank)
+            self.bank -= dt
+        self.banked_at = now
+        step = self.speed * dt
+        return start + np.clip(limited - start, -step, step)

@@ -1,0 +1,51 @@
+"""The controller's speed guard: no flood, no forged stamp and no rate moves the reference
+faster than the joint speed limits on the controller's clock, plus its burst."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fwgp_ros.control.speed_guard import BURST_PERIODS, SpeedGuard
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, THETA_REST
+
+PERIOD = 0.002
+FAR = np.clip(THETA_REST + 3.0, JOINT_LOWER, JOINT_UPPER)  # beyond any one step
+
+
+def moved(guard: SpeedGuard, arrivals: list[tuple[float, float]]) -> np.ndarray:
+    """Feed targets at FAR with (clock, stamp) pairs; the reference's last target."""
+    q = THETA_REST.copy()
+    previous = None
+    for now, stamp in arrivals:
+        q = guard.limit(now, q, FAR, None if previous is None else stamp - previous)
+        previous = stamp
+    return q
+
+
+def test_a_regular_stream_moves_at_the_speed_limit_and_no_faster() -> None:
+    n = 500
+    q = moved(SpeedGuard(PERIOD), [(k * PERIOD, k * PERIOD) for k in range(n)])
+    # at the limit every period (first one included), unless the joint is already at FAR
+    want = np.minimum(np.abs(FAR - THETA_REST), MAX_JOINT_SPEED * n * PERIOD)
+    np.testing.assert_allclose(np.abs(q - THETA_REST), want, atol=1e-12)
+
+
+def test_a_flood_in_one_period_shares_the_bank_not_one_period_each() -> None:
+    flood = [(1.0, 1.0 + k * PERIOD) for k in range(1000)]  # 1000 targets, one clock instant
+    q = moved(SpeedGuard(PERIOD), flood)
+    # the first target's period, then at most the bank's burst
+    bound = MAX_JOINT_SPEED * (1 + BURST_PERIODS) * PERIOD + 1e-12
+    assert np.all(np.abs(q - THETA_REST) <= bound)
+
+
+def test_stamps_forged_far_apart_buy_no_more_than_the_clock_has_seen() -> None:
+    forged = [(1.0 + k * PERIOD, 1.0 + 0.9 * k) for k in range(100)]  # 0.9 s apart, at 500 Hz
+    q = moved(SpeedGuard(PERIOD), forged)
+    bound = MAX_JOINT_SPEED * (100 + BURST_PERIODS) * PERIOD + 1e-12
+    assert np.all(np.abs(q - THETA_REST) <= bound)
+    assert np.any(np.abs(q - THETA_REST) > 0.5 * bound)  # it still moves, at the limit
+
+
+def test_targets_are_clipped_into_the_joint_limits() -> None:
+    q = SpeedGuard(PERIOD).limit(0.0, JOINT_UPPER.copy(), JOINT_UPPER + 1.0, None)
+    np.testing.assert_array_equal(q, JOINT_UPPER)
