@@ -26,6 +26,7 @@
     novelty_threshold: 1.0e-2
     max_basis_size: 25
     removal_floor: 0.1  # beyond the paper: the basis follows the task (docs/ball.md)
+    novelty_refine_after: 5000  # beyond the paper: docs/generalisation.md, "Refining"
 /**/ik_optimizer:
   ros__parameters:
     regularization: 3.0e-4  # the paper: 1e-5; docs/generalisation.md, "The null space"

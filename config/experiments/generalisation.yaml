@@ -9,7 +9,8 @@ duration: 240.0
 rmse_at: [20.0, 240.0]
 methods: [fwgp, lwpr]
 worlds: [ideal, realistic]
-seeds: 8
+# LWPR runs 1.1-1.3x real time (FWGP about 5x): the baseline on seed 0 only.
+seeds: {fwgp: 8, lwpr: 1}
 cases:
   eight_yz_tuned: "{shape: figure_eight, center: [0.55, 0.0, 0.25], size: [0.4, 0.5], plane: yz, period: 10.0}"
   eight_xz_right: "{shape: figure_eight, center: [0.45, 0.25, 0.35], size: [0.3, 0.3], plane: xz, period: 8.0}"

@@ -53,9 +53,9 @@ PARAMS = (
     Param("removal_floor", 0.1, "κ: each basis point's removal score is weighted by "
           "κ + k(θ, θ_i)/k(θ, θ), so points far from the input θ go first (docs/algorithms.md); "
           "a larger κ approaches Csató–Opper's plain score", (positive,)),
-    Param("novelty_refine_after", 0, "samples in a row without a new basis point, while the "
-          f"basis has room, after which ε_tol halves (at most {REFINEMENTS_MAX} times; "
-          "docs/algorithms.md); 0: never", (non_negative,)),
+    Param("novelty_refine_after", 5000, "samples in a row without a new basis point, while "
+          f"the basis has room, after which ε_tol halves (at most {REFINEMENTS_MAX} times; "
+          "docs/algorithms.md); 0: never, as in the paper", (non_negative,)),
     Param("model_publish_period", 0.02, "s of sample time between fwgp/model messages "
           "(0: after every update)", (non_negative,)),
     Param("initial_model", "", "model file to start from ('' = untrained)"),
