@@ -145,7 +145,9 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     try:
         p = learner_parameters(args.params_file)
-        gp = (load_model(args.initial_model, 7, 3) if args.initial_model
+        # the learner's own bound holds for a model it continues, as in the node
+        gp = (load_model(args.initial_model, 7, 3, max_size=p["max_basis_size"])
+              if args.initial_model
               else builders.sparse_gp(p))
         reader = BagReader(args.bag)
         counts = Counts()

@@ -25,6 +25,7 @@ import tempfile
 import zipfile
 import zlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -96,7 +97,7 @@ def load_model(
         # Our own handle: np.load(path) leaks its file when the zip directory is unreadable.
         with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:
             metadata = json.loads(bytes(npz["metadata"]).decode("utf-8"))
-            problem = _metadata_problem(metadata)
+            problem = _metadata_problem(metadata) or _bound_problem(metadata, max_size)
             if problem:
                 raise ModelFileError(f"{path}: {problem}")
             names = ARRAYS_BY_VERSION[metadata["version"]]
@@ -113,10 +114,6 @@ def load_model(
         if arrays[key].shape != (shape := expected[key]):
             raise ModelFileError(f"{path}: {key} has shape {arrays[key].shape}, expected {shape}")
     hyper = metadata["hyperparameters"]
-    if max_size is not None and not (isinstance(hyper["max_size"], int)
-                                     and 0 < hyper["max_size"] <= max_size and m <= max_size):
-        raise ModelFileError(f"{path}: basis of {m} points with max_size {hyper['max_size']!r}; "
-                             f"this node allows at most {max_size} (and a bound)")
     state = {
         **arrays,
         "amplitude": hyper["amplitude"],
@@ -155,6 +152,16 @@ def _check_sizes(path: str | os.PathLike[str]) -> None:
             if math.prod(shape) * dtype.itemsize > info.file_size:
                 raise ModelFileError(f"{path}: entry {info.filename} declares a {shape} array "
                                      f"in {info.file_size} bytes")
+
+
+def _bound_problem(metadata: dict[str, Any], max_size: int | None) -> str | None:
+    """The file's basis against the caller's limit, from the metadata: before any array is
+    read, so that a file declaring a large basis costs nothing."""
+    bound, m = metadata["hyperparameters"]["max_size"], metadata["size"]
+    if max_size is None or (type(bound) is int and 0 < bound <= max_size and m <= max_size):
+        return None
+    return (f"basis of {m} points with max_size {bound!r}; this node allows at most "
+            f"{max_size} (and a bound)")
 
 
 def _metadata_problem(metadata: object) -> str | None:
