@@ -44,7 +44,8 @@ def test_a_run_repeats_exactly_for_a_seed_and_differs_for_another() -> None:
     assert not np.array_equal(first, other)
 
 
-def test_the_bag_of_a_run_is_what_the_report_reads(tmp_path: Path) -> None:
+def test_the_bag_of_a_run_is_what_the_report_reads(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code = experiment.main(["ball_slow", "--duration", "2", "--world", "realistic", "--quiet",
                             "-o", str(tmp_path)])
     assert code == 0
@@ -56,6 +57,13 @@ def test_the_bag_of_a_run_is_what_the_report_reads(tmp_path: Path) -> None:
     assert report([str(out / "fwgp_realistic"), "-o", str(tmp_path / "report"),
                    "--tracked", "ball", "--window", "1"]) == 0
     assert (tmp_path / "report" / "report.md").exists()
+    # The same run again into the same folder is refused before it runs, not when its bag is
+    # written after the run.
+    summary_written = (out / "summary.json").stat().st_mtime_ns
+    assert experiment.main(["ball_slow", "--duration", "2", "--world", "realistic", "--quiet",
+                            "-o", str(tmp_path)]) == 2
+    assert "fwgp_realistic already exists" in capsys.readouterr().err
+    assert (out / "summary.json").stat().st_mtime_ns == summary_written
 
 
 @pytest.mark.parametrize(("argv", "message"), [

@@ -356,6 +356,12 @@ def run(exp: Experiment, out: Path, methods: list[str], worlds: list[World],
     return results
 
 
+def existing_bags(exp: Experiment, out: Path) -> list[Path]:
+    """The run folders of ``exp`` already in ``out``: refused before a run, not after it."""
+    folders = [out / f"{m}_{w.name}" for w in exp.worlds for m in exp.methods]
+    return [f for f in folders if f.exists()]
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="fwgp_experiment", description=__doc__.split("\n\n")[0])
     parser.add_argument("experiments", nargs="*",
@@ -440,6 +446,9 @@ def main(argv: list[str] | None = None) -> int:
             if args.method:
                 exp.methods = list(args.method)
             check_builds(exp)
+            if not exp.cases and (taken := existing_bags(exp, args.output / exp.name)):
+                raise ExperimentError(f"{exp.name}: {taken[0]} already exists (bags are never "
+                                      "overwritten): remove it or choose another --output")
     except ExperimentError as exc:
         print(f"fwgp_experiment: {exc}", file=sys.stderr)
         return 2

@@ -127,6 +127,8 @@ class TrajectoryCommanderNode(PeriodicNode):
         exactly its instant of sim time (a repeated one too: before time starts the simulator
         repeats its first state for nodes that missed it, and the IK may have missed ours)."""
         point = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if self.from_the_future("task_space/measured", from_stamp(msg.header.stamp)):
+            return  # lockstep would tick at its time, realtime start there
         if self.lockstep:  # every state gets its point, even two taken in one pass
             self.state_stamp = msg.header.stamp
             self.due.append(msg.header.stamp)

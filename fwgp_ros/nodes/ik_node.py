@@ -78,6 +78,8 @@ class IkOptimizerNode(IkNode):
         except (LayoutError, MemoryError) as exc:
             self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")
             return
+        if self.from_the_future("fwgp/model", stamp):
+            return
         self.model_received = self.now()
         if self.lockstep:
             self.delayed.add(stamp, prepared)

@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 from fwgp_ros import builders
 from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
 from fwgp_ros.pairing import StampPairer
-from fwgp_ros.ros.messages import stamp_key
+from fwgp_ros.ros.messages import from_stamp, stamp_key
 from fwgp_ros.ros.params import Param, non_negative, positive
 from fwgp_ros.ros.runner import run_node
 
@@ -92,6 +92,8 @@ class LwprIkNode(IkNode):
         x = np.array([msg.point.x, msg.point.y, msg.point.z])
         if not np.all(np.isfinite(x)):
             self.reject("bad_points", "task_space/measured", "NaN or Inf")
+            return
+        if self.from_the_future("task_space/measured", from_stamp(msg.header.stamp)):
             return
         self.learn(self.pairer.add_point(stamp_key(msg), x))
         self.maybe_trigger()

@@ -145,10 +145,12 @@ class PeriodicNode(LoopingNode):
 
     def stamps_restarted(self, topic: str, stamp: float, newest: float) -> None:
         """Count in ``stamp_restarts`` and log a stream that starts over (its source
-        restarted, or its newest stamp was bogus)."""
+        restarted, or its newest stamp was bogus); logged at most once a second per topic, since
+        a publisher alternating two clocks restarts the stream every message."""
         self.counts["stamp_restarts"] = self.counts.get("stamp_restarts", 0) + 1
-        self.get_logger().warning(f"{topic} stamped {stamp:.3f} s, {newest - stamp:.1f} s "
-                                  "before the newest: its source restarted; starting over")
+        self.throttled("warning", f"{topic} stamped {stamp:.3f} s, {newest - stamp:.1f} s before "
+                       "the newest: its source restarted; starting over",
+                       key=f"stamp_restarts {topic}")
 
     def from_the_future(self, topic: str, stamp: float) -> bool:
         """Drop (count, log) an input stamped more than ``max_stamp_ahead`` ahead of the node's
