@@ -103,6 +103,18 @@ def test_a_bad_suite_names_its_problem(change: str, message: str, tmp_path: Path
         load_experiment(config)
 
 
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--method", "analytic"], "name no count for ['analytic']: give --seeds N"),
+    (["--seed", "3"], "give --seeds N, not --seed"),
+])
+def test_a_suite_refuses_options_it_cannot_honour(argv: list[str], message: str,
+                                                  tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    assert experiment.main(["generalisation", *argv, "-o", str(tmp_path)]) == 2
+    assert message in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())  # refused before anything ran
+
+
 def case(name: str) -> Case:
     return next(c for c in load_experiment(SUITE).cases if c.name == name)
 

@@ -430,6 +430,9 @@ def main(argv: list[str] | None = None) -> int:
                 exp.duration = args.duration
                 exp.rmse_at = [t for t in exp.rmse_at if t <= args.duration]
             if args.seed is not None:
+                if exp.cases:
+                    raise ExperimentError(f"{exp.name}: a suite runs seeds 0 … n − 1 of every "
+                                          "case: give --seeds N, not --seed")
                 exp.seed = args.seed
             if args.seeds is not None:
                 if not exp.cases or args.seeds < 1:
@@ -445,6 +448,10 @@ def main(argv: list[str] | None = None) -> int:
                 exp.worlds = [known[w] for w in args.world]
             if args.method:
                 exp.methods = list(args.method)
+                if isinstance(exp.seeds, dict) and (missing := [
+                        m for m in exp.methods if m not in exp.seeds]):
+                    raise ExperimentError(f"{exp.name}: its seeds name no count for "
+                                          f"{missing}: give --seeds N")
             check_builds(exp)
             if not exp.cases and (taken := existing_bags(exp, args.output / exp.name)):
                 raise ExperimentError(f"{exp.name}: {taken[0]} already exists (bags are never "
