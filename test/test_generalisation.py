@@ -18,10 +18,13 @@ from fwgp_ros.share import experiments_dir
 EXPERIMENT_DIR = experiments_dir()
 
 SUITE = EXPERIMENT_DIR / "generalisation.yaml"
-# RMSE at 20 s, ideal world, seed 0: 6.86 mm (docs/results/generalisation.json; seeds 0-7
-# 6.6-45.6 mm, all at 1.8-3.9 mm after 4 min). Lost, as an earlier release was, it is 202 mm:
-# the bound, four times seed 0, tells the two apart with room for another CPU's round-off.
-REGRESSION_BOUNDS_MM = {"eight_xz_right": 27.0}
+# The three cases an earlier release lost for good in the ideal world (202, 168 and 170 mm at
+# 20 s), run for their first 20 s, seed 0 (6.9, 4.5 and 10.4 mm; docs/results/generalisation.json).
+# Over the suite's 8 seeds they span 6.6-45.6, 2.2-15.9 and 10.4-59.1 mm: each bound lies above
+# its case's worst seed, so another CPU's round-off, which moves a run like another seed, stays
+# inside it, and below half the lost figure, so a case lost again fails.
+REGRESSION_BOUNDS_MM = {"eight_xz_right": 60.0, "eight_xz_small_fast": 40.0,
+                        "circle_xz_far": 80.0}
 
 
 def test_a_suite_runs_every_case_and_seed_and_writes_its_table_and_plot(tmp_path: Path) -> None:
