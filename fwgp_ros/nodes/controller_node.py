@@ -207,7 +207,8 @@ class TorqueControllerNode(PeriodicNode):
                 self.hold_posture = self.q.copy()
                 self.counts["holds"] += 1
                 if np.isfinite(self.command_received):
-                    self.get_logger().warn("joint_command stale: holding the current posture")
+                    self.throttled("warning", "joint_command stale: holding the current "
+                                   "posture (holds counted in diagnostics)")
                 self.reference.reset()
             zero = np.zeros(7)
             q_des, qd_des, qdd_des = self.hold_posture, zero, zero
