@@ -9,7 +9,7 @@ duration: 240.0
 rmse_at: [20.0, 240.0]
 methods: [fwgp, lwpr]
 worlds: [ideal, realistic]
-# LWPR runs 1.1-1.3x real time (FWGP about 5x): the baseline on seed 0 only.
+# One LWPR run costs five to six FWGP runs (docs/generalisation.md): the baseline on seed 0.
 seeds: {fwgp: 8, lwpr: 1}
 cases:
   eight_yz_tuned: "{shape: figure_eight, center: [0.55, 0.0, 0.25], size: [0.4, 0.5], plane: yz, period: 10.0}"
