@@ -27,11 +27,16 @@ REGRESSION_BOUNDS_MM = {"eight_xz_right": 60.0, "eight_xz_small_fast": 40.0,
                         "circle_xz_far": 80.0}
 
 
+def tiny_suite(path: Path, body: str) -> Path:
+    """A suite config in ``path`` with the package's node parameters and worlds."""
+    path.write_text(f"params: {EXPERIMENT_DIR.parent / 'figure_eight.yaml'}\n"
+                    f"worlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\n" + body)
+    return path
+
+
 def test_a_suite_runs_every_case_and_seed_and_writes_its_table_and_plot(tmp_path: Path) -> None:
-    config = tmp_path / "tiny.yaml"
-    config.write_text(
-        f"params: {EXPERIMENT_DIR.parent / 'figure_eight.yaml'}\n"
-        f"worlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\n"
+    config = tiny_suite(
+        tmp_path / "tiny.yaml",
         "duration: 2.0\nrmse_at: [2.0]\nmethods: [fwgp, analytic]\nworlds: [ideal]\nseeds: 2\n"
         "cases:\n  a: '{shape: circle, radius: 0.05, period: 1.0}'\n"
         "  b: '{shape: figure_eight, size: [0.1, 0.1], plane: xz, period: 2.0}'\n")
@@ -52,15 +57,12 @@ def test_a_suite_runs_every_case_and_seed_and_writes_its_table_and_plot(tmp_path
 def test_a_resumed_suite_runs_only_what_is_missing_or_configured_otherwise(
         tmp_path: Path) -> None:
     def config(period: float) -> Path:
-        path = tmp_path / "tiny.yaml"
-        path.write_text(
-            f"params: {EXPERIMENT_DIR.parent / 'figure_eight.yaml'}\n"
-            f"worlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\n"
+        return tiny_suite(
+            tmp_path / "tiny.yaml",
             "duration: 1.0\nrmse_at: [1.0]\nmethods: [analytic, fwgp]\nworlds: [ideal]\n"
             "seeds: {analytic: 2, fwgp: 1}\n"
             f"cases:\n  a: '{{shape: circle, radius: 0.05, period: {period}}}'\n"
             "  b: '{shape: circle, radius: 0.05, period: 0.5}'\n")
-        return path
 
     def runs() -> list[dict]:
         return json.loads((tmp_path / "tiny" / "summary.json").read_text())["runs"]
@@ -99,9 +101,7 @@ def test_a_resumed_suite_runs_only_what_is_missing_or_configured_otherwise(
     ("cases: {a: '{shape: circle, period: 3}'}\nseeds: 2.5", "seeds must be >= 1"),
 ])
 def test_a_bad_suite_names_its_problem(change: str, message: str, tmp_path: Path) -> None:
-    config = tmp_path / "bad.yaml"
-    config.write_text(f"params: {EXPERIMENT_DIR.parent / 'figure_eight.yaml'}\n"
-                      f"worlds_file: {EXPERIMENT_DIR / 'worlds.yaml'}\nduration: 1.0\n{change}\n")
+    config = tiny_suite(tmp_path / "bad.yaml", f"duration: 1.0\n{change}\n")
     with pytest.raises(experiment.ExperimentError, match=message):
         load_experiment(config)
 
