@@ -244,9 +244,9 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
         lying.layout.dim.append(MultiArrayDimension(label="extra", size=10**6, stride=10**6))
         return [Float64MultiArray(), nan, wrong_dim, unlabelled, lying]
 
-    for msg in bad_models():
-        models.publish(msg)
-        probe.spin_for(0.1)  # latched, depth 1: one at a time
+    for n, msg in enumerate(bad_models(), 1):
+        models.publish(msg)  # latched, depth 1: the next only once the IK has counted this one
+        wait_for_counts(probe, diags, "ik_optimizer", {"bad_models": n})
     k = 0
     for _what, msg in bad_states(t):
         states.publish(msg)  # (positions only are read: Inf velocity is fine)
