@@ -327,7 +327,7 @@ def run_one(exp: Experiment, method: str, world: World, out: Path, quiet: bool) 
     ball = None
     if exp.model == "ball":
         ball = trace.actual if exp.tracked == "ball" else None
-    folder = out / f"{method}_{world.name}"
+    folder = run_folder(out, method, world)
     write_trace_bag(folder, trace, METHODS[method], models, ball)
     figures = outcomes.summarise(exp, trace)
     return RunResult(method, world.name, trace, folder, figures)
@@ -356,9 +356,14 @@ def run(exp: Experiment, out: Path, methods: list[str], worlds: list[World],
     return results
 
 
+def run_folder(out: Path, method: str, world: World) -> Path:
+    """Where one run's bag goes."""
+    return out / f"{method}_{world.name}"
+
+
 def existing_bags(exp: Experiment, out: Path) -> list[Path]:
     """The run folders of ``exp`` already in ``out``: refused before a run, not after it."""
-    folders = [out / f"{m}_{w.name}" for w in exp.worlds for m in exp.methods]
+    folders = [run_folder(out, m, w) for w in exp.worlds for m in exp.methods]
     return [f for f in folders if f.exists()]
 
 

@@ -74,11 +74,11 @@ class IkOptimizerNode(IkNode):
     def on_model(self, msg: Float64MultiArray) -> None:
         try:
             model, stamp = msg_to_model(msg, 7, 3, self.p["max_model_size"], MAX_MODEL_MEAN)
+            if self.from_the_future("fwgp/model", stamp):
+                return  # dropped before its O(m³) preparation
             prepared = (model, *inverted_model(model, self.beta))
         except (LayoutError, MemoryError) as exc:
             self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")
-            return
-        if self.from_the_future("fwgp/model", stamp):
             return
         self.model_received = self.now()
         if self.lockstep:
