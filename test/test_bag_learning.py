@@ -113,9 +113,10 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
             return stamps[-1] - stamps[0] if stamps else 0.0
 
         def learned() -> bool:  # 5 s of sim with the learner's models, 11 s in all, and
-            # two reports of every node (the first of them then is in the bag too)
+            # three reports of every node (the recorder, starved on a loaded machine, may match
+            # a publisher later than the probe: the later ones are in the bag)
             return (bool(models) and stamps[-1] - models[0] >= 5.0 and ran() >= RUN_SIM_S
-                    and all(reports.get(n, 0) >= 2 for n in NODES))
+                    and all(reports.get(n, 0) >= 3 for n in NODES))
 
         probe.spin_until(lambda: p.dead() is not None or learned(), PIPELINE_WALL_S)
         assert p.dead() is None, (tmp_path / "pipeline.log").read_text()[-3000:]
@@ -132,7 +133,7 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
     assert np.isfinite(gp["rmse_mm"]) and np.isfinite(gp["final_rmse_mm"])
     assert gp["basis_size"]["final"] >= 1
     assert gp["ik_solve_time"]["windows"] >= 3
-    assert NODES <= set(gp["nodes"])
+    assert NODES <= set(gp["nodes"]), f"the bag's diagnostics name {sorted(gp['nodes'])}"
     assert gp["trajectory"]["shape"] == "figure_eight"
     assert report["runs"]["GP again"]["rmse_mm"] == gp["rmse_mm"]
     assert "| GP |" in (out / "report.md").read_text()

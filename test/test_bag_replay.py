@@ -20,7 +20,7 @@ from fwgp_ros.bag.writer import BagWriter
 from fwgp_ros.ros.messages import from_stamp
 
 REPLAY = "fwgp_ros.nodes.replay_node"
-ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+ALL = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 T0 = 1_700_000_000_000_000_000
 N = 1000  # per topic
 
@@ -66,7 +66,11 @@ class Arrivals:
 
 
 def replay(spawn, folder: Path, *params: str):
-    args = ["-p", f"bag:={folder}", "-p", "wait_for_subscribers:=10.0", "-p", "delay:=0.5"]
+    # The writers keep every message of a pass: a test process stalled by a loaded machine
+    # then catches up, as a reliable reader should, instead of losing what the default
+    # keep-last 100 overwrote (seen in CI at 4x rate: 25 messages lost).
+    args = ["-p", f"bag:={folder}", "-p", "wait_for_subscribers:=10.0", "-p", "delay:=0.5",
+            "-p", f"queue_depth:={2 * N}"]
     for p in params:
         args += ["-p", p]
     return spawn("-m", REPLAY, "--ros-args", *args)

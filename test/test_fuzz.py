@@ -10,6 +10,7 @@ command validation (test_trajectories.py) and the model layout checks (test_plum
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -34,7 +35,7 @@ from sim_bridge.mjcf import TORQUE_LIMITS
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-PERIOD = 0.004  # s of stamp time between the probe's samples
+PERIOD = 0.004  # s between the probe's samples
 SETTLE = 0.02  # s after each bad message: a realtime node takes its depth-1 streams each 2 ms
 NAN, INF = float("nan"), float("inf")
 
@@ -90,64 +91,62 @@ def test_controller_ignores_bad_states_and_commands_and_its_torques_stay_bounded
     node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
     assert probe.spin_until(lambda: node.count_subscribers("joint_states") > 0, 20)
     reordered = list(reversed(JOINT_NAMES))
-    t = 1.0
+    # Realtime: a state is as old as its wall-time stamp, so the good ones are stamped now.
 
-    def good(k: int) -> None:
-        stamp = to_stamp(t + k * PERIOD)
-        states.publish(joint_state(stamp, JOINT_NAMES, THETA_REST, np.zeros(7)))
-        commands.publish(joint_state(stamp, JOINT_NAMES, THETA_REST))
+    def good() -> float:
+        stamp = time.time()
+        states.publish(joint_state(to_stamp(stamp), JOINT_NAMES, THETA_REST, np.zeros(7)))
+        commands.publish(joint_state(to_stamp(stamp), JOINT_NAMES, THETA_REST))
+        return stamp
 
-    for k in range(100):
-        good(k)
+    for _ in range(100):
+        good()
         probe.spin_for(PERIOD)
     assert torques, proc.log.read_text()
     n_good = len(torques)
-    k = 100
-    for i, (_what, msg) in enumerate(bad_states(t + k * PERIOD)):
+    for i, (_what, msg) in enumerate(bad_states(time.time())):
         states.publish(msg)
         commands.publish(msg)
         # Each bad state counted before the next message, which would otherwise replace it
         # in the controller's depth-1 state queue when a loaded machine delays its loop.
         wait_for_counts(probe, diags, "torque_controller", {"bad_states": i + 1})
-        good(k)
-        k += 1
+        good()
         probe.spin_for(PERIOD)
     # (A command's velocity is not read: the Inf-velocity one is a good command.)
     # Reordered names are read by name: the same posture, so the same (gravity) torque.
-    states.publish(joint_state(to_stamp(t + k * PERIOD), reordered, THETA_REST[::-1],
+    states.publish(joint_state(to_stamp(time.time()), reordered, THETA_REST[::-1],
                                np.zeros(7)))
     # Targets far outside the joint limits, and a step no joint can make in one period.
     for target in (np.full(7, 10.0), JOINT_UPPER, JOINT_LOWER):
-        k += 1
-        stamp = to_stamp(t + k * PERIOD)
+        stamp = to_stamp(time.time())
         states.publish(joint_state(stamp, JOINT_NAMES, THETA_REST, np.zeros(7)))
         commands.publish(joint_state(stamp, JOINT_NAMES, target))
         probe.spin_for(SETTLE)
     # Duplicated and old stamps carry nothing new and change nothing.
-    for old in (k, k, k - 50):
-        states.publish(joint_state(to_stamp(t + old * PERIOD), JOINT_NAMES, THETA_REST + 0.3,
-                                   np.zeros(7)))
+    last = good()
+    for old in (last, last, last - 0.2):
+        states.publish(joint_state(to_stamp(old), JOINT_NAMES, THETA_REST + 0.3, np.zeros(7)))
         probe.spin_for(SETTLE)
     for _ in range(50):
-        k += 1
-        good(k)
+        good()
         probe.spin_for(PERIOD)
-    # One state and command stamped 1000 s ahead: the normal ones after it must still count
-    # (a stamp far behind the newest means a restarted source, not an old message).
-    k += 1
-    far_ahead = to_stamp(t + k * PERIOD + 1000.0)
-    states.publish(joint_state(far_ahead, JOINT_NAMES, THETA_REST, np.zeros(7)))
-    commands.publish(joint_state(far_ahead, JOINT_NAMES, THETA_REST))
+    # One state and command stamped 1000 s ahead (dropped as from the future), then one 1000 s
+    # behind (in realtime a state that old is dropped, not taken for a restarted source): the
+    # normal ones after must still count.
+    for offset in (1000.0, -1000.0):
+        far = to_stamp(time.time() + offset)
+        states.publish(joint_state(far, JOINT_NAMES, THETA_REST, np.zeros(7)))
+        commands.publish(joint_state(far, JOINT_NAMES, THETA_REST))
+        probe.spin_for(SETTLE)
     probe.spin_for(SETTLE)
     n_before = len(torques)
     for _ in range(50):
-        k += 1
-        good(k)
+        good()
         probe.spin_for(PERIOD)
     assert len(torques) >= n_before + 25, "normal states after a far-ahead stamp were dropped"
     counts = wait_for_counts(probe, diags, "torque_controller",
                              {"bad_states": 7, "bad_commands": 6, "limited_commands": 3,
-                              "stamp_restarts": 1})
+                              "future_stamps": 2, "old_states": 1})
     assert proc.poll() is None, proc.log.read_text()
     tau = np.array(torques)
     assert np.all(np.isfinite(tau))

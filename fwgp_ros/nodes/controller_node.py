@@ -3,7 +3,9 @@ publishing ``effort_controller/commands``.
 
 Watchdog: a ``joint_command`` older than ``command_timeout`` means hold the current posture;
 a ``joint_states`` older than ``state_timeout`` means stop commanding (the simulator's or the
-robot's own command timeout then holds the arm). Both are logged and counted.
+robot's own command timeout then holds the arm). In realtime a state stamped more than
+``max_state_age`` before the node's clock is dropped, so one delivered late after a stall does
+not buy another ``state_timeout`` of torques. All are logged and counted.
 
 Lockstep: the torque for the state stamped t waits for the IK's target solved from that
 state (stamped t + the IK's lead, one period). With ``lockstep_pipelined`` it uses only the
@@ -59,6 +61,9 @@ PARAMS = (
     Param("command_timeout", 0.05, "s without a joint_command before holding", (positive,)),
     Param("state_timeout", 0.05, "s without joint_states before commanding stops",
           (positive,)),
+    Param("max_state_age", 0.25, "realtime: a joint_states stamped more than this many s "
+          "before this node's clock is dropped (0: no check; needs the hosts' clocks to agree)",
+          (non_negative,)),
     Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the command of a new state",
           (positive,)),
     Param("lockstep_pipelined", False, "lockstep: apply the target solved from the state "
@@ -91,7 +96,7 @@ class TorqueControllerNode(PeriodicNode):
         self.early: list[tuple[float, np.ndarray]] = []  # lockstep: targets for a later state
         self.latencies: list[float] = []  # state stamp → its torque published [s]
         self.counts = {"holds": 0, "state_stale_periods": 0, "saturated_periods": 0,
-                       "bad_states": 0, "bad_commands": 0, "limited_commands": 0,
+                       "bad_states": 0, "old_states": 0, "bad_commands": 0, "limited_commands": 0,
                        "stamp_restarts": 0, "torques_sent": 0}
         self.pub = self.create_publisher(Float64MultiArray, "effort_controller/commands",
                                          qos.COMMAND)
@@ -107,7 +112,7 @@ class TorqueControllerNode(PeriodicNode):
             self.reject("bad_states", "joint_states", exc)
             return
         stamp = from_stamp(msg.header.stamp)
-        if self.from_the_future("joint_states", stamp):
+        if self.from_the_future("joint_states", stamp) or self.too_old(stamp):
             return
         if (self.lockstep and stamp == self.state_stamp and self.commanded_stamp == stamp
                 and self.last_torque is not None):
@@ -128,6 +133,17 @@ class TorqueControllerNode(PeriodicNode):
             self.accept(*self.early.pop(0))
         if self.commanded() or self.command_stale(self.state_received) or self.early:
             self.trigger()  # lockstep: nothing (more) to wait for
+
+    def too_old(self, stamp: float) -> bool:
+        """Realtime: drop (count, log) a state delivered long after its stamp (a stalled
+        process, a DDS backlog), or it would count as fresh for another state_timeout of
+        torques."""
+        age = self.now() - stamp
+        if self.lockstep or not self.p["max_state_age"] or age <= self.p["max_state_age"]:
+            return False
+        self.reject("old_states", "joint_states", f"stamped {age:.3f} s ago (max_state_age "
+                    f"{self.p['max_state_age']:g} s)")
+        return True
 
     def on_command(self, msg: JointState) -> None:
         try:
