@@ -61,10 +61,10 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
         node = TorqueControllerNode()
         try:
             done = node.set_parameters([Parameter("kp", value=[400.0] * 7),
-                                        Parameter("torque_limits", value=[10.0] * 7)])
+                                        Parameter("torque_limits", value=[1.0] * 7)])
             assert all(r.successful for r in done), done
             np.testing.assert_array_equal(node.law.kp, [400.0] * 7)
-            np.testing.assert_array_equal(node.law.torque_limits, [10.0] * 7)
+            np.testing.assert_array_equal(node.law.torque_limits, [1.0] * 7)
             assert node.p["kp"] == [400.0] * 7
 
             short = node.set_parameters([Parameter("kd", value=[1.0] * 6)])[0]
@@ -72,6 +72,9 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
             negative = node.set_parameters([Parameter("kd", value=[-1.0] * 7)])[0]
             assert not negative.successful and "every element must be >= 0" in negative.reason
             np.testing.assert_array_equal(node.law.kd, [60.0] * 7)  # unchanged
+            over = node.set_parameters([Parameter("torque_limits", value=[1e9] * 7)])[0]
+            assert not over.successful and "above their bounds" in over.reason
+            np.testing.assert_array_equal(node.law.torque_limits, [1.0] * 7)  # unchanged
             assert list(node.get_parameter("kd").value) == [60.0] * 7
 
             for name, value in (("mass_scale", [2.0] * 7), ("rate_hz", 100.0)):

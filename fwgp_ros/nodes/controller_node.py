@@ -31,6 +31,7 @@ from fwgp_ros.ros.params import (
     all_non_negative,
     all_positive,
     declare,
+    each_at_most,
     length,
     non_negative,
     positive,
@@ -46,8 +47,9 @@ PARAMS = (
           (length(7), all_non_negative), live=True),
     Param("kd", [60.0] * 7, "velocity gains [1/s] (live)", (length(7), all_non_negative),
           live=True),
-    Param("torque_limits", list(TORQUE_LIMITS), "torque bounds [N m] (live)",
-          (length(7), all_positive), live=True),
+    Param("torque_limits", list(TORQUE_LIMITS), "torque bounds [N m] (live), at most the "
+          "WAM's rated torques", (length(7), all_positive, each_at_most(TORQUE_LIMITS)),
+          live=True),
     Param("mass_scale", [1.0] * 7, "scale of each link's mass and inertia in the model",
           (length(7), all_positive)),
     Param("disturbance_time_constant", 0.0, "low-pass time constant [s] of the disturbance "

@@ -180,6 +180,16 @@ def all_positive(v: Any) -> str | None:
     return None if all(_finite(x) and x > 0 for x in v) else "every element must be > 0"
 
 
+def each_at_most(bounds: Sequence[float]) -> Check:
+    """Element i at most bounds[i]: a rating no parameter may raise."""
+    def check(v: Any) -> str | None:
+        over = [i for i, (x, b) in enumerate(zip(v, bounds)) if not x <= b]
+        return None if not over else (
+            f"element(s) {over} above their bounds {[float(b) for b in bounds]}")
+
+    return check
+
+
 LARGEST = sys.float_info.max
 RANGES: dict[Check, tuple[float, float]] = {
     positive: (0.0, LARGEST), non_negative: (0.0, LARGEST), at_least_one: (1.0, LARGEST),
