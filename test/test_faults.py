@@ -53,8 +53,11 @@ HOLD_SEEN = 0.2  # s of sim time without torques after which the sim must report
 # command_timeout is 0.05 s)
 SETTLE = 3.0  # s of sim time before a fault: the 1 s blend onto the eight, then tracking
 HELD = 2.0  # s of sim the error must stay below RECOVERED for tracking to count as recovered
-REJOIN_REALTIME = 20.0  # s: the same bound in realtime, where a loaded machine starves the IK
-# and learner while the simulator keeps wall time (recovered after 1.5-5 s on a quiet machine)
+REJOIN_TARGETS = 10_000  # realtime: IK targets (20 s of a 500 Hz IK) within which tracking
+# must be back. Counted, not timed: the simulator keeps wall time while a loaded machine starves
+# the IK, whose targets then come slower (back after 7-8 s on a quiet machine, from the rest
+# posture a restarted simulator starts in, 0.3 m off the path)
+REALTIME_LIMIT = 100.0  # s of sim: the bound behind that count (WALL_LIMIT stops a phase too)
 REJOIN = 6.0  # s of sim after a restarted node's first message to be back on the path: the
 # IK's target gains on the desired point at most catch_up_speed (0.1 m/s), from up to ~0.3 m
 WALL_LIMIT = 120.0  # s: no phase of a test may take longer than this
@@ -133,6 +136,8 @@ class Watch:
         assert self.probe.spin_until(done, WALL_LIMIT), f"timed out waiting for {what}"
 
     def errors(self) -> tuple[np.ndarray, np.ndarray]:
+        if not self.desired or not self.actual:  # a node still starting
+            return np.zeros(0), np.zeros(0)
         d, a = np.array(self.desired), np.array(self.actual)
         return tracking_errors(d[:, 0], d[:, 1:], a[:, 0], a[:, 1:])
 
@@ -153,16 +158,22 @@ class Watch:
 
     def run_until_recovered(self, pipeline: Pipeline, since: float, limit: float,
                             killed: tuple[str, ...],
-                            extra: tuple[subprocess.Popen[str], ...] = ()) -> None:
-        """Run until tracking has been back for HELD s of sim, or ``limit`` s after ``since``."""
+                            extra: tuple[subprocess.Popen[str], ...] = (),
+                            max_targets: int | None = None) -> None:
+        """Run until tracking has been back for HELD s of sim, or ``limit`` s after ``since``,
+        or the IK has sent ``max_targets`` targets stamped after ``since``."""
         def back() -> bool:
             start, last = self._recovered_at(since)
             return last - start >= HELD
 
         checked = [0.0]
+        first = len(self.targets)
 
         def done() -> bool:  # the error check, not cheap, four times a second
             if self.sim_time() >= since + limit:
+                return True
+            if max_targets is not None and sum(
+                    t > since for t in self.targets[first:]) >= max_targets:
                 return True
             if time.monotonic() - checked[0] < 0.25:
                 return False
@@ -476,7 +487,11 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
             pipeline, specs, log):
         watch.spin_until(lambda: bool(watch.state_t), "the first state")
         start = watch.state_t[0]
-        watch.run_until(pipeline, start + SETTLE + 1.0)
+        # Tracking first (judged by the error, not by a fixed time): killing a simulator the
+        # rest of the loop has not yet caught up with would test the start-up, not the restart.
+        watch.run_until_recovered(pipeline, start + SETTLE, REALTIME_LIMIT, killed=(),
+                                  max_targets=REJOIN_TARGETS)
+        watch.recovery(start + SETTLE)
         before = watch.max_error(watch.sim_time() - 1.0)
         kill(pipeline, "wam_sim")
         killed_clock = time.time()  # realtime: the controller's diagnostics bear system time
@@ -494,8 +509,8 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
         watch.spin_until(lambda: watch.sim_time() > killed + 0.5, "the restarted sim's state")
         resumed = watch.sim_time()
         n_commands = len(watch.commands)
-        watch.run_until_recovered(pipeline, resumed, REJOIN_REALTIME, killed=("wam_sim",),
-                                  extra=(replacement,))
+        watch.run_until_recovered(pipeline, resumed, REALTIME_LIMIT, killed=("wam_sim",),
+                                  extra=(replacement,), max_targets=REJOIN_TARGETS)
         recovery = watch.recovery(resumed)
         watch.assert_safe()
         assert_clean_logs(log, replacement)
