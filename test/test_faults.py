@@ -55,8 +55,8 @@ SETTLE = 3.0  # s of sim time before a fault: the 1 s blend onto the eight, then
 HELD = 2.0  # s of sim the error must stay below RECOVERED for tracking to count as recovered
 REJOIN_TARGETS = 10_000  # realtime: IK targets (20 s of a 500 Hz IK) within which tracking
 # must be back. Counted, not timed: the simulator keeps wall time while a loaded machine starves
-# the IK, whose targets then come slower (back after 7-8 s on a quiet machine, from the rest
-# posture a restarted simulator starts in, 0.3 m off the path)
+# the IK, whose targets then come slower (back after 0-9 s on a quiet machine, from the rest
+# posture a restarted simulator starts in, up to 0.3 m off the path)
 REALTIME_LIMIT = 100.0  # s of sim: the bound behind that count (WALL_LIMIT stops a phase too)
 REJOIN = 6.0  # s of sim after a restarted node's first message to be back on the path: the
 # IK's target gains on the desired point at most catch_up_speed (0.1 m/s), from up to ~0.3 m
@@ -161,19 +161,18 @@ class Watch:
                             extra: tuple[subprocess.Popen[str], ...] = (),
                             max_targets: int | None = None) -> None:
         """Run until tracking has been back for HELD s of sim, or ``limit`` s after ``since``,
-        or the IK has sent ``max_targets`` targets stamped after ``since``."""
+        or the IK has sent ``max_targets`` targets from this call on."""
         def back() -> bool:
             start, last = self._recovered_at(since)
             return last - start >= HELD
 
         checked = [0.0]
-        first = len(self.targets)
+        first = len(self.targets)  # the targets that come from now on, counted in O(1)
 
         def done() -> bool:  # the error check, not cheap, four times a second
             if self.sim_time() >= since + limit:
                 return True
-            if max_targets is not None and sum(
-                    t > since for t in self.targets[first:]) >= max_targets:
+            if max_targets is not None and len(self.targets) - first >= max_targets:
                 return True
             if time.monotonic() - checked[0] < 0.25:
                 return False

@@ -147,6 +147,7 @@ def test_controller_ignores_bad_states_and_commands_and_its_torques_stay_bounded
     counts = wait_for_counts(probe, diags, "torque_controller",
                              {"bad_states": 7, "bad_commands": 6, "limited_commands": 3,
                               "future_stamps": 2, "old_states": 1})
+    assert int(counts.get("stamp_restarts", 0)) == 0, counts  # dropped, not a restart
     assert proc.poll() is None, proc.log.read_text()
     tau = np.array(torques)
     assert np.all(np.isfinite(tau))
@@ -156,6 +157,23 @@ def test_controller_ignores_bad_states_and_commands_and_its_torques_stay_bounded
     np.testing.assert_allclose(tau[-1], tau[n_good - 1], atol=0.05)
     log = proc.log.read_text()  # reject() logs once a second: the first of each second
     assert "ignored joint_states" in log and "limited" in log and "Traceback" not in log
+    # Once the stream is stale, a state delivered 0.5 s after its stamp buys no torque, in the
+    # controller's own count over the report that counted it and the one after; a fresh one does.
+    stale = wait_for_counts(probe, diags, "torque_controller",
+                            {"state_stale_periods": int(counts["state_stale_periods"]) + 1})
+    late = {"old_states": int(stale["old_states"]) + 1}
+    states.publish(joint_state(to_stamp(time.time() - 0.5), JOINT_NAMES, THETA_REST,
+                               np.zeros(7)))
+    counted = wait_for_counts(probe, diags, "torque_controller", late)
+    n_reports = len(diags)
+    probe.spin_until(lambda: len(diags) > n_reports, 10)
+    after = diag_counts(diags, "torque_controller")
+    assert after["torques_sent"] == counted["torques_sent"] == stale["torques_sent"], \
+        "a late state bought torques"
+    good()
+    wait_for_counts(probe, diags, "torque_controller",
+                    {"torques_sent": int(stale["torques_sent"]) + 1})
+    assert proc.poll() is None, proc.log.read_text()
     print(f"\ncontroller: {counts['bad_states']} bad states, {counts['bad_commands']} bad "
           f"commands, {counts['limited_commands']} limited commands; |tau| max "
           f"{np.abs(tau).max(axis=0).round(2).tolist()}")

@@ -55,6 +55,7 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
 
     from fwgp_ros.nodes.controller_node import TorqueControllerNode
     from fwgp_ros.ros.params import Param, at_least_one, declare, fraction
+    from sim_bridge.mjcf import TORQUE_LIMITS
 
     rclpy.init(domain_id=ros_domain_id)
     try:
@@ -72,7 +73,8 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
             negative = node.set_parameters([Parameter("kd", value=[-1.0] * 7)])[0]
             assert not negative.successful and "every element must be >= 0" in negative.reason
             np.testing.assert_array_equal(node.law.kd, [60.0] * 7)  # unchanged
-            over = node.set_parameters([Parameter("torque_limits", value=[1e9] * 7)])[0]
+            over = node.set_parameters([Parameter("torque_limits",
+                                                  value=[1.0] * 6 + [TORQUE_LIMITS[6] + 0.1])])[0]
             assert not over.successful and "above their bounds" in over.reason
             np.testing.assert_array_equal(node.law.torque_limits, [1.0] * 7)  # unchanged
             assert list(node.get_parameter("kd").value) == [60.0] * 7

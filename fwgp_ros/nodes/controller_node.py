@@ -28,6 +28,7 @@ from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp
 from fwgp_ros.ros.params import (
     Param,
+    ParameterError,
     all_non_negative,
     all_positive,
     declare,
@@ -48,7 +49,7 @@ PARAMS = (
     Param("kd", [60.0] * 7, "velocity gains [1/s] (live)", (length(7), all_non_negative),
           live=True),
     Param("torque_limits", list(TORQUE_LIMITS), "torque bounds [N m] (live), at most the "
-          "WAM's rated torques", (length(7), all_positive, each_at_most(TORQUE_LIMITS)),
+          "simulated WAM's own bounds", (length(7), all_positive, each_at_most(TORQUE_LIMITS)),
           live=True),
     Param("mass_scale", [1.0] * 7, "scale of each link's mass and inertia in the model",
           (length(7), all_positive)),
@@ -64,8 +65,8 @@ PARAMS = (
     Param("state_timeout", 0.05, "s without joint_states before commanding stops",
           (positive,)),
     Param("max_state_age", 0.25, "realtime: a joint_states stamped more than this many s "
-          "before this node's clock is dropped (0: no check; needs the hosts' clocks to agree)",
-          (non_negative,)),
+          "before this node's clock is dropped (0: no check; else at least state_timeout; needs "
+          "the hosts' clocks to agree)", (non_negative,)),
     Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the command of a new state",
           (positive,)),
     Param("lockstep_pipelined", False, "lockstep: apply the target solved from the state "
@@ -79,6 +80,9 @@ class TorqueControllerNode(PeriodicNode):
         super().__init__("torque_controller")
         p = declare(self, PARAMS, self.on_parameter_set)
         self.p = p
+        if 0 < p["max_state_age"] < p["state_timeout"]:
+            raise ParameterError(f"parameter 'max_state_age' = {p['max_state_age']}: below "
+                                 f"state_timeout ({p['state_timeout']}), it would drop live states")
         self.trigger_timeout = p["lockstep_timeout"]
         self.law = ComputedTorque(model_path("end_effector"), np.array(p["kp"]),
                                   np.array(p["kd"]), np.array(p["torque_limits"]),
@@ -143,8 +147,9 @@ class TorqueControllerNode(PeriodicNode):
         age = self.now() - stamp
         if self.lockstep or not self.p["max_state_age"] or age <= self.p["max_state_age"]:
             return False
-        self.reject("old_states", "joint_states", f"stamped {age:.3f} s ago (max_state_age "
-                    f"{self.p['max_state_age']:g} s)")
+        self.counts["old_states"] += 1  # a stalled host, like a stale stream: a warning
+        self.throttled("warning", f"joint_states stamped {age:.3f} s ago (max_state_age "
+                       f"{self.p['max_state_age']:g} s): dropped", key="old_states")
         return True
 
     def on_command(self, msg: JointState) -> None:
