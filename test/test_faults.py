@@ -53,10 +53,11 @@ HOLD_SEEN = 0.2  # s of sim time without torques after which the sim must report
 # command_timeout is 0.05 s)
 SETTLE = 3.0  # s of sim time before a fault: the 1 s blend onto the eight, then tracking
 HELD = 2.0  # s of sim the error must stay below RECOVERED for tracking to count as recovered
-REJOIN_TARGETS = 10_000  # realtime: IK targets (20 s of a 500 Hz IK) within which tracking
-# must be back. Counted, not timed: the simulator keeps wall time while a loaded machine starves
-# the IK, whose targets then come slower (back after 0-9 s on a quiet machine, from the rest
-# posture a restarted simulator starts in, up to 0.3 m off the path)
+REJOIN_TARGETS = 10_000  # realtime: IK targets (20 s of a 500 Hz IK) solved from a model
+# within which tracking must be back (a niced learner may publish its first model late).
+# Counted, not timed: the simulator keeps wall time while a loaded machine starves the IK,
+# whose targets then come slower (back after 0-9 s on a quiet machine, from the rest posture a
+# restarted simulator starts in, up to 0.3 m off the path)
 REALTIME_LIMIT = 100.0  # s of sim: the bound behind that count (WALL_LIMIT stops a phase too)
 REJOIN = 6.0  # s of sim after a restarted node's first message to be back on the path: the
 # IK's target gains on the desired point at most catch_up_speed (0.1 m/s), from up to ~0.3 m
@@ -75,6 +76,7 @@ class Watch:
         self.state_t: list[float] = []
         self.commands: list[tuple[float, list[float]]] = []  # (wall time, torques)
         self.targets: list[float] = []  # joint_command stamps
+        self.modelled_targets = 0  # joint_commands since the first model: the IK is inverting
         self.model_stamps: list[float] = []
         self.diag: dict[str, list[dict[str, str]]] = {}
         node = probe.node
@@ -86,8 +88,7 @@ class Watch:
         node.create_subscription(Float64MultiArray, "effort_controller/commands",
                                  lambda m: self.commands.append((time.monotonic(), list(m.data))),
                                  ALL)
-        node.create_subscription(JointState, "joint_command",
-                                 lambda m: self.targets.append(from_stamp(m.header.stamp)), ALL)
+        node.create_subscription(JointState, "joint_command", self.on_target, ALL)
         node.create_subscription(Float64MultiArray, "fwgp/model", self.on_model, MODELS)
         node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diag, 100)
 
@@ -95,6 +96,10 @@ class Watch:
         self.state_t.append(from_stamp(msg.header.stamp))
         self.q.append(list(msg.position))
         self.effort.append(list(msg.effort))
+
+    def on_target(self, msg: JointState) -> None:
+        self.targets.append(from_stamp(msg.header.stamp))
+        self.modelled_targets += bool(self.model_stamps)
 
     def on_model(self, msg: Float64MultiArray) -> None:
         self.model_stamps.append(float(unpack(msg)["stamp"][0, 0]))
@@ -161,18 +166,18 @@ class Watch:
                             extra: tuple[subprocess.Popen[str], ...] = (),
                             max_targets: int | None = None) -> None:
         """Run until tracking has been back for HELD s of sim, or ``limit`` s after ``since``,
-        or the IK has sent ``max_targets`` targets from this call on."""
+        or the IK has sent ``max_targets`` targets from a model from this call on."""
         def back() -> bool:
             start, last = self._recovered_at(since)
             return last - start >= HELD
 
         checked = [0.0]
-        first = len(self.targets)  # the targets that come from now on, counted in O(1)
+        first = self.modelled_targets  # the IK's targets from now on, once it has a model
 
         def done() -> bool:  # the error check, not cheap, four times a second
             if self.sim_time() >= since + limit:
                 return True
-            if max_targets is not None and len(self.targets) - first >= max_targets:
+            if max_targets is not None and self.modelled_targets - first >= max_targets:
                 return True
             if time.monotonic() - checked[0] < 0.25:
                 return False
