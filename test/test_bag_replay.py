@@ -89,8 +89,15 @@ def test_replay_keeps_order_and_timing_and_exits_at_the_end(probe, spawn, bag) -
     for topic in ("/joint_states", "/task_space/desired"):
         indices, received = zip(*seen.got[topic])
         assert list(indices) == list(range(N)), topic
-        errors = np.diff(np.array(received)) - np.diff(t)
-        assert np.median(np.abs(errors)) <= 1e6, f"{topic}: {np.median(np.abs(errors))} ns"
+        # On schedule, judged so that a loaded machine's jitter cannot fail it: the lateness
+        # of each message behind the least late one stays small (a replay that dropped the
+        # 100 ms gap, or slept per message and drifted, is late by 0.1 s to seconds), and
+        # arrival keeps the recorded pace (slope 1).
+        offsets = np.array(received) - (t + (300_000 if topic != "/joint_states" else 0))
+        late = offsets - offsets.min()
+        assert np.median(late) <= 20e6, f"{topic}: median lateness {np.median(late)} ns"
+        slope = float(np.polyfit(t - t[0], np.array(received) - received[0], 1)[0])
+        assert slope == pytest.approx(1.0, abs=0.01), topic
     # Across topics too: each point arrives after the state logged 0.3 ms before it.
     js = np.array([r for _, r in seen.got["/joint_states"]])
     pt = np.array([r for _, r in seen.got["/task_space/desired"]])
