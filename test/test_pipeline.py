@@ -43,7 +43,7 @@ class Recorder:
         self.commands: list[list[float]] = []
         self.status: list[dict] = []  # type: ignore[type-arg]
         self.learner: list[dict[str, str]] = []
-        self.learner_stamps: list[float] = []  # the learner's clock: sim time in lockstep
+        self.learner_time = -1.0  # the learner's clock at its latest report (sim time here)
         node = probe.node
         node.create_subscription(PointStamped, "task_space/desired",
                                  lambda m: self.desired.append(_row(m)), ALL)
@@ -65,14 +65,10 @@ class Recorder:
         for status in msg.status:
             if "forward_model_learner" in status.name:
                 self.learner.append({kv.key: kv.value for kv in status.values})
-                self.learner_stamps.append(from_stamp(msg.header.stamp))
+                self.learner_time = from_stamp(msg.header.stamp)
 
     def sim_time(self) -> float:
         return self.actual[-1][0] if self.actual else 0.0
-
-    def learner_time(self) -> float:
-        """The learner's clock at its latest report (sim time in lockstep)."""
-        return self.learner_stamps[-1] if self.learner_stamps else -1.0
 
     def errors(self) -> tuple[np.ndarray, np.ndarray]:
         d, a = np.array(self.desired), np.array(self.actual)
@@ -109,8 +105,8 @@ def test_learns_the_figure_eight_then_switches_to_the_star(probe, pipeline) -> N
     last_eight = window_rmse(t, err, LEARN_S - EIGHT_PERIOD, LEARN_S)
     print(f"RMSE over the last eight of {LEARN_S:.0f} s: {1e3 * last_eight:.2f} mm")
     assert last_eight < RMSE_BOUND
-    assert probe.spin_until(lambda: rec.learner_time() >= LEARN_S, 60), \
-        f"no learner report from after {LEARN_S:g} s (last {rec.learner_time()})"
+    assert probe.spin_until(lambda: rec.learner_time >= LEARN_S, 60), \
+        f"no learner report from after {LEARN_S:g} s (last {rec.learner_time})"
     basis = int(rec.learner[-1]["basis_size"])
     assert 5 <= basis <= 40
     added_before = int(rec.learner[-1]["basis_added"])  # still on the eight
@@ -131,8 +127,8 @@ def test_learns_the_figure_eight_then_switches_to_the_star(probe, pipeline) -> N
     assert speed.max() < 0.6
     # Judged by the learner's own report from after the star, not by the last one to arrive:
     # a niced learner on a loaded machine may not have reported since the switch.
-    assert probe.spin_until(lambda: rec.learner_time() >= switch + STAR_S, 60), \
-        f"no learner report from after {switch + STAR_S:.1f} s (last {rec.learner_time()})"
+    assert probe.spin_until(lambda: rec.learner_time >= switch + STAR_S, 60), \
+        f"no learner report from after {switch + STAR_S:.1f} s (last {rec.learner_time})"
     added = int(rec.learner[-1]["basis_added"])
     print(f"basis points added: {added_before} by the switch, {added} after {STAR_S:g} s of star")
     assert added > added_before, "the star added no basis point"
