@@ -108,6 +108,31 @@ def test_save_is_atomic_and_leaves_no_temporary_files(
     assert [p.name for p in saved.parent.iterdir()] == [saved.name]
 
 
+def test_save_replaces_a_model_but_no_other_file(model: SparseOnlineGP, tmp_path: Path) -> None:
+    """The learner's live model_file is a path anyone on the domain may set: saving there must
+    not let them overwrite a file that is not a model (a script, a config, another npz)."""
+    others = {"script.npz": b"#!/bin/sh\necho hi\n", "folder.npz": None}
+    other_npz = tmp_path / "arrays.npz"
+    np.savez(other_npz, x=np.zeros(3))
+    for name, content in others.items():
+        if content is None:
+            (tmp_path / name).mkdir()
+        else:
+            (tmp_path / name).write_bytes(content)
+    for path in (*(tmp_path / name for name in others), other_npz):
+        before = path.read_bytes() if path.is_file() else None
+        with pytest.raises(ModelFileError, match="not replaced"):
+            save_model(model, path)
+        assert (path.read_bytes() if path.is_file() else None) == before
+    old = tmp_path / "old.npz"
+    save_model(SparseOnlineGP(7, 3), old)
+    rewrite(old, version=1)  # a model of another version is still ours to replace
+    save_model(model, old)
+    assert load_model(old).size == model.size
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["arrays.npz", "old.npz", *others])
+
+
 def corrupt_middle(path: Path) -> None:
     data = bytearray(path.read_bytes())
     for i in range(len(data) // 3, len(data) // 3 + 64):

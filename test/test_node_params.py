@@ -135,6 +135,17 @@ def test_noise_and_the_model_file_are_live(ros_domain_id, tmp_path) -> None:
                 .successful
             reply = learner.on_save(Trigger.Request(), Trigger.Response())
             assert reply.success and target.is_file(), reply.message
+            # Anyone on the domain can set it: only a .npz, and no file but a model replaced.
+            script = tmp_path / "run.sh"
+            refused = learner.set_parameters([Parameter("model_file", value=str(script))])[0]
+            assert not refused.successful and ".npz" in refused.reason
+            foreign = tmp_path / "data.npz"
+            foreign.write_bytes(b"not a model")
+            assert learner.set_parameters([Parameter("model_file", value=str(foreign))])[0] \
+                .successful
+            reply = learner.on_save(Trigger.Request(), Trigger.Response())
+            assert not reply.success and "not replaced" in reply.message, reply.message
+            assert foreign.read_bytes() == b"not a model"
         finally:
             sim.destroy_node()
             learner.destroy_node()

@@ -46,8 +46,12 @@ class ModelFileError(Exception):
 
 
 def save_model(model: SparseOnlineGP, path: str | os.PathLike[str]) -> None:
-    """Write ``model`` to ``path`` (used as given, no suffix added) atomically."""
+    """Write ``model`` to ``path`` (used as given, no suffix added) atomically. A file already
+    there is replaced only if it is a model file: a path set by anyone on the ROS domain
+    (the learner's live ``model_file``) must not let them overwrite any other file."""
     path = Path(path)
+    if path.exists() and not is_model_file(path):
+        raise ModelFileError(f"{path}: exists and is not a fwgp_ros model file; not replaced")
     state = model.state()
     width = state["width"]
     metadata = {
@@ -133,6 +137,20 @@ def load_model(
         return SparseOnlineGP.from_state(state)
     except (ValueError, TypeError) as exc:
         raise ModelFileError(f"{path}: inconsistent model ({exc})") from exc
+
+
+def is_model_file(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` is a regular file whose metadata names this format (the arrays are
+    not read: a stale or foreign-version model is still ours to replace)."""
+    if not Path(path).is_file():
+        return False
+    try:
+        _check_sizes(path)
+        with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:
+            metadata = json.loads(bytes(npz["metadata"]).decode("utf-8"))
+    except (*READ_ERRORS, ModelFileError):
+        return False
+    return isinstance(metadata, dict) and metadata.get("format") == FORMAT
 
 
 def _check_sizes(path: str | os.PathLike[str]) -> None:

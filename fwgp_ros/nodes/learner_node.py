@@ -33,6 +33,7 @@ from fwgp_ros.ros.params import (
     all_positive,
     declare,
     non_negative,
+    npz_path,
     positive,
 )
 from fwgp_ros.ros.periodic import PeriodicNode
@@ -59,8 +60,8 @@ PARAMS = (
     Param("model_publish_period", 0.02, "s of sample time between fwgp/model messages "
           "(0: after every update)", (non_negative,)),
     Param("initial_model", "", "model file to start from ('' = untrained)"),
-    Param("model_file", "fwgp_model.npz", "path of ~/save_model and ~/load_model (live)",
-          live=True),
+    Param("model_file", "fwgp_model.npz", "path of ~/save_model and ~/load_model (live); a "
+          "file already there is replaced only if it is a model file", (npz_path,), live=True),
     Param("autosave_period", 0.0, "s between saves to model_file (0: off)", (non_negative,)),
     Param("outlier_chi2", 400.0, "refuse a sample whose squared residual exceeds this times "
           "the model's predictive variance (0: learn every sample)", (non_negative,)),
@@ -170,7 +171,7 @@ class ForwardModelLearnerNode(PeriodicNode):
         if period > 0 and time.monotonic() - self.saved_at >= period:
             try:
                 self.save()
-            except OSError as exc:
+            except (OSError, ModelFileError) as exc:
                 self.saved_at = time.monotonic()  # retry after another period, not every tick
                 self.counts["failed_saves"] += 1
                 self.throttled("error", f"autosave to {self.model_file} failed: {exc}",
@@ -188,7 +189,7 @@ class ForwardModelLearnerNode(PeriodicNode):
         try:
             res.message = self.save()
             res.success = True
-        except OSError as exc:
+        except (OSError, ModelFileError) as exc:
             res.success, res.message = False, f"cannot save {self.model_file}: {exc}"
         self.get_logger().info(res.message)
         return res

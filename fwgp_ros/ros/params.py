@@ -154,6 +154,12 @@ def fraction(v: Any) -> str | None:
     return None if _finite(v) and 0 <= v <= 1 else "must be a number in [0, 1]"
 
 
+def npz_path(v: Any) -> str | None:
+    """A model file's path: an ``.npz``, so a live path cannot name a script or a config."""
+    return None if isinstance(v, str) and v.endswith(".npz") and len(v) > 4 else (
+        "must be the path of a .npz file")
+
+
 def one_of(*options: str) -> Check:
     def check(v: Any) -> str | None:
         return None if v in options else f"must be one of {list(options)}"
