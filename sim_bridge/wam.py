@@ -119,7 +119,8 @@ class WamSim:
         self.speed_limits = np.asarray(speed_limits, dtype=float)
         if self.speed_limits.shape != (7,) or not (self.speed_limits > 0).all():
             raise ValueError(f"speed_limits must be 7 values > 0, got {speed_limits}")
-        if not np.array_equal(self._vadr, np.arange(7)):
+        if not (np.array_equal(self._vadr, np.arange(7))
+                and np.array_equal(self._qadr, np.arange(7))):
             raise ValueError("the arm's joints must be the model's first seven dofs")
         self._dtau = np.zeros((1, self.model.nv))
         self._dqacc = np.zeros((1, self.model.nv))
@@ -235,11 +236,11 @@ class WamSim:
 
     @property
     def positions(self) -> FloatArray:
-        return self.data.qpos[self._qadr].copy()
+        return self.data.qpos[:7].copy()  # the arm's joints come first (checked at init)
 
     @property
     def velocities(self) -> FloatArray:
-        return self.data.qvel[self._vadr].copy()
+        return self.data.qvel[:7].copy()
 
     def tool_position(self) -> FloatArray:
         """Flange position [m] in ``wam_base``."""

@@ -86,3 +86,12 @@ def test_the_target_moves_the_point_no_faster_than_the_path_plus_the_catch_up_sp
 def test_bad_excitation_settings_are_refused(name: str, value: float) -> None:
     with pytest.raises(ValueError, match="exploration"):
         make(**{name: value})
+
+
+def test_the_excitation_noise_drawn_in_blocks_is_the_per_period_sequence_of_its_seed() -> None:
+    """Blocks only save the generator's per-call cost: a run is the same as with one draw a
+    period, across block boundaries."""
+    ik = make()  # seed 3
+    rng = np.random.default_rng(3)
+    for _ in range(1201):  # past two block boundaries
+        assert np.array_equal(ik._white_noise(), rng.standard_normal(7))

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from fwgp_ros.control.disturbance_observer import DisturbanceObserver
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.vector_checks import any_abs_above
 
 FloatArray = NDArray[np.float64]
 DISTURBANCE_BOUND = 0.2  # of each torque limit: the most the observer may add (the realistic
@@ -40,7 +41,10 @@ class ComputedTorque:
     ) -> None:
         self.model = mujoco.MjModel.from_xml_path(str(model_file))
         self.data = mujoco.MjData(self.model)
-        self._dof = np.array([self.model.joint(n).dofadr[0] for n in JOINT_NAMES])
+        dofs = [self.model.joint(n).dofadr[0] for n in JOINT_NAMES]
+        if dofs != list(range(7)):
+            raise ValueError(f"{model_file}: the arm's joints must be its first seven dofs")
+        self._dof = slice(0, 7)  # a slice: a third of the cost of indexing by an array
         if mass_scale is not None:
             bodies = np.array([self.model.joint(n).bodyid[0] for n in JOINT_NAMES])
             self.model.body_mass[bodies] *= mass_scale
@@ -64,7 +68,7 @@ class ComputedTorque:
         d.qvel[self._dof] = qd
         d.qacc[self._dof] = qdd
         mujoco.mj_inverse(self.model, d)
-        return d.qfrc_inverse[self._dof]
+        return d.qfrc_inverse[self._dof].copy()
 
     def torque(
         self,
@@ -81,8 +85,8 @@ class ComputedTorque:
                                     + self.kp * (q_des - q))
         if self.observer is not None:
             tau = tau + self.observer.update(stamp, qd, DISTURBANCE_BOUND * self.torque_limits)
-        saturated = bool(np.any(np.abs(tau) > self.torque_limits))
-        tau = np.clip(tau, -self.torque_limits, self.torque_limits)
+        saturated = any_abs_above(tau, self.torque_limits)
+        tau = np.minimum(np.maximum(tau, -self.torque_limits), self.torque_limits)
         if self.observer is not None:
             self.observer.sent(stamp, q, qd, tau)
         return tau, saturated

@@ -64,7 +64,7 @@ class JointReference:
         ``max_extrapolation`` from the last target's stamp, either way."""
         if self.stamp is None:
             raise RuntimeError("JointReference.at() before the first target")
-        h = float(np.clip(t - self.stamp, -self.max_extrapolation, self.max_extrapolation))
+        h = min(max(t - self.stamp, -self.max_extrapolation), self.max_extrapolation)
         velocity = self.velocity + h * self.accel
         position = self.target + h * (velocity - 0.5 * h * self.accel)
         return position, velocity, self.accel.copy()

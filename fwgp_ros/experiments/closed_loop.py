@@ -10,7 +10,6 @@ No middleware, no wall clock: a run depends only on its configuration and seed.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,11 +23,14 @@ from fwgp_ros.control.reference import JointReference
 from fwgp_ros.ik.base import IKMethod
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
 from fwgp_ros.trajectories.commander import TrajectoryCommander
+from fwgp_ros.vector_checks import all_finite, all_within, any_abs_above
 from sim_bridge.wam import WamSim
 
 FloatArray = NDArray[np.float64]
 DIVERGED_PAST_LIMIT = 0.1  # rad past a joint limit: the method has lost the arm
 DIVERGED_SPEED = 50.0  # rad/s, ten times the WAM's fastest joint: the physics blew up
+_SPEED_BOUND = np.full(7, DIVERGED_SPEED)
+_LOWEST, _HIGHEST = JOINT_LOWER - DIVERGED_PAST_LIMIT, JOINT_UPPER + DIVERGED_PAST_LIMIT
 COLUMNS = {"t": 1, "desired": 3, "actual": 3, "end_effector": 3, "measured": 3, "q": 7,
            "qd": 7, "effort": 7, "target": 7, "torque": 7, "ik_seconds": 1}
 
@@ -126,7 +128,7 @@ class ClosedLoop:
                 q_des, qd_des, qdd_des = q, np.zeros(7), np.zeros(7)
             else:
                 q_des, qd_des, qdd_des = self.reference.at(t)
-                np.clip(q_des, JOINT_LOWER, JOINT_UPPER, out=q_des)
+                np.minimum(np.maximum(q_des, JOINT_LOWER, out=q_des), JOINT_UPPER, out=q_des)
             tau, _ = self.law.torque(q, qd, q_des, qd_des, qdd_des, t)
             if self.pipelined:
                 self.reference.add(t_d, target)
@@ -155,15 +157,12 @@ class ClosedLoop:
 
     @staticmethod
     def _diverged(q: FloatArray, qd: FloatArray, target: FloatArray) -> str:
-        """Why the run must stop, or ''; numpy-lean, as it runs every period."""
-        finite = math.isfinite(q @ q + qd @ qd + target @ target)  # finite unless NaN/Inf/huge
-        if not finite and not (np.isfinite(q).all() and np.isfinite(qd).all()
-                               and np.isfinite(target).all()):
+        """Why the run must stop, or ''; compiled tests first, as it runs every period."""
+        if not (all_finite(q) and all_finite(qd) and all_finite(target)):
             return "NaN or Inf in the joints or the target"
-        speed = float(np.abs(qd).max())
-        if speed > DIVERGED_SPEED:
-            return f"a joint at {speed:.0f} rad/s"
-        past = float(np.maximum(JOINT_LOWER - q, q - JOINT_UPPER).max())
-        if past > DIVERGED_PAST_LIMIT:
+        if any_abs_above(qd, _SPEED_BOUND):
+            return f"a joint at {float(np.abs(qd).max()):.0f} rad/s"
+        if not all_within(q, _LOWEST, _HIGHEST):
+            past = float(np.maximum(JOINT_LOWER - q, q - JOINT_UPPER).max())
             return f"a joint {past:.2f} rad past its limit"
         return ""

@@ -31,8 +31,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel, IKResult
+from fwgp_ros.vector_checks import max_abs_difference
 
 FloatArray = NDArray[np.float64]
+NORMALS_BLOCK = 500  # the excitation's white noise drawn this many periods at a time (the same
+# sequence as one draw a period, at a fraction of the generator's per-call cost)
 
 
 class RateLimitedIK:
@@ -71,6 +74,8 @@ class RateLimitedIK:
         self.x_previous: FloatArray | None = None
         self.nominal: FloatArray | None = None  # the target without the excitation
         self.rng = np.random.default_rng(seed)
+        self.normals = np.empty((0, self.max_step.shape[0]))
+        self.next_normal = 0
         self.noise = np.zeros(self.max_step.shape)  # the first lag's state
         self.excitation = np.zeros(self.max_step.shape)  # the second lag's state [rad]
         self.applied = np.zeros(self.max_step.shape)  # what the last target carried [rad]
@@ -81,7 +86,7 @@ class RateLimitedIK:
         """The target to hold: the posture found at the first call, then the last target —
         unless the joints are farther from it than one trust region (the arm was reset or
         moved by hand): then the posture they are in, so the arm is not dragged back."""
-        if self.target is None or np.abs(q - self.target).max() > self.trust_radius:
+        if self.target is None or max_abs_difference(q, self.target) > self.trust_radius:
             self.target = np.array(q, dtype=float)
             self.nominal = self.x_previous = None
             self.applied = np.zeros(self.target.shape)
@@ -109,7 +114,7 @@ class RateLimitedIK:
         self.x_previous = np.array(x_desired, dtype=float)
         self.nominal = nominal + step
         self.noise *= self.rho
-        self.noise += self.drive * self.rng.standard_normal(self.noise.shape)
+        self.noise += self.drive * self._white_noise()
         self.excitation *= self.rho
         self.excitation += (1.0 - self.rho) * self.noise
         gain = min(max(result.residual / self.residual_on - 1.0, 0.0), self.max_gain)
@@ -118,6 +123,15 @@ class RateLimitedIK:
         goal = _clip(self.nominal + self.applied, self.lower, self.upper)
         self.target = start + _clip(goal - start, -self.max_step, self.max_step)
         return result
+
+
+    def _white_noise(self) -> FloatArray:
+        """The next period's standard normal draws."""
+        if self.next_normal == self.normals.shape[0]:
+            self.normals = self.rng.standard_normal((NORMALS_BLOCK, self.noise.shape[0]))
+            self.next_normal = 0
+        self.next_normal += 1
+        return self.normals[self.next_normal - 1]
 
 
 def _clip(x: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:

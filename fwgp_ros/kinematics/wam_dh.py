@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from fwgp_ros.jit import njit
+from fwgp_ros.vector_checks import all_within, finite_within_radius
 
 FloatArray = NDArray[np.float64]
 
@@ -128,9 +129,9 @@ _SAMPLE_UPPER = JOINT_UPPER + SAMPLE_LIMIT_SLACK
 
 def plausible_joints(theta: np.ndarray) -> bool:
     """Whether a measured posture can be learned from (the arm cannot be far past a stop)."""
-    return bool(((theta >= _SAMPLE_LOWER) & (theta <= _SAMPLE_UPPER)).all())
+    return all_within(np.asarray(theta, dtype=float), _SAMPLE_LOWER, _SAMPLE_UPPER)
 
 
 def plausible_point(x: np.ndarray) -> bool:
     """Whether a measured point can be learned from: finite and within :data:`POINT_REACH`."""
-    return bool(np.isfinite(x).all() and x @ x <= POINT_REACH * POINT_REACH)
+    return finite_within_radius(np.asarray(x, dtype=float), POINT_REACH)

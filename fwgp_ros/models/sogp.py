@@ -81,6 +81,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from fwgp_ros.models import sogp_jit
 from fwgp_ros.models.kernels import SquaredExponential
+from fwgp_ros.vector_checks import all_finite
 
 FloatArray = NDArray[np.float64]
 
@@ -106,7 +107,7 @@ def check_vector(name: str, value: ArrayLike, n: int) -> FloatArray:
     v = np.ascontiguousarray(value, dtype=float)
     if v.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
-    if not (math.isfinite(v @ v) or np.isfinite(v).all()):  # v @ v: one call on the hot path
+    if not all_finite(v):
         raise ValueError(f"{name} contains NaN or Inf: {v}")
     return v
 

@@ -1,0 +1,68 @@
+"""Compiled tests on small vectors, for the checks every control period makes.
+
+On a 7-vector a numpy reduction (``.all()``, ``.any()``, ``.max()``, ``v @ v``) costs 3–6 µs of
+dispatch, a compiled loop about 1 µs; the headless loop makes about fifteen such tests a
+period. Each returns a decision, never a value the loop computes with, so a run is the same to
+the bit with either.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fwgp_ros.jit import njit
+
+FloatArray = NDArray[np.float64]
+
+
+@njit
+def all_finite(v: FloatArray) -> bool:
+    """No NaN and no Inf in ``v``."""
+    for i in range(v.shape[0]):
+        if not math.isfinite(v[i]):
+            return False
+    return True
+
+
+@njit
+def all_within(v: FloatArray, lower: FloatArray, upper: FloatArray) -> bool:
+    """lower ≤ v ≤ upper everywhere (False for a NaN)."""
+    for i in range(v.shape[0]):
+        if not (lower[i] <= v[i] <= upper[i]):
+            return False
+    return True
+
+
+@njit
+def any_abs_above(v: FloatArray, bound: FloatArray) -> bool:
+    """|v_i| > bound_i somewhere (a NaN is not above)."""
+    for i in range(v.shape[0]):
+        if abs(v[i]) > bound[i]:
+            return True
+    return False
+
+
+@njit
+def max_abs_difference(a: FloatArray, b: FloatArray) -> float:
+    """max_i |a_i − b_i|, NaN if any difference is NaN (as numpy's ``max`` gives)."""
+    worst = 0.0
+    for i in range(a.shape[0]):
+        d = abs(a[i] - b[i])
+        if d != d:
+            return d
+        worst = max(worst, d)
+    return worst
+
+
+@njit
+def finite_within_radius(x: FloatArray, radius: float) -> bool:
+    """x finite and ‖x‖ ≤ radius."""
+    total = 0.0
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return False
+        total += x[i] * x[i]
+    return total <= radius * radius
