@@ -3,6 +3,7 @@ and the paper's ordering of the methods holds on a shortened experiment A."""
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import replace
 from pathlib import Path
@@ -17,6 +18,7 @@ from fwgp_ros.experiments.experiment import (
     build_method,
     load_experiment,
 )
+from fwgp_ros.provenance import code_revision
 from fwgp_ros.share import experiments_dir
 
 EXPERIMENT_DIR = experiments_dir()
@@ -52,6 +54,7 @@ def test_the_bag_of_a_run_is_what_the_report_reads(
     out = tmp_path / "ball_slow"
     summary = (out / "summary.md").read_text()
     assert "fwgp/realistic" in summary and "ball" in summary
+    assert json.loads((out / "summary.json").read_text())["code"] == code_revision()
     from fwgp_ros.experiments.report import main as report
 
     assert report([str(out / "fwgp_realistic"), "-o", str(tmp_path / "report"),

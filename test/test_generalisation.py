@@ -4,16 +4,18 @@
 from __future__ import annotations
 
 import json
+import subprocess
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from fwgp_ros.experiments import experiment
+from fwgp_ros.experiments import experiment, suite
 from fwgp_ros.experiments.cases import Case
 from fwgp_ros.experiments.experiment import load_experiment, run_figures
 from fwgp_ros.experiments.suite import case_experiment
-from fwgp_ros.share import experiments_dir
+from fwgp_ros.provenance import code_revision
+from fwgp_ros.share import SOURCE_ROOT, experiments_dir
 
 EXPERIMENT_DIR = experiments_dir()
 
@@ -90,6 +92,42 @@ def test_a_resumed_suite_runs_only_what_is_missing_or_configured_otherwise(
     assert "seeds (analytic 2, fwgp 1)" in (tmp_path / "tiny" / "summary.md").read_text()
     assert experiment.main(
         [str(EXPERIMENT_DIR / "figure_eight.yaml"), "-o", str(tmp_path), "--resume"]) == 2
+
+
+def test_a_suite_names_its_code_and_a_resume_with_other_code_runs_everything_again(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A figure must name the code it came from, and ``--resume`` must never keep a run made
+    by other code (the fingerprint holds the configuration; the code is part of it)."""
+    config = tiny_suite(tmp_path / "tiny.yaml",
+                        "duration: 0.5\nrmse_at: [0.5]\nmethods: [analytic]\nworlds: [ideal]\n"
+                        "seeds: 1\ncases:\n  a: '{shape: circle, radius: 0.05, period: 0.5}'\n")
+    args = ["-o", str(tmp_path), "--quiet", "--jobs", "1"]
+    summary_file = tmp_path / "tiny" / "summary.json"
+    assert experiment.main([str(config), *args]) == 0
+    summary = json.loads(summary_file.read_text())
+    assert summary["code"] == code_revision()
+    assert f"Code: `{code_revision()}`" in (tmp_path / "tiny" / "summary.md").read_text()
+    marked = [{**r, "rmse_at_mm": {"0.5": -1.0}} for r in summary["runs"]]
+    summary_file.write_text(json.dumps({**summary, "runs": marked}))
+    monkeypatch.setattr(suite, "code_revision", lambda: "another")
+    assert experiment.main([str(config), *args, "--resume"]) == 0
+    rerun = json.loads(summary_file.read_text())
+    assert rerun["code"] == "another"
+    assert all(r["rmse_at_mm"]["0.5"] >= 0 for r in rerun["runs"])
+
+
+def test_the_code_revision_is_the_checkouts_commit_marked_when_it_has_changes() -> None:
+    if not (SOURCE_ROOT / ".git").exists():
+        pytest.skip("not a git checkout: the revision is the package version")
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(SOURCE_ROOT), *args], capture_output=True,
+                              text=True, check=True).stdout
+
+    commit = git("rev-parse", "HEAD").strip()
+    revision = code_revision()
+    assert commit.startswith(revision.split("+")[0]) and len(revision.split("+")[0]) >= 7
+    assert ("+dirty." in revision) == bool(git("status", "--porcelain", "--untracked-files=no"))
 
 
 @pytest.mark.parametrize(("change", "message"), [

@@ -36,6 +36,7 @@ from fwgp_ros.experiments.trace_bag import write_trace_bag
 from fwgp_ros.ik.base import IKMethod
 from fwgp_ros.ik.fwgp import FwgpIK
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
+from fwgp_ros.provenance import code_revision
 from fwgp_ros.ros.model_msg import model_to_msg
 from fwgp_ros.ros.params import ParameterError, resolve
 from fwgp_ros.ros.periodic import LOOP_PARAMS
@@ -338,7 +339,8 @@ def run(exp: Experiment, out: Path, methods: list[str], worlds: list[World],
     """Run each (method, world); the summary is rewritten after every run, so a sweep that is
     stopped keeps the figures of the runs it finished."""
     out.mkdir(parents=True, exist_ok=True)
-    summary: dict[str, Any] = {"experiment": exp.name, "duration_s": exp.duration,
+    summary: dict[str, Any] = {"experiment": exp.name, "code": code_revision(),
+                               "duration_s": exp.duration,
                                "seed": exp.seed, "window_s": exp.window, "runs": {}}
     results = []
     for world in worlds:

@@ -114,13 +114,19 @@ def one_line(method: str, world: str, f: dict[str, Any]) -> str:
             f"basis {f['basis_final']}; {f['real_time_factor']:.2f}x real time{state}")
 
 
+def code_line(summary: dict[str, Any]) -> list[str]:
+    """The lines naming the code a summary came from (none for one written before it did)."""
+    return [f"Code: `{summary['code']}`.", ""] if summary.get("code") else []
+
+
 def markdown(summary: dict[str, Any]) -> str:
     runs = summary["runs"]
     times = sorted({k for f in runs.values() for k in f["rmse_at_mm"]}, key=float)
     head = ["run", *(f"RMSE at {k} s [mm]" for k in times), "final RMSE [mm]", "basis",
             "switch: bases added", "switch: recovery [s]", "× real time", "diverged"]
     lines = [f"# {summary['experiment']} ({summary['duration_s']:g} s, seed {summary['seed']},"
-             f" {summary['window_s']:g} s windows)", "", "| " + " | ".join(head) + " |",
+             f" {summary['window_s']:g} s windows)", "", *code_line(summary),
+             "| " + " | ".join(head) + " |",
              "|" + "---|" * len(head)]
     for name, f in runs.items():
         switch = f.get("switch", {})

@@ -29,6 +29,8 @@ import numpy as np
 
 from fwgp_ros.experiments.cases import Case
 from fwgp_ros.experiments.closed_loop import World
+from fwgp_ros.experiments.outcomes import code_line
+from fwgp_ros.provenance import code_revision
 
 if TYPE_CHECKING:
     from fwgp_ros.experiments.experiment import Experiment
@@ -42,11 +44,12 @@ def case_experiment(exp: Experiment, case: Case, seed: int) -> Experiment:
 
 
 def fingerprint(exp: Experiment, method: str, world: World) -> str:
-    """Equal for two runs of one code whose figures must be equal (the runs are deterministic)."""
+    """Equal for two runs whose figures must be equal: the same code (the runs are
+    deterministic) and the same configuration."""
     exp = exp.in_world(world)
-    decides = {"params": exp.params, "commands": exp.commands, "duration": exp.duration,
-               "model": exp.model, "tracked": exp.tracked, "seed": exp.seed,
-               "window": exp.window, "rmse_at": exp.rmse_at, "method": method,
+    decides = {"code": code_revision(), "params": exp.params, "commands": exp.commands,
+               "duration": exp.duration, "model": exp.model, "tracked": exp.tracked,
+               "seed": exp.seed, "window": exp.window, "rmse_at": exp.rmse_at, "method": method,
                "world": asdict(world)}
     blob = json.dumps(decides, sort_keys=True, default=repr)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -78,7 +81,7 @@ def run_suite(exp: Experiment, out: Path, runner: Runner, jobs: int | None = Non
                     prints.append(fingerprint(run_exp, method, world))
     finished = finished_runs(out) if resume else {}
     summary: dict[str, Any] = {
-        "suite": exp.name, "duration_s": exp.duration,
+        "suite": exp.name, "code": code_revision(), "duration_s": exp.duration,
         "seeds": {m: exp.seeds_of(m) for m in exp.methods},
         "rmse_at": [f"{t:g}" for t in exp.rmse_at],
         "cases": {c.name: {"command": c.command, "window_s": c.period} for c in cases},
@@ -133,7 +136,7 @@ def markdown(summary: dict[str, Any]) -> str:
     seeds = ", ".join(f"{m} {n}" for m, n in summary["seeds"].items())
     lines = [f"# {summary['suite']}: {len(summary['cases'])} cases × seeds ({seeds}), "
              f"{summary['duration_s']:g} s each (RMSE [mm] over the case's period ending at the "
-             "time; 'lost' = diverged)", "", "| " + " | ".join(head) + " |",
+             "time; 'lost' = diverged)", "", *code_line(summary), "| " + " | ".join(head) + " |",
              "|" + "---|" * len(head)]
     for case, info in summary["cases"].items():
         row = [case, f"{info['window_s']:g}"]
