@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from fwgp_ros.executables import EXECUTABLES
-from fwgp_ros.ros.params import Param
+from fwgp_ros.ros.params import LARGEST, Param, declared_range
 from fwgp_ros.ros.periodic import LOOP_PARAMS
 
 LOOP = "loop"  # the block name of the parameters every looping node shares
@@ -28,8 +28,11 @@ BLOCK = re.compile(r"(<!-- params:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /par
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 
 
-def schemas() -> dict[str, list[tuple[str, str, str]]]:
-    """Block name → rows (name, default, description): every node executable, plus ``loop``."""
+Row = tuple[str, str, str, str, str]  # name, default, range, live, description
+
+
+def schemas() -> dict[str, list[Row]]:
+    """Block name → rows: every node executable, plus ``loop``."""
     out = {LOOP: [_row(p) for p in LOOP_PARAMS]}
     owners: list[Iterable[Param]] = []
     for name, module_name in EXECUTABLES.items():
@@ -39,13 +42,24 @@ def schemas() -> dict[str, list[tuple[str, str, str]]]:
             continue  # a command-line tool, not a node (or one reusing a node's schema)
         owners.append(params)
         rows = [_row(p) for p in params]
-        rows += [(n, "unset", text) for n, text in getattr(module, "LIST_PARAMS", {}).items()]
+        rows += [(n, "unset", "", "", text)
+                 for n, text in getattr(module, "LIST_PARAMS", {}).items()]
         out[name] = rows
     return out
 
 
-def _row(p: Param) -> tuple[str, str, str]:
-    return p.name, format_value(p.default), p.description
+def _row(p: Param) -> Row:
+    return (p.name, format_value(p.default), range_text(p), "yes" if p.live else "",
+            p.description)
+
+
+def range_text(p: Param) -> str:
+    """The declared range as ``ros2 param describe`` shows it, '' if none."""
+    bounds = declared_range(p)
+    if bounds is None:
+        return ""
+    low, high = bounds
+    return f"≥ {low:g}" if high == LARGEST else f"{low:g} … {high:g}"
 
 
 def format_value(value: Any) -> str:
@@ -62,10 +76,12 @@ def format_value(value: Any) -> str:
     return repr(value)
 
 
-def render(rows: list[tuple[str, str, str]]) -> str:
-    """The Markdown table of ``rows``."""
-    lines = ["| parameter | default | description |", "|---|---|---|"]
-    lines += [f"| `{n}` | `{d}` | {_escaped(text)} |" for n, d, text in rows]
+def render(rows: list[Row]) -> str:
+    """The Markdown table of ``rows``; "live": settable with ``ros2 param set`` (the others
+    are read-only)."""
+    lines = ["| parameter | default | range | live | description |", "|---|---|---|---|---|"]
+    lines += [f"| `{n}` | `{d}` | {r} | {live} | {_escaped(text)} |"
+              for n, d, r, live, text in rows]
     return "\n".join(lines) + "\n"
 
 

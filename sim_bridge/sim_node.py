@@ -51,7 +51,7 @@ PARAMS = (
     Param("lockstep_timeout", 0.5, "wall s lockstep waits for a command before stepping anyway",
           (positive,)),
     Param("measurement_noise_std", 0.0,
-          "std [m] of Gaussian noise on task_space/measured (live)", (non_negative,), live=True),
+          "std [m] of Gaussian noise on task_space/measured", (non_negative,), live=True),
     Param("noise_seed", 0, "seed of the measurement noise", (non_negative,)),
     Param("torque_limits", list(TORQUE_LIMITS), "per-joint torque bound [N m]; larger is clamped",
           (length(7), all_positive)),

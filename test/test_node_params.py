@@ -28,6 +28,9 @@ CASES = [
     ("trajectory_commander", 'initial_command:="{shape: spiral}"', "initial_command"),
     ("trajectory_commander", "size:=[0.4, -0.5]", "size"),
     ("trajectory_commander", "loop:=fast", "loop"),
+    ("trajectory_commander", "workspace_floor:=-5.0", "workspace_floor"),
+    ("lwpr_ik", "init_lambda:=1.5", "init_lambda"),
+    ("lwpr_ik", "max_reg:=0", "max_reg"),
 ]
 
 

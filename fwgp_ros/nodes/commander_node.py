@@ -17,6 +17,7 @@ from nav_msgs.msg import Path as NavPath
 from std_msgs.msg import String
 
 from fwgp_ros import builders
+from fwgp_ros.kinematics.wam_dh import POINT_REACH
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import from_stamp, point_stamped, to_stamp
 from fwgp_ros.ros.params import (
@@ -24,8 +25,8 @@ from fwgp_ros.ros.params import (
     ParameterError,
     all_finite,
     all_positive,
+    between,
     declare,
-    finite,
     length,
     non_negative,
     one_of,
@@ -67,7 +68,7 @@ PARAMS = (
     Param("workspace_radius", _D.workspace_radius, "reject paths beyond this distance [m]",
           (positive,)),
     Param("workspace_floor", _D.workspace_floor, "reject paths below this z [m] (wam_base)",
-          (finite,)),
+          (between(-POINT_REACH, POINT_REACH),)),
     Param("max_command_rate", 5.0, "commands a second accepted on average (bursts of as "
           "many); more are rejected", (positive,)),
     Param("lookahead", 0.002, "s ahead of now each desired point is published for (one period:"

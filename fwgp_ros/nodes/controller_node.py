@@ -44,11 +44,11 @@ from sim_bridge.mjcf import TORQUE_LIMITS
 from sim_bridge.wam import model_path
 
 PARAMS = (
-    Param("kp", [900.0] * 7, "position gains [1/s^2] of the error dynamics (live)",
+    Param("kp", [900.0] * 7, "position gains [1/s^2] of the error dynamics",
           (length(7), all_non_negative), live=True),
-    Param("kd", [60.0] * 7, "velocity gains [1/s] (live)", (length(7), all_non_negative),
+    Param("kd", [60.0] * 7, "velocity gains [1/s]", (length(7), all_non_negative),
           live=True),
-    Param("torque_limits", list(TORQUE_LIMITS), "torque bounds [N m] (live), at most the "
+    Param("torque_limits", list(TORQUE_LIMITS), "torque bounds [N m], at most the "
           "simulated WAM's own bounds", (length(7), all_positive, each_at_most(TORQUE_LIMITS)),
           live=True),
     Param("mass_scale", [1.0] * 7, "scale of each link's mass and inertia in the model",

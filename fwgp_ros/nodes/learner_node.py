@@ -60,7 +60,7 @@ PARAMS = (
     Param("model_publish_period", 0.02, "s of sample time between fwgp/model messages "
           "(0: after every update)", (non_negative,)),
     Param("initial_model", "", "model file to start from ('' = untrained)"),
-    Param("model_file", "fwgp_model.npz", "path of ~/save_model and ~/load_model (live); a "
+    Param("model_file", "fwgp_model.npz", "path of ~/save_model and ~/load_model; a "
           "file already there is replaced only if it is a model file", (npz_path,), live=True),
     Param("autosave_period", 0.0, "s between saves to model_file (0: off)", (non_negative,)),
     Param("outlier_chi2", 400.0, "refuse a sample whose squared residual exceeds this times "

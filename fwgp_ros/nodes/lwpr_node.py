@@ -10,8 +10,6 @@ solved only once its measured point has been learned from. It holds until the fi
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -21,16 +19,11 @@ from fwgp_ros import builders
 from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros.messages import from_stamp, stamp_key
-from fwgp_ros.ros.params import Param, non_negative, positive
+from fwgp_ros.ros.params import Param, between, non_negative, positive
 from fwgp_ros.ros.runner import run_node
 
-
-def forgetting(v: Any) -> str | None:
-    return None if isinstance(v, float) and 0.0 < v <= 1.0 else "must be in (0, 1]"
-
-
-def projections(v: Any) -> str | None:
-    return None if isinstance(v, int) and 1 <= v <= 10 else "must be 1..10 (the inputs)"
+FORGETTING = between(0.0, 1.0, above_low=True)  # a forgetting factor, in (0, 1]
+PROJECTIONS = between(1, 10)  # PLS projections: at most the inputs (7) and a margin
 
 
 # Every sample matters to learning: reliable, with room for a 100 ms stall at 500 Hz.
@@ -51,14 +44,14 @@ PARAMS = (
     Param("seed", 0, "seed of the exploration", (non_negative,)),
     Param("init_alpha", 250.0, "LWPR initial learning rate of the distance metrics",
           (positive,)),
-    Param("init_lambda", 0.99, "LWPR initial forgetting factor", (forgetting,)),
-    Param("final_lambda", 0.99999, "LWPR final forgetting factor", (forgetting,)),
-    Param("tau_lambda", 0.999, "LWPR annealing rate of the forgetting factor", (forgetting,)),
+    Param("init_lambda", 0.99, "LWPR initial forgetting factor", (FORGETTING,)),
+    Param("final_lambda", 0.99999, "LWPR final forgetting factor", (FORGETTING,)),
+    Param("tau_lambda", 0.999, "LWPR annealing rate of the forgetting factor", (FORGETTING,)),
     Param("init_D_velocity", 0.5, "initial metric [(s/m)²] along the ẋ inputs", (positive,)),
     Param("init_D_joints", 20.0, "initial metric [rad⁻²] along the θ inputs", (positive,)),
     Param("w_gen", 0.1, "LWPR: a new field where no field is activated above this",
           (positive,)),
-    Param("max_reg", 3, "LWPR: most PLS projections per field and output", (projections,)),
+    Param("max_reg", 3, "LWPR: most PLS projections per field and output", (PROJECTIONS,)),
     Param("ridge", 3e-3, "LWPR ridge ρ of each projection [(m/s)²]", (non_negative,)),
     Param("pair_buffer", 50, "unmatched samples kept per stream while waiting for a partner",
           (positive,)),

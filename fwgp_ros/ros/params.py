@@ -186,6 +186,16 @@ def all_positive(v: Any) -> str | None:
     return None if all(_finite(x) and x > 0 for x in v) else "every element must be > 0"
 
 
+def between(low: float, high: float, above_low: bool = False) -> Check:
+    """low ≤ v ≤ high (low < v with ``above_low``), declared as the parameter's range."""
+    def check(v: Any) -> str | None:
+        ok = _finite(v) and (v > low if above_low else v >= low) and v <= high
+        return None if ok else f"must be in {'(' if above_low else '['}{low:g}, {high:g}]"
+
+    RANGES[check] = (low, high)
+    return check
+
+
 def each_at_most(bounds: Sequence[float]) -> Check:
     """Element i at most bounds[i]: a rating no parameter may raise."""
     def check(v: Any) -> str | None:
