@@ -104,6 +104,10 @@ worlds: [ideal]
 def test_a_bag_of_several_commands_reports_each(several: Path, tmp_path: Path) -> None:
     out = tmp_path / "report"
     assert report([str(several), "-o", str(out), "--window", "2"]) == 0
+    written = (out / "report.json").read_bytes()
+    assert report([str(several), "-o", str(out), "--window", "3"]) == 2  # not overwritten
+    assert (out / "report.json").read_bytes() == written
+    assert report([str(several), "-o", str(out), "--window", "2", "--force"]) == 0
     m = json.loads((out / "report.json").read_text())["runs"]["analytic_ideal"]
     names = [(s["name"], len(s["windows"])) for s in m["segments"]]
     assert names == [("figure_eight (4 s)", 2), ("hold", 3)]  # hold: 8-14 s in 2 s windows

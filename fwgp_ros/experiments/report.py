@@ -180,6 +180,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="fwgp_report", description=__doc__.split("\n\n")[0])
     parser.add_argument("bags", type=Path, nargs="+", help="bag folders, one per method")
     parser.add_argument("-o", "--output", type=Path, required=True, help="report folder")
+    parser.add_argument("--force", action="store_true",
+                        help="replace the report already in the folder")
     parser.add_argument("--labels", help="comma-separated method names (default: bag names)")
     parser.add_argument("--window", type=float, default=5.0, help="RMSE window [s] (5)")
     parser.add_argument("--period", type=float,
@@ -212,6 +214,8 @@ def main(argv: list[str] | None = None) -> int:
               and 1 <= args.video_fps <= 120):
         problem = (f"--video-speed must be > 0 and --video-fps 1-120, got {args.video_speed}, "
                    f"{args.video_fps}")
+    elif (args.output / "report.json").exists() and not args.force:
+        problem = f"{args.output} holds a report; --force replaces it"
     if problem:
         print(f"fwgp_report: {problem}", file=sys.stderr)
         return 2
