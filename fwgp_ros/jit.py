@@ -5,7 +5,9 @@ numba's ``cache=True`` writes next to the module by default, which an installed 
 allow; then every process would compile again (seconds) instead of loading the cache
 (milliseconds). ``NUMBA_CACHE_DIR`` is read when numba is first imported, so it is set here,
 before that import, unless the user set it: ``$XDG_CACHE_HOME/fwgp_ros/numba``, else
-``~/.cache/fwgp_ros/numba``. Every compiled module imports :func:`njit` from here.
+``~/.cache/fwgp_ros/numba``; if numba was imported first (by a user's script), its config is
+set instead, which it reads when a kernel is defined. Every compiled module imports
+:func:`njit` from here.
 """
 
 from __future__ import annotations
@@ -20,6 +22,9 @@ if "NUMBA_CACHE_DIR" not in os.environ:
     os.environ["NUMBA_CACHE_DIR"] = str(Path(_base) / "fwgp_ros" / "numba")
 
 import numba
+
+if not numba.config.CACHE_DIR:  # numba was imported before this module: tell it now
+    numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 
+from fwgp_ros.share import SOURCE_ROOT
 from fwgp_ros.vector_checks import (
     all_finite,
     all_within,
@@ -39,3 +45,17 @@ def test_each_test_agrees_with_numpy() -> None:
         for radius in (1.0, 4.0, 1e300):
             assert finite_within_radius(v, radius) == bool(
                 np.isfinite(v).all() and v @ v <= radius * radius)
+
+
+def test_kernels_are_cached_in_the_user_cache_even_if_numba_was_imported_first(
+        tmp_path: Path) -> None:
+    """A user's script may import numba before fwgp_ros: the cache must still go to the
+    writable user folder, not next to an installed package (or nowhere: a compile per run)."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path)
+    script = ("import numba, numpy as np\n"
+              "from fwgp_ros.vector_checks import all_finite\n"
+              "assert all_finite(np.zeros(3))\n")
+    subprocess.run([sys.executable, "-c", script], env=env, check=True, timeout=300,
+                   cwd=SOURCE_ROOT)
+    assert list((tmp_path / "fwgp_ros" / "numba").rglob("*vector_checks*.nbi"))
