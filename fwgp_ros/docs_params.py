@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from fwgp_ros.executables import EXECUTABLES
-from fwgp_ros.ros.params import LARGEST, Param, declared_range
+from fwgp_ros.ros.params import LARGEST, OPEN_BELOW, RANGES, Param, declared_range
 from fwgp_ros.ros.periodic import LOOP_PARAMS
 
 LOOP = "loop"  # the block name of the parameters every looping node shares
@@ -59,7 +59,10 @@ def range_text(p: Param) -> str:
     if bounds is None:
         return ""
     low, high = bounds
-    return f"≥ {low:g}" if high == LARGEST else f"{low:g} … {high:g}"
+    open_below = any(c in OPEN_BELOW and RANGES[c][0] == low for c in p.checks)
+    if high == LARGEST:
+        return f"> {low:g}" if open_below else f"≥ {low:g}"
+    return f"{'(' if open_below else '['}{low:g}, {high:g}]"
 
 
 def format_value(value: Any) -> str:

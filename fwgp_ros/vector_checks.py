@@ -3,7 +3,9 @@
 On a 7-vector a numpy reduction (``.all()``, ``.any()``, ``.max()``, ``v @ v``) costs 3–6 µs of
 dispatch, a compiled loop about 1 µs; the headless loop makes about fifteen such tests a
 period. Each returns a decision, never a value the loop computes with, so a run is the same to
-the bit with either.
+the bit with either (but for a value within an ulp of a bound: the loop's sums and differences
+round differently from numpy's). The callers pass float64 vectors of matching lengths (numba
+checks no bounds).
 """
 
 from __future__ import annotations
@@ -66,3 +68,17 @@ def finite_within_radius(x: FloatArray, radius: float) -> bool:
             return False
         total += x[i] * x[i]
     return total <= radius * radius
+
+
+def _compile() -> None:
+    """Compile (or load from the disk cache) every test at import, so that the first control
+    period does not pay for it (an empty cache costs seconds, beyond every input timeout)."""
+    v = np.zeros(3)
+    all_finite(v)
+    all_within(v, v, v)
+    any_abs_above(v, v)
+    max_abs_difference(v, v)
+    finite_within_radius(v, 1.0)
+
+
+_compile()

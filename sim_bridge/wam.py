@@ -126,6 +126,7 @@ class WamSim:
         self._dqacc = np.zeros((1, self.model.nv))
         self._qacc, self._qvel = self.data.qacc, self.data.qvel  # views, valid for the model
         self._guard = SPEED_GUARD * self.speed_limits
+        _within(self._qvel, self._qacc, self._dqacc[0], control_period, self._guard)  # compile now
         self._lower = -self.torque_limits
         self._others = np.setdiff1d(np.arange(self.model.nv), self._vadr)  # the ball's dofs
         self._full_m = np.zeros((self.model.nv, self.model.nv))

@@ -4,12 +4,14 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
+from fwgp_ros import provenance
 from fwgp_ros.experiments import experiment, suite
 from fwgp_ros.experiments.cases import Case
 from fwgp_ros.experiments.experiment import load_experiment, run_figures
@@ -110,14 +112,34 @@ def test_a_suite_names_its_code_and_a_resume_with_other_code_runs_everything_aga
     marked = [{**r, "rmse_at_mm": {"0.5": -1.0}} for r in summary["runs"]]
     summary_file.write_text(json.dumps({**summary, "runs": marked}))
     monkeypatch.setattr(suite, "code_revision", lambda: "another")
+    monkeypatch.setattr(suite, "code_fingerprint", lambda: "another code")
     assert experiment.main([str(config), *args, "--resume"]) == 0
     rerun = json.loads(summary_file.read_text())
     assert rerun["code"] == "another"
     assert all(r["rmse_at_mm"]["0.5"] >= 0 for r in rerun["runs"])
 
 
+def test_a_git_failure_gives_a_fingerprint_that_matches_no_run(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    def broken(*args: str) -> bytes:
+        raise subprocess.TimeoutExpired("git", 10.0)
+
+    monkeypatch.setattr(provenance, "_git", broken)
+    monkeypatch.setattr(provenance, "_in_git", lambda: True)
+    try:
+        for cached in (provenance.code_fingerprint, provenance.code_revision):
+            cached.cache_clear()
+        first = provenance.code_fingerprint()
+        provenance.code_fingerprint.cache_clear()
+        assert first.startswith("unknown-") and provenance.code_fingerprint() != first
+        assert provenance.code_revision().startswith("fwgp_ros ")
+    finally:
+        for cached in (provenance.code_fingerprint, provenance.code_revision):
+            cached.cache_clear()
+
+
 def test_the_code_revision_is_the_checkouts_commit_marked_when_it_has_changes() -> None:
-    if not (SOURCE_ROOT / ".git").exists():
+    if not (SOURCE_ROOT / ".git").exists() or shutil.which("git") is None:
         pytest.skip("not a git checkout: the revision is the package version")
 
     def git(*args: str) -> str:
@@ -125,9 +147,10 @@ def test_the_code_revision_is_the_checkouts_commit_marked_when_it_has_changes() 
                               text=True, check=True).stdout
 
     commit = git("rev-parse", "HEAD").strip()
+    code_revision.cache_clear()  # the tree may have changed since the session began
     revision = code_revision()
     assert commit.startswith(revision.split("+")[0]) and len(revision.split("+")[0]) >= 7
-    assert ("+dirty." in revision) == bool(git("status", "--porcelain", "--untracked-files=no"))
+    assert ("+dirty." in revision) == bool(git("diff", "HEAD", "--stat"))
 
 
 @pytest.mark.parametrize(("change", "message"), [

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import zipfile
 from pathlib import Path
 
@@ -131,6 +132,15 @@ def test_save_replaces_a_model_but_no_other_file(model: SparseOnlineGP, tmp_path
     assert load_model(old).size == model.size
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["arrays.npz", "old.npz", *others])
+    save_model(model, tmp_path / "script.npz", replace_any=True)  # a user's --force
+    assert load_model(tmp_path / "script.npz").size == model.size
+
+
+def test_a_fifo_named_like_a_model_is_refused_without_blocking(tmp_path: Path) -> None:
+    fifo = tmp_path / "pipe.npz"
+    os.mkfifo(fifo)
+    with pytest.raises(ModelFileError, match="no regular file"):
+        load_model(fifo)
 
 
 def corrupt_middle(path: Path) -> None:

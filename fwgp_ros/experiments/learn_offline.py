@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         if counts.updates == 0:
             raise BagError(f"{args.bag}: no joint_states / task_space/measured pairs with "
                            f"equal stamps to learn from")
-        save_model(gp, args.output)
+        save_model(gp, args.output, replace_any=args.force)
     except (BagError, LearnError, ModelFileError, OSError) as exc:
         print(f"fwgp_learn_offline: {exc}", file=sys.stderr)
         return 1

@@ -8,10 +8,9 @@ from t = 0, an untrained model and the case's seed. Runs go to a process pool (`
 each written to ``summary.json`` as it finishes, and leave no bags (one run of the suite is one
 run of ``fwgp_experiment`` with that case's command: rerun it there to get its bag). The
 summary gives per case the median and the worst over the seeds; ``summary.json`` keeps every
-run, with a fingerprint of what decides its figures (the node parameters in its world, the
-command, the seed, the durations, the method and the world), so that ``--resume`` reruns only
-what is missing or was run with another configuration. The fingerprint does not cover the
-code: after a code change, run the suite afresh.
+run, with a fingerprint of what decides its figures (the code, :mod:`fwgp_ros.provenance`; the
+node parameters in its world, the command, the seed, the durations, the method and the world),
+so that ``--resume`` reruns only what is missing or was made by other code or configuration.
 """
 
 from __future__ import annotations
@@ -30,7 +29,7 @@ import numpy as np
 from fwgp_ros.experiments.cases import Case
 from fwgp_ros.experiments.closed_loop import World
 from fwgp_ros.experiments.outcomes import code_line
-from fwgp_ros.provenance import code_revision
+from fwgp_ros.provenance import code_fingerprint, code_revision
 
 if TYPE_CHECKING:
     from fwgp_ros.experiments.experiment import Experiment
@@ -47,7 +46,7 @@ def fingerprint(exp: Experiment, method: str, world: World) -> str:
     """Equal for two runs whose figures must be equal: the same code (the runs are
     deterministic) and the same configuration."""
     exp = exp.in_world(world)
-    decides = {"code": code_revision(), "params": exp.params, "commands": exp.commands,
+    decides = {"code": code_fingerprint(), "params": exp.params, "commands": exp.commands,
                "duration": exp.duration, "model": exp.model, "tracked": exp.tracked,
                "seed": exp.seed, "window": exp.window, "rmse_at": exp.rmse_at, "method": method,
                "world": asdict(world)}

@@ -124,7 +124,6 @@ class RateLimitedIK:
         self.target = start + _clip(goal - start, -self.max_step, self.max_step)
         return result
 
-
     def _white_noise(self) -> FloatArray:
         """The next period's standard normal draws."""
         if self.next_normal == self.normals.shape[0]:

@@ -45,12 +45,14 @@ class ModelFileError(Exception):
     """A model file cannot be used: unreadable, corrupt, or not the model the caller expects."""
 
 
-def save_model(model: SparseOnlineGP, path: str | os.PathLike[str]) -> None:
+def save_model(model: SparseOnlineGP, path: str | os.PathLike[str],
+               replace_any: bool = False) -> None:
     """Write ``model`` to ``path`` (used as given, no suffix added) atomically. A file already
-    there is replaced only if it is a model file: a path set by anyone on the ROS domain
-    (the learner's live ``model_file``) must not let them overwrite any other file."""
+    there is replaced only if it is a model file, unless ``replace_any`` (a user's ``--force``):
+    a path set by anyone on the ROS domain (the learner's live ``model_file``) must not let
+    them overwrite any other file."""
     path = Path(path)
-    if path.exists() and not is_model_file(path):
+    if path.exists() and not replace_any and not is_model_file(path):
         raise ModelFileError(f"{path}: exists and is not a fwgp_ros model file; not replaced")
     state = model.state()
     width = state["width"]
@@ -96,6 +98,8 @@ def load_model(
 ) -> SparseOnlineGP:
     """A new model read from ``path``; ModelFileError if it is unusable, of other dimensions,
     or (with ``max_size``, the caller's own limit) unbounded or larger than that."""
+    if not Path(path).is_file():  # a FIFO or a device would block the open
+        raise ModelFileError(f"{path}: not a readable model file (no regular file there)")
     try:
         _check_sizes(path)
         # Our own handle: np.load(path) leaks its file when the zip directory is unreadable.
@@ -148,7 +152,7 @@ def is_model_file(path: str | os.PathLike[str]) -> bool:
         _check_sizes(path)
         with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:
             metadata = json.loads(bytes(npz["metadata"]).decode("utf-8"))
-    except (*READ_ERRORS, ModelFileError):
+    except Exception:  # whatever stops it being read as a model, it is not one
         return False
     return isinstance(metadata, dict) and metadata.get("format") == FORMAT
 

@@ -134,6 +134,11 @@ def _checked(p: Param, value: Any, where: str) -> Any:
     return value
 
 
+LARGEST = sys.float_info.max
+RANGES: dict[Check, tuple[float, float]] = {}  # a check → the closed interval it implies
+OPEN_BELOW: set[Check] = set()  # the checks whose interval excludes its lower end
+
+
 def finite(v: Any) -> str | None:
     return None if _finite(v) else "must be a finite number"
 
@@ -193,6 +198,8 @@ def between(low: float, high: float, above_low: bool = False) -> Check:
         return None if ok else f"must be in {'(' if above_low else '['}{low:g}, {high:g}]"
 
     RANGES[check] = (low, high)
+    if above_low:
+        OPEN_BELOW.add(check)
     return check
 
 
@@ -206,11 +213,11 @@ def each_at_most(bounds: Sequence[float]) -> Check:
     return check
 
 
-LARGEST = sys.float_info.max
-RANGES: dict[Check, tuple[float, float]] = {
+RANGES.update({
     positive: (0.0, LARGEST), non_negative: (0.0, LARGEST), at_least_one: (1.0, LARGEST),
     fraction: (0.0, 1.0),
-}
+})
+OPEN_BELOW.add(positive)
 
 
 def _finite(v: Any) -> bool:
