@@ -2,17 +2,22 @@
 figure eight from an untrained model while it tracks it.
 
 Every ``--window`` seconds it prints the elapsed time, the RMSE of the last window and the
-basis size; at the end a summary with each node's rate and deadline misses.
+basis size: a live view, timed from the first sample this process saw. At the end each node's
+rate and deadline misses, then the tracking figures from the run's bag (``fwgp_report``'s,
+per window of the commanded shape's period from its command), so that every tracking figure
+of the summary can be recomputed from the bag.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
 from collections import defaultdict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -23,6 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from fwgp_ros.bringup import BringupError, Pipeline, load_pipeline, signal_name
 from fwgp_ros.experiments import report
+from fwgp_ros.experiments.outcomes import mm_text
 from fwgp_ros.metrics import tracking_errors, window_rmse
 from fwgp_ros.ros.messages import from_stamp
 from fwgp_ros.ros.periodic import DrainedByOwner, drain
@@ -101,16 +107,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def summarize(monitor: Monitor, duration: float) -> None:
-    t, err = monitor.errors()
-    if t.size == 0:
+def summarize(monitor: Monitor) -> None:
+    if not monitor.actual:
         print("summary: no tracking data received")
         return
-    t0 = t[0]
-    for at in sorted({20.0, 60.0, duration}):
-        if at <= monitor.elapsed() + 1e-6:
-            print(f"RMSE over [{at - 5:.0f}, {at:.0f}) s: "
-                  f"{1e3 * window_rmse(t - t0, err, at - 5, at):.2f} mm")
     print(f"{'node':<24} {'rate Hz':>8} {'misses':>8} {'miss %':>7}")
     for name, windows in sorted(monitor.diagnostics.items()):
         rates = [float(w["rate_hz"]) for w in windows if "rate_hz" in w]
@@ -175,12 +175,22 @@ def main(argv: list[str] | None = None) -> int:
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
-    summarize(monitor, args.duration)
+    summarize(monitor)
     if (bag / "metadata.yaml").is_file():
         print(f"bag: {bag}")
         if report.main([str(bag), "-o", str(bag / "report"), "--tracked", args.tracked]) == 0:
+            print_windows(json.loads((bag / "report" / "report.json").read_text()))
             print(f"report: {bag / 'report' / 'report.md'} (plots beside it)")
     return code
+
+
+def print_windows(report_json: dict[str, Any]) -> None:
+    """Each commanded segment's window RMSEs, as the bag's report has them."""
+    for run in report_json["runs"].values():
+        for part in run["segments"]:
+            values = ", ".join(mm_text(w["rmse_mm"]) for w in part["windows"]) or "none full"
+            print(f"from the bag, {part['name']} from {part['start']:.1f} s: RMSE per "
+                  f"{part['window_s']:g} s window [mm]: {values}")
 
 
 if __name__ == "__main__":
