@@ -88,6 +88,41 @@ def test_an_oversized_or_overflowing_model_is_refused_before_use() -> None:
         msg_to_model(pack(state), 7, 3, max_abs_mean=10.0)
 
 
+def test_a_flood_of_models_costs_the_realtime_ik_one_preparation_a_period(
+        ros_domain_id: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Before, every fwgp/model message was decoded and factorised on arrival (O(m³)): a flood
+    of them took the IK's period. Now only the newest of a period is prepared, at the tick."""
+    import rclpy
+
+    from fwgp_ros.nodes import ik_node
+
+    prepared: list[int] = []
+    real = ik_node.inverted_model
+    monkeypatch.setattr(ik_node, "inverted_model",
+                        lambda model, beta: prepared.append(model.size) or real(model, beta))
+    gp = small_model()
+    smaller = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7))
+    smaller.update(THETA_REST, forward_kinematics(THETA_REST))
+    rclpy.init(domain_id=ros_domain_id)
+    try:
+        node = ik_node.IkOptimizerNode()
+        try:
+            for _ in range(50):
+                node.on_model(model_to_msg(gp, 0.0))
+            node.on_model(model_to_msg(smaller, 0.0))  # the newest is the one used
+            assert prepared == []
+            node.tick()
+            assert prepared == [smaller.size] and node.model is not None
+            assert node.model.size == smaller.size
+            assert node.counts["models_superseded"] == 50
+            node.tick()
+            assert prepared == [smaller.size]  # nothing new: nothing prepared
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown()
+
+
 def test_a_forged_future_pair_and_a_far_point_neither_freeze_nor_poison_the_learner(
     probe, spawn
 ) -> None:

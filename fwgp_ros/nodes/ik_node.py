@@ -67,11 +67,30 @@ class IkOptimizerNode(IkNode):
         self.wait_for_models = True  # lockstep; off after a wait timed out, until a model comes
         self.evals: list[int] = []
         self.residual = float("nan")
-        self.counts.update(not_converged=0, bad_models=0, model_waits_expired=0)
+        self.newest_model: Float64MultiArray | None = None  # realtime: prepared at the tick
+        self.counts.update(not_converged=0, bad_models=0, model_waits_expired=0,
+                           models_superseded=0)
         self.subscribe(Float64MultiArray, "fwgp/model", self.on_model,
                        qos.model_qos(self.lockstep))
 
     def on_model(self, msg: Float64MultiArray) -> None:
+        """Lockstep: every model, prepared at once and used from its stamp on. Realtime: only
+        the newest of a period's models is prepared (an O(m³) decode and factorisation), at
+        the tick, so a flood of models costs one preparation a period, not one a message."""
+        if self.lockstep:
+            self.prepare(msg)
+            return
+        if self.newest_model is not None:
+            self.counts["models_superseded"] += 1
+        self.newest_model = msg
+
+    def tick(self) -> None:
+        if self.newest_model is not None:
+            msg, self.newest_model = self.newest_model, None
+            self.prepare(msg)
+        super().tick()
+
+    def prepare(self, msg: Float64MultiArray) -> None:
         try:
             model, stamp = msg_to_model(msg, 7, 3, self.p["max_model_size"], MAX_MODEL_MEAN)
             if self.from_the_future("fwgp/model", stamp):
