@@ -18,6 +18,7 @@ from fwgp_ros.experiments.experiment import (
     build_method,
     load_experiment,
 )
+from fwgp_ros.metrics import window_rmse
 from fwgp_ros.provenance import code_revision
 from fwgp_ros.share import experiments_dir
 
@@ -231,3 +232,22 @@ def test_the_settling_time_is_judged_by_whole_cycles_not_by_where_a_cycle_ends()
     assert settled is not None and 20.0 < settled < 30.0  # within a cycle of its end
     assert outcomes.settling_time(t, corners, 0.0, 60.0, 10.0, 0.005) == 0.0
     assert outcomes.settling_time(t, corners, 0.0, 60.0, 10.0, 0.003) is None  # never below
+
+
+PLAIN_LOOP_MM = {4.0: 0.126, 8.0: 0.031}  # a plain computed-torque loop, Kp 900 (issue's figures)
+
+
+@pytest.mark.parametrize("period", sorted(PLAIN_LOOP_MM))
+def test_the_loop_with_the_true_model_tracks_within_twice_a_plain_loop(period: float) -> None:
+    """The analytic baseline (true kinematics and dynamics, ideal world) measures the loop
+    itself: with each target's own velocity fed forward, not a low-passed estimate that trails
+    it by 10 ms (1.10 and 0.28 mm before), it tracks the eight's third cycle within 2× of a
+    plain single-process loop."""
+    exp = load_experiment(EXPERIMENT_DIR / "figure_eight.yaml")
+    world = exp.worlds[0]
+    e = replace(exp.in_world(world), duration=3 * period,
+                commands=[(0.0, f"{{shape: figure_eight, period: {period}}}")])
+    trace = build_loop(e, build_method(e, "analytic"), world).run(
+        e.duration, e.commands)
+    t, err = outcomes.errors(trace)
+    assert window_rmse(t, err, 2 * period, 3 * period) <= 2 * PLAIN_LOOP_MM[period] * 1e-3

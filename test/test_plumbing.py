@@ -58,6 +58,27 @@ def test_reference_is_evaluated_at_the_state_s_time_behind_or_ahead_of_its_last_
         np.testing.assert_allclose(ref.at(far)[0], 0.1 + v * capped, rtol=1e-6)
 
 
+def test_a_target_s_own_velocity_is_the_reference_s_with_no_filter_lag() -> None:
+    """Given with the target, θ̇_d is used as sent (the low-pass of the positions' differences
+    would trail it by its time constant) and θ̈_d comes from its differences."""
+    ref = JointReference(velocity_tau=0.01, accel_tau=0.02, max_extrapolation=0.02, max_gap=0.1)
+    a = 0.5  # rad/s²: θ_d = ½·a·t², θ̇_d = a·t
+    for k in range(400):
+        t = 0.002 * k
+        assert ref.add(t, np.full(7, 0.5 * a * t * t), np.full(7, a * t))
+    last = 0.002 * 399
+    q, qd, qdd = ref.at(last)
+    np.testing.assert_allclose(q, 0.5 * a * last * last, rtol=1e-12)
+    np.testing.assert_allclose(qd, a * last, rtol=1e-12)
+    np.testing.assert_allclose(qdd, a, rtol=1e-6)
+    unsent = JointReference(velocity_tau=0.01, accel_tau=0.02, max_extrapolation=0.02,
+                            max_gap=0.1)
+    for k in range(400):
+        t = 0.002 * k
+        unsent.add(t, np.full(7, 0.5 * a * t * t))
+    assert unsent.at(last)[1][0] < a * (last - 0.01)  # estimated: it lags by ≥ its 10 ms
+
+
 def test_blocks_round_trip_and_bad_layouts_are_refused() -> None:
     blocks = {"basis": np.arange(14.0).reshape(2, 7), "noise": np.array(0.1)}
     back = unpack(pack(blocks))

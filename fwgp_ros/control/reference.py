@@ -1,9 +1,14 @@
 """The joint reference q_d, q̇_d, q̈_d that the controller tracks, from a stream of IK targets.
 
 The IK publishes one target θ_d per period, each stamped with the time it is meant for, but
-delivery across processes jitters and sometimes skips. Velocity and acceleration are
-estimated from stamped differences and low-passed (a target stream is a position signal:
-differentiating it raw would amplify every ripple into a torque spike).
+delivery across processes jitters and sometimes skips. A target that comes with its velocity
+θ̇_d (every IK of this package sends one: the velocity its target moves with along the path) is
+taken as it is, and only the acceleration is estimated, from the velocities' stamped
+differences, low-passed. A target without one gets its velocity estimated from the positions'
+stamped differences, low-passed too (a target stream is a position signal: differentiating it
+raw would amplify every ripple into a torque spike), at the cost of the filter's lag: on a
+path of 4 s that lag was the larger part of the loop's error (docs/algorithms.md, "The joint
+reference").
 
 The reference is evaluated at the time of the state being controlled, before or after the
 last target's stamp (a target is made one period ahead; a late one is behind): the controller
@@ -38,20 +43,24 @@ class JointReference:
         self.velocity = np.zeros(0)
         self.accel = np.zeros(0)
 
-    def add(self, stamp: float, target: FloatArray) -> bool:
-        """Take a new target; return False (ignored) if it is not newer than the last one
-        (unless far older: its source restarted, and the estimate starts over)."""
+    def add(self, stamp: float, target: FloatArray, velocity: FloatArray | None = None) -> bool:
+        """Take a new target, with its velocity if the sender gives one; return False
+        (ignored) if it is not newer than the last one (unless far older: its source
+        restarted, and the estimate starts over)."""
         if self.stamp is not None and restarted(stamp, self.stamp):
             self.reset()
         if self.stamp is not None and stamp <= self.stamp:
             return False
         if self.stamp is None or stamp - self.stamp > self.max_gap:
-            self.velocity = np.zeros_like(target)
+            self.velocity = np.zeros_like(target) if velocity is None else np.array(velocity)
             self.accel = np.zeros_like(target)
         else:
             dt = stamp - self.stamp
-            raw = (target - self.target) / dt
-            new_velocity = self.velocity + dt / (self.velocity_tau + dt) * (raw - self.velocity)
+            if velocity is None:
+                raw = (target - self.target) / dt
+                new_velocity = self.velocity + dt / (self.velocity_tau + dt) * (raw - self.velocity)
+            else:
+                new_velocity = np.array(velocity, dtype=float)
             raw_accel = (new_velocity - self.velocity) / dt
             self.accel = self.accel + dt / (self.accel_tau + dt) * (raw_accel - self.accel)
             self.velocity = new_velocity

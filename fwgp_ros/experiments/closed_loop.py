@@ -1,11 +1,12 @@
 """Algorithm 1 of the paper in one process: observe, command, invert, control, step.
 
 Each period runs the same core objects as the nodes, in the order a lockstep pipeline runs
-them: the IK method observes the state's (θ, θ̇, x) sample, the commander gives x_d one
-period ahead (the commander node's ``lookahead``), the method returns the joint target for
-it, the controller turns the target stream into a torque at the state's stamp (``pipelined``:
-only the targets stamped up to it, so the one solved a period before), the simulator steps.
-No middleware, no wall clock: a run depends only on its configuration and seed.
+them: the IK method observes the state's (θ, θ̇, x) sample, the commander gives x_d one period
+ahead (the commander node's ``lookahead``), the method returns the joint target for it and its
+velocity, the controller turns the target stream into a torque at the state's stamp
+(``pipelined``: only the targets stamped up to it, so the one solved a period before), the
+simulator steps. No middleware, no wall clock: a run depends only on its configuration and
+seed.
 """
 
 from __future__ import annotations
@@ -121,9 +122,10 @@ class ClosedLoop:
             x_d = self.commander.position(t_d)
             tic = time.perf_counter()
             target = self.method.step(x_d, q, t_d)
+            velocity = self.method.velocity()
             rows["ik_seconds"][k] = time.perf_counter() - tic
             if not self.pipelined:
-                self.reference.add(t_d, target)
+                self.reference.add(t_d, target, velocity)
             if self.reference.stamp is None:  # pipelined: the first target is for the next state
                 q_des, qd_des, qdd_des = q, np.zeros(7), np.zeros(7)
             else:
@@ -131,7 +133,7 @@ class ClosedLoop:
                 np.minimum(np.maximum(q_des, JOINT_LOWER, out=q_des), JOINT_UPPER, out=q_des)
             tau, _ = self.law.torque(q, qd, q_des, qd_des, qdd_des, t)
             if self.pipelined:
-                self.reference.add(t_d, target)
+                self.reference.add(t_d, target, velocity)
             for key, value in (("t", t), ("desired", x_d), ("actual", actual),
                                ("end_effector", actual if self.tracked == "end_effector"
                                 else self.sim.tool_position()),

@@ -82,12 +82,15 @@ class AnalyticIK:
         """Nothing to learn: the kinematics are known."""
 
     def hold(self, q: FloatArray) -> FloatArray:
+        self.target.stop()
         return self.target.hold(q)
 
     def step(self, x_desired: FloatArray, q: FloatArray, t: float) -> FloatArray:
         dt = self.desired.update(t, x_desired)
         theta = self.target.hold(q)
         if not dt:
+            if dt == 0.0:
+                self.target.stop()  # the desired stream (re)starts from rest
             return theta
         velocity = self.desired.velocity
         x, jac = self.kinematics(theta)
@@ -98,6 +101,9 @@ class AnalyticIK:
         qdot = pinv @ (velocity + self.gain * error)
         qdot += null @ (self.nullspace_gain * (self.theta_rest - theta))
         return self.target.integrate(qdot, dt)
+
+    def velocity(self) -> FloatArray:
+        return self.target.velocity
 
     def figures(self) -> dict[str, float]:
         return {"ik_error_m": self.error, "sigma_min": self.sigma_min,

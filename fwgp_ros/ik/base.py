@@ -2,8 +2,9 @@
 
 Per control period the loop hands the method what the robot did (:meth:`IKMethod.observe`) and
 asks it for the joint target of the latest desired point (:meth:`IKMethod.step`); the target
-goes to the joint controller. Times are the stamps of the samples (sim or robot time), never
-wall-clock time, so a method behaves the same in lockstep, real time and the headless loop.
+and its velocity (:meth:`IKMethod.velocity`) go to the joint controller. Times are the stamps
+of the samples (sim or robot time), never wall-clock time, so a method behaves the same in
+lockstep, real time and the headless loop.
 """
 
 from __future__ import annotations
@@ -31,6 +32,12 @@ class IKMethod(Protocol):
     def hold(self, q: FloatArray) -> FloatArray:
         """The target while the method cannot act: ``q`` at the first call, then the last
         target (so holding never jumps)."""
+        ...
+
+    def velocity(self) -> FloatArray:
+        """θ̇_d [rad/s] (7,) the last target moves with along the path, which the controller
+        feeds forward (zeros while holding): estimated from the targets' differences it would
+        lag behind them by its filter's time constant."""
         ...
 
     def figures(self) -> dict[str, float]:

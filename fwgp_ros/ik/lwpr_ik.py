@@ -147,12 +147,15 @@ class LwprIK:
         self.previous = (np.array(q, dtype=float), np.array(qd, dtype=float))
 
     def hold(self, q: FloatArray) -> FloatArray:
+        self.target.stop()
         return self.target.hold(q)
 
     def step(self, x_desired: FloatArray, q: FloatArray, t: float) -> FloatArray:
         dt = self.desired.update(t, x_desired)
         theta = self.target.hold(q)
         if not dt or self.x is None:
+            if dt == 0.0:
+                self.target.stop()  # the desired stream (re)starts from rest
             return theta
         if self.started is None:
             self.started = t
@@ -174,6 +177,9 @@ class LwprIK:
         if self.exploration_decay > 0:
             return self.exploration * math.exp(-(t - self.started) / self.exploration_decay)
         return self.exploration
+
+    def velocity(self) -> FloatArray:
+        return self.target.velocity
 
     def figures(self) -> dict[str, float]:
         return {"receptive_fields": self.model.n_rf, "lwpr_updates": self.model.n_seen,

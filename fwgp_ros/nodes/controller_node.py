@@ -99,7 +99,8 @@ class TorqueControllerNode(PeriodicNode):
         self.commanded_stamp: float | None = None
         self.hold_posture: np.ndarray | None = None
         self.last_torque: Float64MultiArray | None = None
-        self.early: list[tuple[float, np.ndarray]] = []  # lockstep: targets for a later state
+        # lockstep: (stamp, target, velocity) for a later state
+        self.early: list[tuple[float, np.ndarray, np.ndarray | None]] = []
         self.latencies: list[float] = []  # state stamp → its torque published [s]
         self.counts = {"holds": 0, "state_stale_periods": 0, "saturated_periods": 0,
                        "bad_states": 0, "old_states": 0, "bad_commands": 0, "limited_commands": 0,
@@ -155,6 +156,7 @@ class TorqueControllerNode(PeriodicNode):
     def on_command(self, msg: JointState) -> None:
         try:
             target = self.decoder.decode(msg, "position")
+            velocity = self.decoder.decode(msg, "velocity") if len(msg.velocity) else None
         except ValueError as exc:
             self.reject("bad_commands", "joint_command", exc)
             return
@@ -163,10 +165,10 @@ class TorqueControllerNode(PeriodicNode):
             return
         if self.lockstep and self.is_early(stamp):
             if not self.early or stamp > self.early[-1][0]:
-                self.early.append((stamp, target))
+                self.early.append((stamp, target, velocity))
                 self.command_received = self.now()
             self.trigger()  # the IK is past this state: no target for it will come
-        elif self.accept(stamp, target) and self.commanded():
+        elif self.accept(stamp, target, velocity) and self.commanded():
             self.trigger()
 
     def is_early(self, stamp: float) -> bool:
@@ -177,9 +179,13 @@ class TorqueControllerNode(PeriodicNode):
             self.p["lockstep_pipelined"]
             and STAMP_TOLERANCE < stamp - self.state_stamp <= RESTART_JUMP)
 
-    def accept(self, stamp: float, target: np.ndarray) -> bool:
-        """Add a (guarded) target to the reference; False if it was not newer."""
-        if not self.reference.add(stamp, self.guard(stamp, target)):
+    def accept(self, stamp: float, target: np.ndarray, velocity: np.ndarray | None) -> bool:
+        """Add a (guarded) target and its velocity to the reference; False if it was not
+        newer."""
+        limited = self.guard(stamp, target)
+        if velocity is not None:
+            velocity = guard_velocity(limited, velocity, self.speed_guard.speed)
+        if not self.reference.add(stamp, limited, velocity):
             return False
         self.command_received = self.now()
         return True
@@ -280,6 +286,16 @@ class TorqueControllerNode(PeriodicNode):
             **self.counts,
         }
         return figures, problems
+
+
+def guard_velocity(target: np.ndarray, velocity: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """A target's velocity scaled down as a whole to the joint speed limits, and not pushing a
+    joint that sits at its limit further out (the reference carries the target along it)."""
+    ratio = float(np.max(np.abs(velocity) / speed))
+    guarded = velocity / ratio if ratio > 1.0 else velocity.copy()
+    outward = ((target <= JOINT_LOWER) & (guarded < 0)) | ((target >= JOINT_UPPER) & (guarded > 0))
+    guarded[outward] = 0.0
+    return guarded
 
 
 def main(args: list[str] | None = None) -> int:

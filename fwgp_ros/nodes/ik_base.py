@@ -1,8 +1,8 @@
 """What every IK node shares, so that ``ik_optimizer``, ``analytic_ik`` and ``lwpr_ik`` are
 drop-ins for one another: ``joint_states`` and ``task_space/desired`` in, ``joint_command`` out
-(θ_d in ``wam_j1``…``wam_j7`` order, stamped with the desired point it serves; in lockstep
-never before the next state), the lockstep trigger, holding while the method cannot act, and
-the diagnostics of all that.
+(θ_d in ``wam_j1``…``wam_j7`` order, with the velocity θ̇_d it moves with, stamped with the
+desired point it serves; in lockstep never before the next state), the lockstep trigger,
+holding while the method cannot act, and the diagnostics of all that.
 
 Lockstep: the target solved at the state stamped t is for the desired point of t +
 ``lockstep_desired_lead`` (one period, the commander's lookahead) and is stamped t + lead; the
@@ -12,8 +12,8 @@ stamps alone: every state is solved, in order, and the desired point is the newe
 ≤ t + lead, waited for.
 
 A subclass adapts one IK core: :meth:`IkNode.solve` (the target for a desired point),
-:meth:`IkNode.hold`, and optionally :meth:`IkNode.can_act`, extra inputs
-(:meth:`IkNode.on_joint_state`, :meth:`IkNode.inputs_ready`) and its own figures.
+:meth:`IkNode.hold`, :meth:`IkNode.target_velocity`, and optionally :meth:`IkNode.can_act`,
+extra inputs (:meth:`IkNode.on_joint_state`, :meth:`IkNode.inputs_ready`) and its own figures.
 """
 
 from __future__ import annotations
@@ -116,6 +116,10 @@ class IkNode(PeriodicNode):
 
     def hold(self, q: FloatArray) -> FloatArray:
         """The target while the method cannot act (never a jump)."""
+        raise NotImplementedError
+
+    def target_velocity(self) -> FloatArray:
+        """θ̇_d [rad/s] the last target (solved or held) moves with, sent with it."""
         raise NotImplementedError
 
     def can_act(self) -> bool:
@@ -273,7 +277,8 @@ class IkNode(PeriodicNode):
             self.counts["solves"] += 1
         # never older than the state; in lockstep for the next one, even while holding
         stamp = max(desired_stamp, self.state_stamp + (self.lead if self.lockstep else 0.0))
-        self.last_command = joint_state(to_stamp(stamp), JOINT_NAMES, target)
+        self.last_command = joint_state(to_stamp(stamp), JOINT_NAMES, target,
+                                        self.target_velocity())
         self.pub.publish(self.last_command)
         self.solved_stamp = self.state_stamp
         if self.queued_states:

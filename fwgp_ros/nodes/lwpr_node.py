@@ -109,6 +109,9 @@ class LwprIkNode(IkNode):
     def hold(self, q: FloatArray) -> FloatArray:
         return self.ik.hold(q)
 
+    def target_velocity(self) -> FloatArray:
+        return self.ik.velocity()
+
     def solve(self, x_desired: FloatArray, stamp: float, q: FloatArray) -> FloatArray:
         return self.ik.step(x_desired, q, stamp)
 
