@@ -112,7 +112,7 @@ def test_controller_ignores_bad_states_and_commands_and_its_torques_stay_bounded
         wait_for_counts(probe, diags, "torque_controller", {"bad_states": i + 1})
         good()
         probe.spin_for(PERIOD)
-    # (A command's velocity is not read: the Inf-velocity one is a good command.)
+    # (A command's velocity is read too, fed forward: the Inf-velocity one is refused.)
     # Reordered names are read by name: the same posture, so the same (gravity) torque.
     states.publish(joint_state(to_stamp(time.time()), reordered, THETA_REST[::-1],
                                np.zeros(7)))
@@ -145,7 +145,7 @@ def test_controller_ignores_bad_states_and_commands_and_its_torques_stay_bounded
         probe.spin_for(PERIOD)
     assert len(torques) >= n_before + 25, "normal states after a far-ahead stamp were dropped"
     counts = wait_for_counts(probe, diags, "torque_controller",
-                             {"bad_states": 7, "bad_commands": 6, "limited_commands": 3,
+                             {"bad_states": 7, "bad_commands": 7, "limited_commands": 3,
                               "future_stamps": 2, "old_states": 1})
     assert int(counts.get("stamp_restarts", 0)) == 0, counts  # dropped, not a restart
     assert proc.poll() is None, proc.log.read_text()

@@ -79,28 +79,6 @@ def test_the_target_moves_the_point_no_faster_than_the_path_plus_the_catch_up_sp
     assert max(moved) == pytest.approx(0.1 * PERIOD, rel=1e-6)  # x_d still: 0.1 m/s
 
 
-def test_the_target_s_velocity_is_the_model_s_damped_resolved_rate_and_stops_when_held() -> None:
-    """θ̇* = (2AᵀA + λI)⁻¹ 2Aᵀ ẋ_d on a linear model, from the desired points' stamps (a
-    repeated stamp keeps ẋ_d); scaled as a whole to the speed limit; zero while held."""
-    lam = 1e-3
-    ik = RateLimitedIK(CGInverse(lam=lam, max_evals=50, tol=1e-9), np.full(7, 1.0 * PERIOD),
-                       JOINT_LOWER, JOINT_UPPER, PERIOD, exploration_std=0.0)
-    q = THETA_REST.copy()
-    xdot = np.array([0.02, -0.01, 0.03])
-    expected = np.linalg.solve(2 * A.T @ A + lam * np.eye(7), 2 * A.T @ xdot)
-    ik.step(linear, A @ q, q, stamp=0.0)
-    np.testing.assert_array_equal(ik.velocity, 0.0)  # one desired point: no ẋ_d yet
-    for k, stamp in enumerate((0.002, 0.004, 0.004)):
-        ik.step(linear, A @ q + xdot * 0.002 * min(k + 1, 2), q, stamp=stamp)
-        np.testing.assert_allclose(ik.velocity, expected, rtol=1e-9)
-    ik.step(linear, A @ q + 100 * xdot, q, stamp=0.006)  # 100 m/s: far beyond 1 rad/s
-    assert np.abs(ik.velocity).max() == pytest.approx(1.0)
-    ik.hold_still(q)
-    np.testing.assert_array_equal(ik.velocity, 0.0)
-    ik.step(linear, A @ q, q)  # no stamp: no velocity
-    np.testing.assert_array_equal(ik.velocity, 0.0)
-
-
 @pytest.mark.parametrize(("name", "value"), [("exploration_std", -0.1),
                                              ("exploration_tau", 0.0),
                                              ("exploration_residual", 0.0),

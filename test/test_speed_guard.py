@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fwgp_ros.control.speed_guard import BURST_PERIODS, SpeedGuard
+from fwgp_ros.control.speed_guard import BURST_PERIODS, SpeedGuard, guard_velocity
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, THETA_REST
 
 PERIOD = 0.002
@@ -49,3 +49,19 @@ def test_stamps_forged_far_apart_buy_no_more_than_the_clock_has_seen() -> None:
 def test_targets_are_clipped_into_the_joint_limits() -> None:
     q = SpeedGuard(PERIOD).limit(0.0, JOINT_UPPER.copy(), JOINT_UPPER + 1.0, None)
     np.testing.assert_array_equal(q, JOINT_UPPER)
+
+
+def test_a_target_s_velocity_is_held_to_the_speed_limits_and_never_out_of_a_stop() -> None:
+    """Sent with a target, θ̇_d is scaled as a whole (its direction kept) to the speed limits,
+    and a joint at a stop is not carried further out along it."""
+    velocity = MAX_JOINT_SPEED * np.linspace(-3.0, 3.0, 7)
+    guarded = guard_velocity(THETA_REST, velocity, MAX_JOINT_SPEED)
+    assert np.all(np.abs(guarded) <= MAX_JOINT_SPEED * (1 + 1e-12))
+    np.testing.assert_allclose(guarded, velocity / 3.0)
+    at_stops = THETA_REST.copy()
+    at_stops[0], at_stops[1] = JOINT_LOWER[0], JOINT_UPPER[1]
+    small = np.array([-0.1, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0])
+    guarded = guard_velocity(at_stops, small, MAX_JOINT_SPEED)
+    np.testing.assert_array_equal(guarded, [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0])
+    back = guard_velocity(at_stops, -small, MAX_JOINT_SPEED)  # back inside: kept
+    np.testing.assert_array_equal(back, -small)

@@ -2,7 +2,7 @@
 
 The IK publishes one target θ_d per period, each stamped with the time it is meant for, but
 delivery across processes jitters and sometimes skips. A target that comes with its velocity
-θ̇_d (every IK of this package sends one: the velocity its target moves with along the path) is
+θ̇_d (the analytic and LWPR IKs send one: the velocity they integrate the target with) is
 taken as it is, and only the acceleration is estimated, from the velocities' stamped
 differences, low-passed. A target without one gets its velocity estimated from the positions'
 stamped differences, low-passed too (a target stream is a position signal: differentiating it

@@ -6,7 +6,7 @@ on the controller's own clock, plus a burst of a few periods. The time a target 
 stamps' step, paid out of a bank that the clock fills and that holds at most ``BURST_PERIODS``
 periods: a regular stream at the control rate never notices it, a flood of targets in one
 period shares one period's motion, and stamps 0.9 s apart buy no more than the clock has seen
-pass.
+pass. The velocity a target comes with (:func:`guard_velocity`) is held to the same limits.
 """
 
 from __future__ import annotations
@@ -42,3 +42,13 @@ class SpeedGuard:
         self.banked_at = now
         step = self.speed * dt
         return start + np.clip(limited - start, -step, step)
+
+
+def guard_velocity(target: FloatArray, velocity: FloatArray, speed: FloatArray) -> FloatArray:
+    """A target's velocity scaled down as a whole to the joint speed limits, and not pushing a
+    joint that sits at its limit further out (the reference carries the target along it)."""
+    ratio = float(np.max(np.abs(velocity) / speed))
+    guarded = velocity / ratio if ratio > 1.0 else velocity.copy()
+    outward = ((target <= JOINT_LOWER) & (guarded < 0)) | ((target >= JOINT_UPPER) & (guarded > 0))
+    guarded[outward] = 0.0
+    return guarded

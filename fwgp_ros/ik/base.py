@@ -34,10 +34,11 @@ class IKMethod(Protocol):
         target (so holding never jumps)."""
         ...
 
-    def velocity(self) -> FloatArray:
+    def velocity(self) -> FloatArray | None:
         """θ̇_d [rad/s] (7,) the last target moves with along the path, which the controller
-        feeds forward (zeros while holding): estimated from the targets' differences it would
-        lag behind them by its filter's time constant."""
+        feeds forward (zeros while holding); estimated from the targets' differences it would
+        lag behind them by its filter's time constant. None: the method has no velocity of its
+        own that is better than that estimate."""
         ...
 
     def figures(self) -> dict[str, float]:

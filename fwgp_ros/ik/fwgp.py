@@ -68,7 +68,7 @@ class FwgpIK:
             self.published = t
 
     def hold(self, q: FloatArray) -> FloatArray:
-        return self.ik.hold_still(q)
+        return self.ik.hold(q)
 
     def step(self, x_desired: FloatArray, q: FloatArray, t: float) -> FloatArray:
         taken = self.delayed.take(self.state_stamp)
@@ -76,14 +76,14 @@ class FwgpIK:
             self.in_force = taken
         if self.in_force is None or self.in_force[0] == 0:
             self.last_evals = 0
-            return self.ik.hold_still(q)
+            return self.ik.hold(q)
         _, forward, penalties = self.in_force
-        result = self.ik.step(forward, x_desired, q, penalties, t)
+        result = self.ik.step(forward, x_desired, q, penalties)
         self.last_evals = result.n_evals
         return self.ik.hold(q)
 
-    def velocity(self) -> FloatArray:
-        return self.ik.velocity
+    def velocity(self) -> None:
+        return None  # the controller's estimate: the model's own rate was worse (algorithms.md)
 
     def figures(self) -> dict[str, float]:
         size = 0 if self.in_force is None else self.in_force[0]

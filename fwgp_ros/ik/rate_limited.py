@@ -21,14 +21,6 @@ its targets it is off and costs no accuracy. The next inversion starts from the 
 the excitation applied, so it never accumulates into a random walk of the null space
 (measured: 32 bases added in 30 s instead of 1993). It also moves the untrained arm off its
 single basis point, the stationary point where CG cannot start.
-
-**Velocity.** The controller feeds forward the velocity the target moves with. Differencing the
-targets would carry every jump a new model or an unconverged solve makes into it (filtered, a
-lag; unfiltered, torque chatter), so it comes from the model instead: the solution θ* of
-F(θ) = ‖x_d − μ(θ)‖² + λ·½‖θ − θ_rest‖² moves with x_d as ∇F(θ*, x_d) = 0 says, which with
-the Gauss–Newton Hessian is θ̇* = (2JᵀJ + λI)⁻¹ 2J_xᵀ ẋ_d: the model's damped resolved rate at
-the target (J with the variance penalty's rows, J_x its task rows), ẋ_d the stamped difference
-of the desired points, scaled down as a whole to the joint speed limits.
 """
 
 from __future__ import annotations
@@ -39,14 +31,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel, IKResult
-from fwgp_ros.ik.stamped_difference import StampedDifference
 from fwgp_ros.vector_checks import max_abs_difference
 
 FloatArray = NDArray[np.float64]
 NORMALS_BLOCK = 500  # the excitation's white noise drawn this many periods at a time (the same
 # sequence as one draw a period, at a fraction of the generator's per-call cost)
-MIN_DAMPING = 1e-6  # of the velocity's Hessian when λ = 0 (J has rank 3 of 7: singular)
-DESIRED_MAX_GAP = 0.1  # s: desired points further apart carry no velocity (a stalled commander)
 
 
 class RateLimitedIK:
@@ -78,7 +67,6 @@ class RateLimitedIK:
         self.max_gain = exploration_max_gain
         rho = math.exp(-period / exploration_tau)
         self.rho = rho
-        self.period = period
         # Double pole at ρ: var = drive² (1 − ρ)² (1 + ρ²) / (1 − ρ²)³ for x ← ρx + (1 − ρ)u.
         self.drive = exploration_std * math.sqrt((1 - rho * rho) ** 3 / (1 + rho * rho)) / (1 - rho)
         self.trust_radius = trust_radius
@@ -92,8 +80,6 @@ class RateLimitedIK:
         self.excitation = np.zeros(self.max_step.shape)  # the second lag's state [rad]
         self.applied = np.zeros(self.max_step.shape)  # what the last target carried [rad]
         self.target: FloatArray | None = None
-        self.velocity = np.zeros(self.max_step.shape)  # rad/s the target moves with
-        self.desired = StampedDifference(DESIRED_MAX_GAP)
         self.excited_steps = 0
 
     def hold(self, q: FloatArray) -> FloatArray:
@@ -104,21 +90,12 @@ class RateLimitedIK:
             self.target = np.array(q, dtype=float)
             self.nominal = self.x_previous = None
             self.applied = np.zeros(self.target.shape)
-            self.velocity = np.zeros(self.target.shape)
         return self.target
 
-    def hold_still(self, q: FloatArray) -> FloatArray:
-        """The target of a period with no step (no model, no desired point): held, at rest."""
-        self.velocity = np.zeros(self.max_step.shape)
-        return self.hold(q)
-
     def step(
-        self, model: ForwardModel, x_desired: FloatArray, q: FloatArray, penalties: int = 0,
-        stamp: float = math.nan,
+        self, model: ForwardModel, x_desired: FloatArray, q: FloatArray, penalties: int = 0
     ) -> IKResult:
-        """Invert ``model`` at ``x_desired`` (stamped ``stamp``; without a stamp there is no
-        velocity) from the current joints ``q``; move the target."""
-        self.velocity = np.zeros(self.max_step.shape)  # unless this step gets to the end
+        """Invert ``model`` at ``x_desired`` from the current joints ``q``; move the target."""
         start = self.hold(q)
         nominal = start - self.applied if self.nominal is None else self.nominal
         result = self.solver.solve(model, x_desired, q - self.applied, penalties,
@@ -145,20 +122,7 @@ class RateLimitedIK:
         self.excited_steps += gain > 0.0
         goal = _clip(self.nominal + self.applied, self.lower, self.upper)
         self.target = start + _clip(goal - start, -self.max_step, self.max_step)
-        if math.isfinite(stamp):  # a repeated stamp keeps the last ẋ_d, a restart gives 0
-            self.desired.update(stamp, x_desired)
-            self.velocity = self._velocity(model, x_desired.shape[0])
         return result
-
-    def _velocity(self, model: ForwardModel, task: int) -> FloatArray:
-        """θ̇* at the target for the desired point's velocity (the module's docstring)."""
-        assert self.target is not None
-        _, J = model(self.target)
-        hessian = 2.0 * J.T @ J
-        hessian.flat[:: J.shape[1] + 1] += max(self.solver.lam, MIN_DAMPING)
-        velocity = np.linalg.solve(hessian, 2.0 * J[:task].T @ self.desired.velocity)
-        ratio = float(np.max(np.abs(velocity) * self.period / self.max_step))
-        return velocity / ratio if ratio > 1.0 else velocity
 
     def _white_noise(self) -> FloatArray:
         """The next period's standard normal draws."""

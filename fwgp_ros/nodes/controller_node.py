@@ -22,7 +22,7 @@ from std_msgs.msg import Float64MultiArray
 
 from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
-from fwgp_ros.control.speed_guard import SpeedGuard
+from fwgp_ros.control.speed_guard import SpeedGuard, guard_velocity
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp
@@ -56,7 +56,8 @@ PARAMS = (
     Param("disturbance_time_constant", 0.0, "low-pass time constant [s] of the disturbance "
           "observer, which adds the torques the model does not explain (0: off)",
           (non_negative,)),
-    Param("velocity_filter_tau", 0.01, "low-pass time constant [s] of q̇_d", (positive,)),
+    Param("velocity_filter_tau", 0.01, "low-pass time constant [s] of q̇_d estimated from a "
+          "joint_command without velocity", (positive,)),
     Param("accel_filter_tau", 0.02, "low-pass time constant [s] of q̈_d", (positive,)),
     Param("max_extrapolation", 0.02,
           "longest time [s] q_d is carried along q̇_d from its target's stamp, ahead or back",
@@ -286,16 +287,6 @@ class TorqueControllerNode(PeriodicNode):
             **self.counts,
         }
         return figures, problems
-
-
-def guard_velocity(target: np.ndarray, velocity: np.ndarray, speed: np.ndarray) -> np.ndarray:
-    """A target's velocity scaled down as a whole to the joint speed limits, and not pushing a
-    joint that sits at its limit further out (the reference carries the target along it)."""
-    ratio = float(np.max(np.abs(velocity) / speed))
-    guarded = velocity / ratio if ratio > 1.0 else velocity.copy()
-    outward = ((target <= JOINT_LOWER) & (guarded < 0)) | ((target >= JOINT_UPPER) & (guarded > 0))
-    guarded[outward] = 0.0
-    return guarded
 
 
 def main(args: list[str] | None = None) -> int:

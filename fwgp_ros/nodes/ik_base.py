@@ -1,8 +1,8 @@
 """What every IK node shares, so that ``ik_optimizer``, ``analytic_ik`` and ``lwpr_ik`` are
 drop-ins for one another: ``joint_states`` and ``task_space/desired`` in, ``joint_command`` out
-(θ_d in ``wam_j1``…``wam_j7`` order, with the velocity θ̇_d it moves with, stamped with the
-desired point it serves; in lockstep never before the next state), the lockstep trigger,
-holding while the method cannot act, and the diagnostics of all that.
+(θ_d in ``wam_j1``…``wam_j7`` order, with the velocity θ̇_d it moves with if the method has
+one, stamped with the desired point it serves; in lockstep never before the next state), the
+lockstep trigger, holding while the method cannot act, and the diagnostics of all that.
 
 Lockstep: the target solved at the state stamped t is for the desired point of t +
 ``lockstep_desired_lead`` (one period, the commander's lookahead) and is stamped t + lead; the
@@ -118,8 +118,9 @@ class IkNode(PeriodicNode):
         """The target while the method cannot act (never a jump)."""
         raise NotImplementedError
 
-    def target_velocity(self) -> FloatArray:
-        """θ̇_d [rad/s] the last target (solved or held) moves with, sent with it."""
+    def target_velocity(self) -> FloatArray | None:
+        """θ̇_d [rad/s] the last target (solved or held) moves with, sent with it (None: sent
+        without, the controller estimates it)."""
         raise NotImplementedError
 
     def can_act(self) -> bool:

@@ -130,19 +130,19 @@ class IkOptimizerNode(IkNode):
         return self.forward is not None and self.model is not None and self.model.size > 0
 
     def hold(self, q: FloatArray) -> FloatArray:
-        return self.ik.hold_still(q)
+        return self.ik.hold(q)
 
-    def target_velocity(self) -> FloatArray:
-        return self.ik.velocity
+    def target_velocity(self) -> None:
+        return None  # the controller's estimate: the model's own rate was worse (algorithms.md)
 
     def solve(self, x_desired: FloatArray, stamp: float, q: FloatArray) -> FloatArray:
         assert self.forward is not None
         try:
-            result = self.ik.step(self.forward, x_desired, q, self.penalties, stamp)
+            result = self.ik.step(self.forward, x_desired, q, self.penalties)
         except ValueError as exc:  # the model is not finite here: hold until a new one comes
             self.forward = None
             self.reject("bad_models", "fwgp/model", f"{exc}; holding until the next model")
-            return self.ik.hold_still(q)
+            return self.ik.hold(q)
         self.evals.append(result.n_evals)
         self.counts["not_converged"] += int(not result.converged)
         self.residual = result.residual
