@@ -6,6 +6,7 @@ and count misses honestly: a period misses when its work ends after the next dea
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
@@ -110,6 +111,30 @@ class LoopStats:
 
 RESTART_JUMP = 1.0  # s
 STAMP_TOLERANCE = 1e-6  # s: stamps this close are the same instant (float sums of periods)
+
+
+def stamp_parts(seconds: float) -> tuple[int, int]:
+    """(sec, nanosec) of a ``builtin_interfaces/Time`` for ``seconds``."""
+    sec = math.floor(seconds)
+    return sec, min(round((seconds - sec) * 1e9), 999_999_999)
+
+
+def stamp_seconds(sec: int, nanosec: int) -> float:
+    """The seconds a stamp reads as: every node reads them so, and the headless loop too."""
+    return sec + 1e-9 * nanosec
+
+
+def as_stamped(seconds: float) -> float:
+    """``seconds`` as a node reads it back from a stamp (to the nanosecond, in its last bits
+    what the nodes compute with), so that the headless loop computes what they compute."""
+    return stamp_seconds(*stamp_parts(seconds))
+
+
+def elapsed(stamp: float, since: float, interval: float) -> bool:
+    """At least ``interval`` s from ``since`` to ``stamp``, read to :data:`STAMP_TOLERANCE`:
+    stamps made by summing periods and stamps read from nanoseconds differ in the last bits,
+    and an exact comparison at a multiple of the period would decide by those bits."""
+    return stamp - since >= interval - STAMP_TOLERANCE
 
 
 def restarted(stamp: float, newest: float) -> bool:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fwgp_ros.control.reference import JointReference
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, FloatArray
 
 BURST_PERIODS = 5  # the bank's size: the IK's jitter, the pipelined start's early targets
@@ -52,3 +53,20 @@ def guard_velocity(target: FloatArray, velocity: FloatArray, speed: FloatArray) 
     outward = ((target <= JOINT_LOWER) & (guarded < 0)) | ((target >= JOINT_UPPER) & (guarded > 0))
     guarded[outward] = 0.0
     return guarded
+
+
+def add_guarded(guard: SpeedGuard, reference: JointReference, now: float, q: FloatArray | None,
+                stamp: float, target: FloatArray,
+                velocity: FloatArray | None) -> tuple[bool, bool]:
+    """Add a target stamped ``stamp`` and its velocity to ``reference`` through ``guard`` on the
+    clock ``now`` (``q``: the latest state's joints, None before the first state), as the
+    controller node and the headless loop both do; (added: False if not newer, limited)."""
+    if reference.stamp is None and q is None:
+        limited = np.clip(target, JOINT_LOWER, JOINT_UPPER)  # nothing to step from yet
+    else:
+        start = reference.target if reference.stamp is not None else q
+        step = None if reference.stamp is None else stamp - reference.stamp
+        limited = guard.limit(now, start, target, step)
+    if velocity is not None:
+        velocity = guard_velocity(limited, velocity, guard.speed)
+    return reference.add(stamp, limited, velocity), not np.array_equal(limited, target)

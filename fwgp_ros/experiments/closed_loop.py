@@ -21,8 +21,10 @@ from numpy.typing import NDArray
 
 from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
+from fwgp_ros.control.speed_guard import SpeedGuard, add_guarded
 from fwgp_ros.ik.base import IKMethod
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
+from fwgp_ros.timing import as_stamped
 from fwgp_ros.trajectories.commander import TrajectoryCommander
 from fwgp_ros.vector_checks import all_finite, all_within, any_abs_above
 from sim_bridge.wam import WamSim
@@ -89,6 +91,7 @@ class ClosedLoop:
         self.rng = np.random.default_rng(seed)
         self.lookahead = lookahead
         self.pipelined = pipelined
+        self.guard = SpeedGuard(sim.control_period)  # the controller node's, on sim time
 
     def tracked_point(self) -> FloatArray:
         return self.sim.ball_position() if self.tracked == "ball" else self.sim.tool_position()
@@ -109,7 +112,7 @@ class ClosedLoop:
         next_figures = 0.0
         started = time.perf_counter()
         for k in range(n):
-            t = self.sim.time
+            t = as_stamped(self.sim.time)  # the state's stamp, as the nodes read it
             while pending and pending[0][0] <= t + 1e-9:
                 trace.commands.append((t, self.commander.command(pending.pop(0)[1], t)))
             q, qd = self.sim.positions, self.sim.velocities
@@ -118,14 +121,14 @@ class ClosedLoop:
             if self.noise_std > 0:
                 measured = actual + self.rng.normal(0.0, self.noise_std, 3)
             self.method.observe(t, q, qd, measured)
-            t_d = t + self.lookahead
-            x_d = self.commander.position(t_d)
+            x_d = self.commander.position(t + self.lookahead)
+            t_d = as_stamped(t + self.lookahead)  # the desired point's and the target's stamp
             tic = time.perf_counter()
             target = self.method.step(x_d, q, t_d)
             velocity = self.method.velocity()
             rows["ik_seconds"][k] = time.perf_counter() - tic
             if not self.pipelined:
-                self.reference.add(t_d, target, velocity)
+                add_guarded(self.guard, self.reference, t, q, t_d, target, velocity)
             if self.reference.stamp is None:  # pipelined: the first target is for the next state
                 q_des, qd_des, qdd_des = q, np.zeros(7), np.zeros(7)
             else:
@@ -133,7 +136,7 @@ class ClosedLoop:
                 np.minimum(np.maximum(q_des, JOINT_LOWER, out=q_des), JOINT_UPPER, out=q_des)
             tau, _ = self.law.torque(q, qd, q_des, qd_des, qdd_des, t)
             if self.pipelined:
-                self.reference.add(t_d, target, velocity)
+                add_guarded(self.guard, self.reference, t, q, t_d, target, velocity)
             for key, value in (("t", t), ("desired", x_d), ("actual", actual),
                                ("end_effector", actual if self.tracked == "end_effector"
                                 else self.sim.tool_position()),

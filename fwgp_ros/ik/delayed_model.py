@@ -4,12 +4,16 @@ The learner publishes a model every so often, stamped with the newest sample it 
 In real time the IK simply uses the latest model to arrive. In lockstep (and in the headless
 loop) that would make results depend on process scheduling, so there the model in force at
 time t is the newest one stamped at or before t − ``delay``, and the IK waits until it knows
-which one that is: until a model stamped after t − ``delay`` has arrived.
+which one that is: until a model stamped after t − ``delay`` has arrived. Stamps are compared
+to ``STAMP_TOLERANCE``, so that a model stamped exactly ``delay`` before a state is in force
+for it whether the stamps are sums of periods (the headless loop) or read from nanoseconds.
 """
 
 from __future__ import annotations
 
 from typing import Generic, TypeVar
+
+from fwgp_ros.timing import STAMP_TOLERANCE
 
 Model = TypeVar("Model")
 
@@ -32,12 +36,13 @@ class DelayedModels(Generic[Model]):
 
     def known(self, t: float) -> bool:
         """Whether the model in force at ``t`` is known (no earlier-stamped one can follow)."""
-        return self.newest_stamp > t - self.delay
+        return self.newest_stamp > t - self.delay + STAMP_TOLERANCE
 
     def take(self, t: float) -> Model | None:
         """The newest model stamped at or before ``t − delay`` if it is newer than the last one
         taken, else None; older ones are dropped."""
-        due = [i for i, (stamp, _) in enumerate(self._queue) if stamp <= t - self.delay]
+        due = [i for i, (stamp, _) in enumerate(self._queue)
+               if stamp <= t - self.delay + STAMP_TOLERANCE]
         if not due:
             return None
         model = self._queue[due[-1]][1]

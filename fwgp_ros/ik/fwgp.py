@@ -22,6 +22,7 @@ from fwgp_ros.ik.variance_penalty import inverted_model
 from fwgp_ros.kinematics.wam_dh import plausible_joints, plausible_point
 from fwgp_ros.models.outlier_gate import OutlierGate
 from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.timing import elapsed
 
 FloatArray = NDArray[np.float64]
 Prepared = tuple[int, KernelModel, int]  # basis size, what CG inverts, penalty residuals
@@ -63,7 +64,7 @@ class FwgpIK:
         except ValueError:
             self.rejected_updates += 1
             return
-        if t - self.published >= self.publish_period:
+        if elapsed(t, self.published, self.publish_period):
             self._publish(t)
             self.published = t
 

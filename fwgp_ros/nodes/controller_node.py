@@ -22,7 +22,7 @@ from std_msgs.msg import Float64MultiArray
 
 from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
-from fwgp_ros.control.speed_guard import SpeedGuard, guard_velocity
+from fwgp_ros.control.speed_guard import SpeedGuard, add_guarded
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp
@@ -181,37 +181,34 @@ class TorqueControllerNode(PeriodicNode):
             and STAMP_TOLERANCE < stamp - self.state_stamp <= RESTART_JUMP)
 
     def accept(self, stamp: float, target: np.ndarray, velocity: np.ndarray | None) -> bool:
-        """Add a (guarded) target and its velocity to the reference; False if it was not
-        newer."""
-        limited = self.guard(stamp, target)
-        if velocity is not None:
-            velocity = guard_velocity(limited, velocity, self.speed_guard.speed)
-        if not self.reference.add(stamp, limited, velocity):
+        """Add a target and its velocity to the reference, clipped into the joint limits and
+        its step to the joint speed limits on this node's clock — in lockstep the states'
+        stamps, the sim time itself — (:mod:`fwgp_ros.control.speed_guard`): whatever an IK or
+        a user sends, at any rate and with any stamps, no torque spike and no joint faster
+        than its limit. False if it was not newer."""
+        clock = self.state_stamp if self.lockstep and self.state_stamp is not None else self.now()
+        added, limited = add_guarded(self.speed_guard, self.reference, clock,
+                                     None if self.state_stamp is None else self.q, stamp,
+                                     target, velocity)
+        if limited:
+            self.counts["limited_commands"] += 1
+            self.throttled("warning", "joint_command beyond the joint limits or speed limits: "
+                           "limited")
+        if not added:
             return False
         self.command_received = self.now()
         return True
 
     def commanded(self) -> bool:
-        """The reference has a target for the latest state (or later)."""
-        return (self.state_stamp is not None and self.reference.stamp is not None
-                and self.reference.stamp >= self.state_stamp - STAMP_TOLERANCE)
-
-    def guard(self, stamp: float, target: np.ndarray) -> np.ndarray:
-        """Clip a target into the joint limits and its step to the joint speed limits on this
-        node's clock (:mod:`fwgp_ros.control.speed_guard`): whatever an IK or a user sends, at
-        any rate and with any stamps, no torque spike and no joint faster than its limit."""
-        previous = self.reference.stamp
-        if previous is None and self.state_stamp is None:
-            limited = np.clip(target, JOINT_LOWER, JOINT_UPPER)  # nothing to step from yet
-        else:
-            start = self.reference.target if previous is not None else self.q
-            step = None if previous is None else stamp - previous
-            limited = self.speed_guard.limit(self.now(), start, target, step)
-        if not np.array_equal(limited, target):
-            self.counts["limited_commands"] += 1
-            self.throttled("warning", "joint_command beyond the joint limits or speed limits: "
-                           "limited")
-        return limited
+        """The reference has the target for the latest state: pipelined, one stamped at it (or
+        later); else one stamped after it, which only the IK's solve from this state makes —
+        the target solved from the state before is stamped at it, and a torque computed from
+        it would depend on which message came first."""
+        if self.state_stamp is None or self.reference.stamp is None:
+            return False
+        if self.p["lockstep_pipelined"]:
+            return self.reference.stamp >= self.state_stamp - STAMP_TOLERANCE
+        return self.reference.stamp > self.state_stamp + STAMP_TOLERANCE
 
     def command_stale(self, now: float) -> bool:
         return now - self.command_received > self.p["command_timeout"]

@@ -38,6 +38,7 @@ from fwgp_ros.ros.params import (
 )
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
+from fwgp_ros.timing import elapsed, stamp_seconds
 
 # Every sample matters to the learner: reliable, with room for a 100 ms stall at 500 Hz.
 SAMPLES = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -141,7 +142,7 @@ class ForwardModelLearnerNode(PeriodicNode):
     def keep(self, pair: tuple[Any, ...] | None) -> None:
         if pair is not None:
             (sec, nanosec), theta, x = pair
-            self.input_stamp = sec + 1e-9 * nanosec
+            self.input_stamp = stamp_seconds(sec, nanosec)
             self.pending.append((self.input_stamp, theta, x))
             self.trigger()
 
@@ -162,7 +163,7 @@ class ForwardModelLearnerNode(PeriodicNode):
             self.counts["updates"] += 1
             self.sample_stamp = stamp
             # (a stamp before the last published one: the source restarted, its time anew)
-            if (stamp - self.published_stamp >= self.p["model_publish_period"]
+            if (elapsed(stamp, self.published_stamp, self.p["model_publish_period"])
                     or stamp < self.published_stamp):
                 self.publish_model()
                 self.published_stamp = stamp

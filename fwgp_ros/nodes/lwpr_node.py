@@ -21,6 +21,7 @@ from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros.messages import from_stamp, stamp_key
 from fwgp_ros.ros.params import Param, between, non_negative, positive
 from fwgp_ros.ros.runner import run_node
+from fwgp_ros.timing import stamp_seconds
 
 FORGETTING = between(0.0, 1.0, above_low=True)  # a forgetting factor, in (0, 1]
 PROJECTIONS = between(1, 10)  # PLS projections: at most the inputs (7) and a margin
@@ -95,7 +96,7 @@ class LwprIkNode(IkNode):
         if pair is None:
             return
         (sec, nanosec), joints, x = pair
-        stamp = sec + 1e-9 * nanosec
+        stamp = stamp_seconds(sec, nanosec)
         self.ik.observe(stamp, joints[:7], joints[7:], x)
         self.observed_stamp = stamp
         self.counts["samples"] += 1

@@ -11,15 +11,16 @@ from geometry_msgs.msg import PointStamped
 from sensor_msgs.msg import JointState
 
 from fwgp_ros.health import level
+from fwgp_ros.timing import stamp_parts, stamp_seconds
 
 
 def to_stamp(seconds: float) -> Time:
-    sec = int(np.floor(seconds))
-    return Time(sec=sec, nanosec=min(round((seconds - sec) * 1e9), 999_999_999))
+    sec, nanosec = stamp_parts(seconds)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def from_stamp(stamp: Time) -> float:
-    return stamp.sec + 1e-9 * stamp.nanosec
+    return stamp_seconds(stamp.sec, stamp.nanosec)
 
 
 def stamp_key(msg: JointState | PointStamped) -> tuple[int, int]:

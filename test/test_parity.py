@@ -1,0 +1,71 @@
+"""One loop, two schedulers: the node pipeline in lockstep and the headless runner step the same
+cores (simulator, commander, learner, IK, controller with its guard) on the same stamps, so the
+same run gives the same joints and targets at every stamp, bit for bit."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from fwgp_ros.bringup import Pipeline, load_pipeline
+from fwgp_ros.experiments.experiment import build_loop, build_method, load_experiment
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.ros.messages import from_stamp
+from fwgp_ros.share import config_dir, experiments_dir
+
+ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+RUN_S = 4.0  # s of sim: FWGP from an untrained model, its first models, excitation and jumps
+
+
+def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for_bit(
+    probe, ros_env, tmp_path: Path
+) -> None:
+    pipelines = tmp_path / "pipelines.yaml"
+    pipelines.write_text(yaml.safe_dump({"loop": {
+        "params": str(config_dir() / "figure_eight.yaml"),
+        "nodes": ["wam_sim", "forward_model_learner", "ik_optimizer", "torque_controller",
+                  "trajectory_commander"]}}))
+    specs = load_pipeline("loop", config=pipelines, lockstep=True)
+    states: dict[float, list[float]] = {}
+    targets: dict[float, list[float]] = {}
+
+    def on_state(msg: JointState) -> None:
+        assert list(msg.name) == list(JOINT_NAMES)
+        states[from_stamp(msg.header.stamp)] = [*msg.position, *msg.effort]
+
+    probe.node.create_subscription(JointState, "joint_states", on_state, ALL)
+    probe.node.create_subscription(
+        JointState, "joint_command",
+        lambda m: targets.__setitem__(from_stamp(m.header.stamp), list(m.position)), ALL)
+    # Sim time stands at 0 until the commander gives the IK a desired point, and the simulator
+    # republishes its first state meanwhile: once the probe has it, it sees every state after.
+    loop = [s for s in specs if s.executable != "trajectory_commander"]
+    commander = [s for s in specs if s.executable == "trajectory_commander"]
+    with open("/dev/null", "w") as sink, Pipeline(loop, env=ros_env, out=sink) as running:
+        assert probe.spin_until(lambda: 0.0 in states or bool(running.exited()), 120), (
+            f"no first state: {sorted(states)[:3]}, exited {running.exited()}")
+        with Pipeline(commander, env=ros_env, out=sink) as commanding:
+            reached = probe.spin_until(lambda: max(states) >= RUN_S or bool(
+                running.exited() or commanding.exited()), 300)
+            assert not (running.exited() or commanding.exited())
+            assert reached, f"lockstep reached {max(states):.3f} s of {RUN_S} s"
+
+    exp = load_experiment(experiments_dir() / "figure_eight.yaml")
+    world = exp.worlds[0]  # the pipeline's parameter file is the ideal world
+    e = replace(exp.in_world(world), duration=RUN_S, commands=[(0.0, "{shape: figure_eight}")])
+    trace = build_loop(e, build_method(e, "fwgp"), world).run(e.duration, e.commands)
+    assert trace.figures[-1][1]["basis_size"] > 5 and trace.figures[-1][1]["excited_steps"] > 0
+    for k, t in enumerate(trace.t):  # the stamps are the same floats: the nodes' reading
+        assert t in states, f"no state stamped {t} in the pipeline"
+        assert t + trace.lookahead in targets or round(t + trace.lookahead, 9) in {
+            round(s, 9) for s in targets}, f"no target for the state stamped {t}"
+        np.testing.assert_array_equal(states[t][:7], trace.q[k], err_msg=f"joints at {t} s")
+        np.testing.assert_array_equal(states[t][7:], trace.effort[k], err_msg=f"torque at {t} s")
+    by_state = {round(s - trace.lookahead, 9): v for s, v in targets.items()}
+    solved = np.array([by_state[round(t, 9)] for t in trace.t])
+    np.testing.assert_array_equal(solved, trace.target)
