@@ -1,6 +1,6 @@
 description: >
   Experiment B, slow, over seeds (docs/ball.md): the ball on its 20 cm string tracks the
-  horizontal circle of 0.2 m radius, 24 s per turn, for 4 minutes, seeds 0-3, both worlds.
+  horizontal circle of 0.2 m radius, 24 s per turn, for 4 minutes, seeds 0-7, both worlds.
 params: ../figure_eight.yaml
 # The ball is a payload the controller does not know. The realistic world's disturbance
 # observer would answer its pull on the flange; over seeds 0-3 it made the slow circle's last
@@ -13,6 +13,6 @@ duration: 240.0
 rmse_at: [24.0, 240.0]
 methods: [fwgp]
 worlds: [ideal, realistic]
-seeds: 4
+seeds: 8
 cases:
   circle_slow: "{shape: circle, period: 24.0}"
