@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -19,18 +20,29 @@ from fwgp_ros.ros.messages import from_stamp
 from fwgp_ros.share import config_dir, experiments_dir
 
 ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-RUN_S = 4.0  # s of sim: FWGP from an untrained model, its first models, excitation and jumps
+RUN_S = 4.0  # s of sim
 
 
+METHODS = {  # the headless method and the nodes that run it
+    "fwgp": ["wam_sim", "forward_model_learner", "ik_optimizer", "torque_controller",
+             "trajectory_commander"],
+    "analytic": ["wam_sim", "analytic_ik", "torque_controller", "trajectory_commander"],
+}
+# A wait that expires on a loaded machine would change the run: none may here.
+PATIENT = {n: ["lockstep_timeout:=5.0"] for n in ("wam_sim", "ik_optimizer", "analytic_ik",
+                                                   "torque_controller")}
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
 def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for_bit(
-    probe, ros_env, tmp_path: Path
+    probe, ros_env, tmp_path: Path, method: str
 ) -> None:
+    """FWGP from an untrained model (its first models, the excitation, the target's jumps), and
+    the analytic IK, whose targets carry their velocity."""
     pipelines = tmp_path / "pipelines.yaml"
     pipelines.write_text(yaml.safe_dump({"loop": {
-        "params": str(config_dir() / "figure_eight.yaml"),
-        "nodes": ["wam_sim", "forward_model_learner", "ik_optimizer", "torque_controller",
-                  "trajectory_commander"]}}))
-    specs = load_pipeline("loop", config=pipelines, lockstep=True)
+        "params": str(config_dir() / "figure_eight.yaml"), "nodes": METHODS[method]}}))
+    specs = load_pipeline("loop", config=pipelines, lockstep=True, overrides=PATIENT)
     states: dict[float, list[float]] = {}
     targets: dict[float, list[float]] = {}
 
@@ -58,12 +70,11 @@ def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for
     exp = load_experiment(experiments_dir() / "figure_eight.yaml")
     world = exp.worlds[0]  # the pipeline's parameter file is the ideal world
     e = replace(exp.in_world(world), duration=RUN_S, commands=[(0.0, "{shape: figure_eight}")])
-    trace = build_loop(e, build_method(e, "fwgp"), world).run(e.duration, e.commands)
-    assert trace.figures[-1][1]["basis_size"] > 5 and trace.figures[-1][1]["excited_steps"] > 0
+    trace = build_loop(e, build_method(e, method), world).run(e.duration, e.commands)
+    if method == "fwgp":
+        assert trace.figures[-1][1]["basis_size"] > 5 and trace.figures[-1][1]["excited_steps"]
     for k, t in enumerate(trace.t):  # the stamps are the same floats: the nodes' reading
         assert t in states, f"no state stamped {t} in the pipeline"
-        assert t + trace.lookahead in targets or round(t + trace.lookahead, 9) in {
-            round(s, 9) for s in targets}, f"no target for the state stamped {t}"
         np.testing.assert_array_equal(states[t][:7], trace.q[k], err_msg=f"joints at {t} s")
         np.testing.assert_array_equal(states[t][7:], trace.effort[k], err_msg=f"torque at {t} s")
     by_state = {round(s - trace.lookahead, 9): v for s, v in targets.items()}

@@ -65,3 +65,34 @@ def test_a_target_s_velocity_is_held_to_the_speed_limits_and_never_out_of_a_stop
     np.testing.assert_array_equal(guarded, [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0])
     back = guard_velocity(at_stops, -small, MAX_JOINT_SPEED)  # back inside: kept
     np.testing.assert_array_equal(back, -small)
+
+
+def test_a_guarded_target_loses_its_velocity_and_a_restart_steps_from_the_joints() -> None:
+    """The velocity belongs to the IK's motion: a target the guard moved is added without it
+    (the reference estimates it); a stamp far behind the reference's steps from the joints, not
+    from the old timeline's target; a non-finite velocity is none."""
+    from fwgp_ros.control.reference import JointReference
+    from fwgp_ros.control.speed_guard import add_guarded, within_limits
+
+    def fresh() -> JointReference:
+        return JointReference(0.01, 0.02, 0.02, max_gap=0.1)
+
+    guard, reference = SpeedGuard(PERIOD), fresh()
+    v = np.full(7, 0.1)
+    assert add_guarded(guard, reference, 10.0, THETA_REST, 10.0, THETA_REST, v) == (True, False)
+    np.testing.assert_array_equal(reference.velocity, v)
+    added, limited = add_guarded(guard, reference, 10 + PERIOD, THETA_REST, 10 + PERIOD, FAR, v)
+    assert added and limited
+    raw = (reference.target - THETA_REST) / PERIOD  # estimated from the guarded step
+    np.testing.assert_allclose(reference.velocity, v + PERIOD / (0.01 + PERIOD) * (raw - v))
+    elsewhere = THETA_REST + 0.4
+    added, limited = add_guarded(guard, reference, 10.004, elsewhere, 5.0, elsewhere, v)
+    assert added and not limited and reference.stamp == 5.0
+    np.testing.assert_array_equal(reference.target, elsewhere)  # not dragged back
+    np.testing.assert_array_equal(guard_velocity(THETA_REST, np.full(7, np.nan),
+                                                 MAX_JOINT_SPEED), 0.0)
+    q_des = JOINT_UPPER + 0.01
+    qd_des = np.full(7, 0.5)
+    within_limits(q_des, qd_des)
+    np.testing.assert_array_equal(q_des, JOINT_UPPER)
+    np.testing.assert_array_equal(qd_des, 0.0)  # carried no further out

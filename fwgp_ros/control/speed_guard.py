@@ -15,6 +15,7 @@ import numpy as np
 
 from fwgp_ros.control.reference import JointReference
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, FloatArray
+from fwgp_ros.timing import restarted
 
 BURST_PERIODS = 5  # the bank's size: the IK's jitter, the pipelined start's early targets
 
@@ -47,7 +48,10 @@ class SpeedGuard:
 
 def guard_velocity(target: FloatArray, velocity: FloatArray, speed: FloatArray) -> FloatArray:
     """A target's velocity scaled down as a whole to the joint speed limits, and not pushing a
-    joint that sits at its limit further out (the reference carries the target along it)."""
+    joint that sits at its limit further out (the reference carries the target along it); a
+    velocity that is not finite is none (zeros)."""
+    if not np.all(np.isfinite(velocity)):
+        return np.zeros_like(target)
     ratio = float(np.max(np.abs(velocity) / speed))
     guarded = velocity / ratio if ratio > 1.0 else velocity.copy()
     outward = ((target <= JOINT_LOWER) & (guarded < 0)) | ((target >= JOINT_UPPER) & (guarded > 0))
@@ -60,13 +64,26 @@ def add_guarded(guard: SpeedGuard, reference: JointReference, now: float, q: Flo
                 velocity: FloatArray | None) -> tuple[bool, bool]:
     """Add a target stamped ``stamp`` and its velocity to ``reference`` through ``guard`` on the
     clock ``now`` (``q``: the latest state's joints, None before the first state), as the
-    controller node and the headless loop both do; (added: False if not newer, limited)."""
+    controller node and the headless loop both do; (added: False if not newer, limited). A
+    target the guard moved loses its velocity (the reference estimates it from the targets):
+    the velocity was the IK's motion, not the guarded one's. A stamp far behind the reference's
+    (its source restarted) steps from the joints, not from the old timeline's target."""
+    if reference.stamp is not None and restarted(stamp, reference.stamp):
+        reference.reset()
     if reference.stamp is None and q is None:
         limited = np.clip(target, JOINT_LOWER, JOINT_UPPER)  # nothing to step from yet
     else:
         start = reference.target if reference.stamp is not None else q
         step = None if reference.stamp is None else stamp - reference.stamp
         limited = guard.limit(now, start, target, step)
+    moved = not np.array_equal(limited, target)
     if velocity is not None:
-        velocity = guard_velocity(limited, velocity, guard.speed)
-    return reference.add(stamp, limited, velocity), not np.array_equal(limited, target)
+        velocity = None if moved else guard_velocity(limited, velocity, guard.speed)
+    return reference.add(stamp, limited, velocity), moved
+
+
+def within_limits(q_des: FloatArray, qd_des: FloatArray) -> None:
+    """Clip a reference into the joint limits in place, and stop it at a limit it runs into:
+    carried along its velocity it could be driven past the stop by the velocity term."""
+    np.minimum(np.maximum(q_des, JOINT_LOWER, out=q_des), JOINT_UPPER, out=q_des)
+    qd_des[((q_des <= JOINT_LOWER) & (qd_des < 0)) | ((q_des >= JOINT_UPPER) & (qd_des > 0))] = 0.0

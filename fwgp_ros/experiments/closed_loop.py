@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
-from fwgp_ros.control.speed_guard import SpeedGuard, add_guarded
+from fwgp_ros.control.speed_guard import SpeedGuard, add_guarded, within_limits
 from fwgp_ros.ik.base import IKMethod
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
 from fwgp_ros.timing import as_stamped
@@ -133,7 +133,7 @@ class ClosedLoop:
                 q_des, qd_des, qdd_des = q, np.zeros(7), np.zeros(7)
             else:
                 q_des, qd_des, qdd_des = self.reference.at(t)
-                np.minimum(np.maximum(q_des, JOINT_LOWER, out=q_des), JOINT_UPPER, out=q_des)
+                within_limits(q_des, qd_des)
             tau, _ = self.law.torque(q, qd, q_des, qd_des, qdd_des, t)
             if self.pipelined:
                 add_guarded(self.guard, self.reference, t, q, t_d, target, velocity)

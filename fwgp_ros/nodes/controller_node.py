@@ -22,8 +22,8 @@ from std_msgs.msg import Float64MultiArray
 
 from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
-from fwgp_ros.control.speed_guard import SpeedGuard, add_guarded
-from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER
+from fwgp_ros.control.speed_guard import SpeedGuard, add_guarded, within_limits
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp
 from fwgp_ros.ros.params import (
@@ -242,7 +242,7 @@ class TorqueControllerNode(PeriodicNode):
         else:
             self.hold_posture = None
             q_des, qd_des, qdd_des = self.reference.at(self.state_stamp)
-            np.clip(q_des, JOINT_LOWER, JOINT_UPPER, out=q_des)  # extrapolation stays inside
+            within_limits(q_des, qd_des)  # extrapolation stays inside
         tau, saturated = self.law.torque(self.q, self.qd, q_des, qd_des, qdd_des,
                                          self.state_stamp)
         if saturated:

@@ -98,6 +98,7 @@ class IkNode(PeriodicNode):
         self.recent_desired: deque[tuple[float, FloatArray]] = deque(maxlen=RECENT_DESIRED)
         self.queued_states: deque[tuple[JointState, float, FloatArray]] = deque()
         self.solved_stamp = -np.inf
+        self.solved_desired = -np.inf  # stamp of the newest desired point solved for
         self.solve_times: list[float] = []
         self.synced = False  # lockstep: a tick has had all its inputs (then waits may time out)
         self.last_command: JointState | None = None
@@ -195,7 +196,7 @@ class IkNode(PeriodicNode):
             return
         if restarted(stamp, self.desired_stamp):
             self.stamps_restarted("task_space/desired", stamp, self.desired_stamp)
-            self.desired_stamp = -np.inf
+            self.desired_stamp = self.solved_desired = -np.inf
             self.recent_desired.clear()
         if stamp <= self.desired_stamp:
             return
@@ -226,6 +227,11 @@ class IkNode(PeriodicNode):
                 f"lockstep_desired_lead = {self.lead} s (set it to the commander's lookahead): "
                 f"using {ahead:.4f} s")
             self.lead = ahead
+            if ahead <= STAMP_TOLERANCE:
+                self.get_logger().error(
+                    "a lead of 0: a lockstep torque_controller (unless lockstep_pipelined) "
+                    "waits for a target stamped after its state and now waits out its "
+                    "lockstep_timeout every step; give the commander a lookahead of a period")
 
     def desired_for_state(self) -> tuple[FloatArray | None, float]:
         """The desired point to solve for: the latest (realtime), or the newest stamped at or
@@ -271,15 +277,21 @@ class IkNode(PeriodicNode):
         if desired is None or self.desired_stale() or not self.can_act():
             self.counts["hold_ticks"] += 1
             target = self.hold(self.q)
+            velocity = self.target_velocity()
         else:
             started = time.perf_counter()
             target = self.solve(desired, desired_stamp, self.q)
             self.solve_times.append(time.perf_counter() - started)
             self.counts["solves"] += 1
+            # a target solved again for the same desired point has not moved along the path:
+            # without a velocity, the controller's estimate lets it decay instead of carrying
+            # the last one on (a dead commander) or dropping it for one period (jitter)
+            new = desired_stamp > self.solved_desired
+            velocity = self.target_velocity() if new else None
+            self.solved_desired = max(self.solved_desired, desired_stamp)
         # never older than the state; in lockstep for the next one, even while holding
         stamp = max(desired_stamp, self.state_stamp + (self.lead if self.lockstep else 0.0))
-        self.last_command = joint_state(to_stamp(stamp), JOINT_NAMES, target,
-                                        self.target_velocity())
+        self.last_command = joint_state(to_stamp(stamp), JOINT_NAMES, target, velocity)
         self.pub.publish(self.last_command)
         self.solved_stamp = self.state_stamp
         if self.queued_states:
