@@ -10,7 +10,9 @@ from fwgp_ros.experiments.outcomes import mm_text
 
 def test_demo_runs_the_pipeline_and_reports(spawn, tmp_path: Path) -> None:
     bag = tmp_path / "demo_bag"
-    proc = spawn("-m", "fwgp_ros.demo", "--lockstep", "--duration", "12", "--window", "2",
+    # 20 s: the eight's 10 s window fits in the bag even when the recorder, which the lockstep
+    # loop does not wait for, subscribes seconds after the demo starts counting.
+    proc = spawn("-m", "fwgp_ros.demo", "--lockstep", "--duration", "20", "--window", "2",
                  "--bag", str(bag))
     assert proc.wait(timeout=240) == 0, proc.log.read_text()[-3000:]
     out = proc.log.read_text()
@@ -27,7 +29,7 @@ def test_demo_runs_the_pipeline_and_reports(spawn, tmp_path: Path) -> None:
         values = ", ".join(mm_text(w["rmse_mm"]) for w in part["windows"]) or "none full"
         assert f"from the bag, {part['name']} from {part['start']:.1f} s: RMSE per " \
                f"{part['window_s']:g} s window [mm]: {values}" in out
-    assert any(part["windows"] for part in run["segments"]), "no full window in 12 s"
+    assert any(part["windows"] for part in run["segments"]), "no full window in 20 s"
 
 
 def test_demo_without_the_tracked_point_says_so(spawn, tmp_path: Path) -> None:
