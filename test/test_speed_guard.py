@@ -96,3 +96,17 @@ def test_a_guarded_target_loses_its_velocity_and_a_restart_steps_from_the_joints
     within_limits(q_des, qd_des)
     np.testing.assert_array_equal(q_des, JOINT_UPPER)
     np.testing.assert_array_equal(qd_des, 0.0)  # carried no further out
+
+
+def test_a_clock_stepping_back_and_forth_refills_no_bank() -> None:
+    """In lockstep the guard's clock is the states' stamps, which anyone may forge: a state
+    stamped back and then forward again must not buy a new burst each time."""
+    guard = SpeedGuard(PERIOD)
+    q = guard.limit(10.0, THETA_REST, FAR, None)  # a first target: one period, a full bank
+    clock, stamp = 10.0, 10.0
+    for _ in range(50):  # targets a period apart while the clock jumps back and forth
+        stamp += PERIOD
+        clock = 9.0 if clock > 9.5 else 10.0
+        q = guard.limit(clock, q, FAR, PERIOD)
+    moved = (np.abs(q - THETA_REST) / (MAX_JOINT_SPEED * PERIOD)).max()  # periods of motion
+    assert moved <= 1 + BURST_PERIODS + 1e-9  # the first period and the burst, nothing more

@@ -36,12 +36,15 @@ class SpeedGuard:
         if stamp_step is None or self.banked_at is None:
             dt = self.period
             self.bank = BURST_PERIODS * self.period
+            self.banked_at = now
         else:
             self.bank = min(self.bank + max(now - self.banked_at, 0.0),
                             BURST_PERIODS * self.period)
             dt = min(max(stamp_step, 0.0), self.bank)
             self.bank -= dt
-        self.banked_at = now
+            # a clock that steps back (forged states in lockstep) pays nothing and buys
+            # nothing: only time beyond the latest it has shown fills the bank again
+            self.banked_at = max(self.banked_at, now)
         step = self.speed * dt
         return start + np.clip(limited - start, -step, step)
 
