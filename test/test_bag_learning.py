@@ -96,8 +96,8 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
                                    lambda m: stamps.append(from_stamp(m.header.stamp)), BEST_EFFORT)
     models: list[float] = []  # the learner, niced, may come up seconds after the simulator
     probe.node.create_subscription(Float64MultiArray, "fwgp/model",
-                                   lambda m: models.append(stamps[-1] if stamps else 0.0),
-                                   BEST_EFFORT)
+                                   lambda m: stamps and models.append(stamps[-1]),
+                                   BEST_EFFORT)  # a model's time: the newest state's stamp
     reports: dict[str, int] = {}  # diagnostics per node: a niced node may report late
 
     def count(msg: DiagnosticArray) -> None:

@@ -367,6 +367,9 @@ def test_killed_commander_makes_the_ik_hold_and_a_restarted_one_moves_on(
         watch.run_until_recovered(pipeline, resumed, REJOIN, killed=("trajectory_commander",),
                                   extra=(replacement,))
         recovery = watch.recovery(resumed)
+        # the eight must be under way: a run that recovered at once may end before it is
+        watch.run_until(pipeline, resumed + 3.0, killed=("trajectory_commander",),
+                        extra=(replacement,))
         moving = watch.moved(resumed + 1.0)
         watch.assert_safe()
         assert_clean_logs(log, replacement)

@@ -32,7 +32,8 @@ PERIOD = 0.004  # s of stamp time per sample the probe sends
 
 def drive(probe, seconds: float) -> list[JointState]:
     """Run an ideal arm (it is wherever the last command put it) towards a point 3 cm off the
-    rest posture's flange, publishing its state, its flange and the desired point."""
+    rest posture's flange, publishing its state, its flange and the desired point, a sample
+    each time the node has sent a command (or after 0.5 s without one)."""
     node = probe.node
     states = node.create_publisher(JointState, "joint_states", 10)
     measured = node.create_publisher(PointStamped, "task_space/measured", 10)
@@ -50,7 +51,10 @@ def drive(probe, seconds: float) -> list[JointState]:
         measured.publish(point_stamped(stamp, "wam_base", forward_kinematics(q)))
         ramp = min(1.0, k * PERIOD / 1.0)
         desired.publish(point_stamped(stamp, "wam_base", start + ramp * np.array([0, 0.03, 0])))
-        probe.spin_for(PERIOD)
+        # paced by the node's commands, not by wall time: a node a loaded machine starves
+        # would see samples far apart in stamp time, each a restart of its ẋ_d from rest
+        sent = len(commands)
+        probe.spin_until(lambda sent=sent: len(commands) > sent, 0.5)  # type: ignore[misc]
     return commands
 
 
