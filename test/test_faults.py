@@ -61,6 +61,7 @@ REJOIN_TARGETS = 10_000  # realtime: IK targets (20 s of a 500 Hz IK) solved fro
 REALTIME_LIMIT = 100.0  # s of sim: the bound behind that count (WALL_LIMIT stops a phase too)
 REJOIN = 6.0  # s of sim after a restarted node's first message to be back on the path: the
 # IK's target gains on the desired point at most catch_up_speed (0.1 m/s), from up to ~0.3 m
+CATCH_UP_SPEED = 0.1  # m/s: ik_optimizer's catch_up_speed (config/figure_eight.yaml)
 WALL_LIMIT = 120.0  # s: no phase of a test may take longer than this
 
 
@@ -276,7 +277,11 @@ def test_killed_ik_makes_the_controller_hold_and_a_restarted_one_tracks_again(
                          "the restarted IK's first joint_command")
         wall_start = time.monotonic() - started
         resumed = first_after(watch.targets, killed + 0.5)
-        watch.run_until_recovered(pipeline, resumed, REJOIN, killed=("ik_optimizer",),
+        # How far the path went on while the IK was down depends on how long its restart took
+        # (lockstep steps on after an expired wait); the arm gains on it at catch_up_speed.
+        gap = watch.max_error(resumed - 0.1, resumed)
+        rejoin = max(REJOIN, HELD + 1.0 + gap / CATCH_UP_SPEED)
+        watch.run_until_recovered(pipeline, resumed, rejoin, killed=("ik_optimizer",),
                                   extra=(replacement,))
         recovery = watch.recovery(resumed)
         watch.assert_safe()
