@@ -24,7 +24,7 @@
   ros__parameters:
     noise_var: 1.0e-4
     novelty_threshold: 1.0e-2
-    max_basis_size: 25
+    max_basis_size: 40  # the ball's pipelines and experiments: 25 (docs/generalisation.md)
     removal_floor: 0.1  # beyond the paper: the basis follows the task (docs/ball.md)
     novelty_refine_after: 5000  # beyond the paper: docs/generalisation.md, "Refining"
 /**/ik_optimizer:

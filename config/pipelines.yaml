@@ -17,6 +17,7 @@ ball_slow:
   parameters:
     wam_sim: {model: ball, tracked_point: ball}
     trajectory_commander: {initial_command: "{shape: circle, period: 24.0}"}
+    forward_model_learner: {max_basis_size: 25}  # the paper's 20-25 (docs/ball.md)
 ball_fast:
   params: figure_eight.yaml
   nodes: [wam_sim, forward_model_learner, ik_optimizer, torque_controller, trajectory_commander,
@@ -25,6 +26,7 @@ ball_fast:
   parameters:
     wam_sim: {model: ball, tracked_point: ball}
     trajectory_commander: {initial_command: "{shape: circle, period: 0.62}"}
+    forward_model_learner: {max_basis_size: 25}  # the paper's 20-25 (docs/ball.md)
 sim_only:
   params: figure_eight.yaml
   nodes: [wam_sim]
