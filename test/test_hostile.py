@@ -123,6 +123,37 @@ def test_a_flood_of_models_costs_the_realtime_ik_one_preparation_a_period(
         rclpy.shutdown()
 
 
+def test_a_model_not_finite_at_the_joints_makes_the_ik_hold_until_the_next_model(
+        ros_domain_id: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Before, such a model raised out of the IK's tick (a traceback, the pipeline stopped).
+    Models are bounded on arrival; should one still be non-finite where the arm is, the IK
+    counts it, holds the target and waits for the next model."""
+    import rclpy
+
+    from fwgp_ros.nodes import ik_node
+
+    rclpy.init(domain_id=ros_domain_id)
+    try:
+        node = ik_node.IkOptimizerNode()
+        try:
+            node.on_model(model_to_msg(small_model(), 0.0))
+            node.tick()
+            assert node.forward is not None
+            q = THETA_REST + 0.01
+            held = node.hold(q).copy()
+
+            def not_finite(*_: object) -> None:
+                raise ValueError("forward model is not finite at theta_current")
+            monkeypatch.setattr(node.ik, "step", not_finite)
+            target = node.solve(forward_kinematics(q), 1.0, q)
+            np.testing.assert_array_equal(target, held)
+            assert node.forward is None and node.counts["bad_models"] == 1
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown()
+
+
 def test_a_forged_future_pair_and_a_far_point_neither_freeze_nor_poison_the_learner(
     probe, spawn
 ) -> None:

@@ -177,12 +177,15 @@ def _attack(pattern: str, k: int, limits: np.ndarray, rng: np.random.Generator) 
     return limits * rng.choice([-1.0, 1.0], 7)
 
 
+@pytest.mark.parametrize("model", ["end_effector", "ball"])
 @pytest.mark.parametrize("pattern", ["push_up", "push_down", "bang", "random"])
-def test_no_torque_drives_a_joint_past_its_stop_or_speed_envelope(pattern: str) -> None:
+def test_no_torque_drives_a_joint_past_its_stop_or_speed_envelope(pattern: str,
+                                                                  model: str) -> None:
     """Issue 14: full torque into the stops once took J7 1.26 rad past its stop at 159 times
-    its planning speed. Bounds: the stops 0.01 rad; the drives' limits measured up to 1.16×
-    (a joint that hits its stiff stop whips a neighbour, docs/robot.md)."""
-    sim = WamSim("end_effector")
+    its planning speed (the ball model, whose string couples back into the wrist: 1196 times).
+    Bounds: the stops 0.01 rad; the drives' limits measured up to 1.16× (a joint that hits its
+    stiff stop whips a neighbour, docs/robot.md)."""
+    sim = WamSim(model)
     rng = np.random.default_rng(0)
     past_stop = speed = 0.0
     for k in range(1500):  # 3 s
