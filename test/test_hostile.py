@@ -154,6 +154,56 @@ def test_a_model_not_finite_at_the_joints_makes_the_ik_hold_until_the_next_model
         rclpy.shutdown()
 
 
+STOP_AIM = 0.01  # rad past a stop (the issue's aim)
+DRIVE_ENVELOPE = 1.25  # x the simulated drives' speed limits (test_wam_model.py, measured 1.16)
+
+
+@pytest.mark.parametrize("experiment", ["figure_eight", "ball_slow"])
+@pytest.mark.parametrize("per_period, stamp_step", [(20, 1e-4), (1, 0.9)],
+                         ids=["flood_at_10_khz", "stamps_0.9_s_apart"])
+def test_joint_commands_beyond_the_stops_keep_the_arm_within_its_stops_and_speed_limits(
+        experiment: str, per_period: int, stamp_step: float) -> None:
+    """Before, joint_command at 1 kHz beyond the limits took J5 0.27 rad past its stop at 9.5x
+    its speed limit, and stamps 0.9 s apart got 17.8x past the step limit. The controller's
+    own cores (speed guard, reference, computed torque) against the simulator: targets 1 rad
+    beyond every stop, sides flipped every 0.1 s, with velocities of 10 rad/s. What the
+    controller commands stays within the speed limits; the arm, whose computed torque
+    saturates as the reference reverses at full speed, within the drives' (docs/security.md)."""
+    from fwgp_ros.control.speed_guard import add_guarded, within_limits
+    from fwgp_ros.experiments.experiment import build_loop, build_method, load_experiment
+    from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED
+    from fwgp_ros.share import experiments_dir
+    from fwgp_ros.timing import as_stamped
+
+    exp = load_experiment(experiments_dir() / f"{experiment}.yaml")
+    world = next(w for w in exp.worlds if w.name == "ideal")
+    e = exp.in_world(world)
+    loop = build_loop(e, build_method(e, "analytic"), world)
+    rng = np.random.default_rng(0)
+    stamp = past_stop = commanded = speed = 0.0
+    for k in range(2500):  # 5 s
+        t = as_stamped(loop.sim.time)
+        q, qd = loop.sim.positions, loop.sim.velocities
+        if k % 50 == 0:
+            upward = rng.integers(0, 2, 7).astype(bool)
+        target = np.where(upward, JOINT_UPPER + 1.0, JOINT_LOWER - 1.0)
+        for _ in range(per_period):
+            stamp += stamp_step
+            add_guarded(loop.guard, loop.reference, t, q, stamp, target,
+                        np.where(upward, 10.0, -10.0))
+        q_des, qd_des, qdd_des = loop.reference.at(t)
+        within_limits(q_des, qd_des)
+        commanded = max(commanded, float((np.abs(qd_des) / MAX_JOINT_SPEED).max()))
+        loop.sim.step(loop.law.torque(q, qd, q_des, qd_des, qdd_des, t)[0])
+        q = loop.sim.positions
+        past_stop = max(past_stop, float(np.maximum(q - JOINT_UPPER, JOINT_LOWER - q).max()))
+        speed = max(speed, float((np.abs(loop.sim.velocities) / loop.sim.speed_limits).max()))
+    assert past_stop <= STOP_AIM, past_stop
+    assert commanded <= 1.0 + 1e-9, commanded
+    assert speed <= DRIVE_ENVELOPE, speed
+    assert speed > 0.3  # the attack did move the arm
+
+
 def test_a_forged_future_pair_and_a_far_point_neither_freeze_nor_poison_the_learner(
     probe, spawn
 ) -> None:
