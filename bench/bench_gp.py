@@ -60,7 +60,7 @@ from fwgp_ros.ik.variance_penalty import inverted_model  # noqa: E402
 from fwgp_ros.kinematics.wam_dh import forward_kinematics  # noqa: E402
 from fwgp_ros.models.sogp import SparseOnlineGP  # noqa: E402
 
-SIZES = (15, 25, 50)
+SIZES = (15, 25, 40, 50)
 GOAL_UPDATE_US = 15.0
 GOAL_TRACKING_US = (30.0, 100.0)  # p50, p99
 GOAL_PERTURBED_US = 50.0  # p50
