@@ -1,6 +1,6 @@
 """The core objects from a node's parameter values: one construction for the node and the
 headless runner, so both run exactly the same thing (the dicts are what
-:func:`fwgp_ros.ros.params.declare` or :func:`~fwgp_ros.ros.params.resolve` return)."""
+:func:`fwgp_ros.ros.params.declare` or :func:`~fwgp_ros.parameters.resolve` return)."""
 
 from __future__ import annotations
 

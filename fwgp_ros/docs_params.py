@@ -1,26 +1,25 @@
 """The parameter tables of the node docs, rendered from the nodes' own schemas.
 
-Each node declares its parameters once, as ``Param`` lists (``PARAMS`` in its module; the
-string-array ones in ``LIST_PARAMS``); the docs must not drift from them, so their tables are
-generated. ``python -m fwgp_ros.docs_params`` rewrites every block between
-``<!-- params:NAME -->`` and ``<!-- /params -->`` in ``docs/``; ``--check`` only reports the
-blocks that differ (``test/test_docs.py`` runs the same check). Importing this module starts
-no ROS: it imports the node modules, which only define classes.
+Each node declares its parameters once, as ``Param`` lists (``PARAMS`` in its schema module,
+:mod:`fwgp_ros.schemas`; the string-array ones in ``LIST_PARAMS``); the docs must not drift
+from them, so their tables are generated. ``python -m fwgp_ros.docs_params`` rewrites every
+block between ``<!-- params:NAME -->`` and ``<!-- /params -->`` in ``docs/``; ``--check`` only
+reports the blocks that differ (``test/test_docs.py`` runs the same check). Importing this
+module imports no rclpy: it reads the schemas, not the node modules.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import re
 import sys
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from fwgp_ros.executables import EXECUTABLES
-from fwgp_ros.ros.params import LARGEST, OPEN_BELOW, RANGES, Param, declared_range
-from fwgp_ros.ros.periodic import LOOP_PARAMS
+from fwgp_ros.parameters import LARGEST, OPEN_BELOW, RANGES, Param, declared_range
+from fwgp_ros.schemas import SCHEMAS, list_params_of, params_of
+from fwgp_ros.schemas.loop import LOOP_PARAMS
 
 LOOP = "loop"  # the block name of the parameters every looping node shares
 BLOCK = re.compile(r"(<!-- params:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /params -->)",
@@ -34,16 +33,11 @@ Row = tuple[str, str, str, str, str]  # name, default, range, live, description
 def schemas() -> dict[str, list[Row]]:
     """Block name → rows: every node executable, plus ``loop``."""
     out = {LOOP: [_row(p) for p in LOOP_PARAMS]}
-    owners: list[Iterable[Param]] = []
-    for name, module_name in EXECUTABLES.items():
-        module = importlib.import_module(module_name)
-        params: Iterable[Param] | None = getattr(module, "PARAMS", None)
-        if params is None or any(params is seen for seen in owners):
-            continue  # a command-line tool, not a node (or one reusing a node's schema)
-        owners.append(params)
-        rows = [_row(p) for p in params]
-        rows += [(n, "unset", "", "", text)
-                 for n, text in getattr(module, "LIST_PARAMS", {}).items()]
+    for name in EXECUTABLES:
+        if name not in SCHEMAS:
+            continue  # a command-line tool, not a node
+        rows = [_row(p) for p in params_of(name)]
+        rows += [(n, "unset", "", "", text) for n, text in list_params_of(name).items()]
         out[name] = rows
     return out
 

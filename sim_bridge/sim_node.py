@@ -18,64 +18,16 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER, THETA_REST
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER
+from fwgp_ros.parameters import ParameterError
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import joint_state, point_stamped, to_stamp
-from fwgp_ros.ros.params import (
-    Param,
-    ParameterError,
-    all_finite,
-    all_non_negative,
-    all_positive,
-    declare,
-    length,
-    non_negative,
-    one_of,
-    positive,
-)
+from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
-from sim_bridge.mjcf import STRING_DAMPING, TORQUE_LIMITS
+from fwgp_ros.schemas.wam_sim import PARAMS
 from sim_bridge.viewer import PassiveView, display_problem
 from sim_bridge.wam import WamSim
-
-PARAMS = (
-    Param("mode", "realtime", "realtime: step on the wall clock; lockstep: wait for each torque",
-          (one_of("realtime", "lockstep"),)),
-    Param("model", "end_effector", "end_effector (arm) or ball (arm with a ball on a 20 cm string)",
-          (one_of("end_effector", "ball"),)),
-    Param("tracked_point", "end_effector", "point on task_space/measured: end_effector or ball",
-          (one_of("end_effector", "ball"),)),
-    Param("command_timeout", 0.05, "s of sim time without a valid command before the hold",
-          (positive,)),
-    Param("lockstep_timeout", 0.5, "wall s lockstep waits for a command before stepping anyway",
-          (positive,)),
-    Param("measurement_noise_std", 0.0,
-          "std [m] of Gaussian noise on task_space/measured", (non_negative,), live=True),
-    Param("noise_seed", 0, "seed of the measurement noise", (non_negative,)),
-    Param("torque_limits", list(TORQUE_LIMITS), "per-joint torque bound [N m]; larger is clamped",
-          (length(7), all_positive)),
-    Param("hold_stiffness", [100.0, 100.0, 30.0, 30.0, 3.0, 3.0, 0.5],
-          "spring [N m/rad] of the hold to the posture where it began",
-          (length(7), all_non_negative)),
-    Param("hold_damping", [30.0, 30.0, 10.0, 10.0, 1.0, 1.0, 0.05],
-          "viscous damping [N m s/rad] of the hold", (length(7), all_non_negative)),
-    Param("joint_damping", [0.0] * 7, "joint viscous friction [N m s/rad] in the physics",
-          (length(7), all_non_negative)),
-    Param("joint_friction", [0.0] * 7, "joint Coulomb friction [N m] in the physics",
-          (length(7), all_non_negative)),
-    Param("string_damping", STRING_DAMPING, "viscous damping [N m s/rad] of the ball's swing "
-          "(ball model; docs/ball.md)", (non_negative,)),
-    Param("initial_positions", THETA_REST.tolist(), "posture [rad] at start and on ~/reset",
-          (length(7), all_finite)),
-    Param("frame_id", "wam_base", "frame of the task-space points", ()),
-    Param("viewer", False, "open MuJoCo's passive viewer on the simulation (needs a display)"),
-    Param("viewer_rate_hz", 30.0, "frames a second the viewer draws, in its own thread",
-          (positive,)),
-    Param("clock_period", 0.01, "lockstep: s of sim time between /clock messages (the nodes "
-          "step on their inputs' stamps; /clock only sets their clocks, as rosbag2's player does "
-          "at 40 Hz); 0: every period", (non_negative,)),
-)
 
 
 class WamSimNode(PeriodicNode):

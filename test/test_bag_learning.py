@@ -45,10 +45,10 @@ def test_offline_learning_from_a_bag_equals_online_learning(probe, spawn, tmp_pa
     assert probe.spin_until(
         lambda: js.get_subscription_count() > 0 and pt.get_subscription_count() > 0, 20)
     # The online learner's view: every pair, in stamp order, into the figure eight's GP
-    # (config/figure_eight.yaml: noise 1e-4, novelty 1e-2, 25 bases, removal floor 0.1; SE C = 1,
+    # (config/figure_eight.yaml: noise 1e-4, novelty 1e-2, 40 bases, removal floor 0.1; SE C = 1,
     # w = 0.7).
     online = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7), noise_var=1e-4, eps_tol=1e-2,
-                            max_size=25, removal_floor=0.1)
+                            max_size=40, removal_floor=0.1)
     rng = np.random.default_rng(3)
     theta = THETA_REST.copy()
     for k in range(800):
@@ -79,13 +79,13 @@ def test_offline_learning_from_a_bag_equals_online_learning(probe, spawn, tmp_pa
             assert saved[key].shape == reference[key].shape
             np.testing.assert_allclose(saved[key], reference[key], rtol=0, atol=1e-9)
         meta = json.loads(bytes(saved["metadata"]).decode())
-    assert meta["n_seen"] == online.n_seen and meta["size"] == online.size == 25
+    assert meta["n_seen"] == online.n_seen and meta["size"] == online.size == 40
 
     learner = spawn("-m", "fwgp_ros.nodes.learner_node", "--ros-args",
                     "-p", f"initial_model:={model}")
     assert probe.spin_until(lambda: "starting from" in learner.log.read_text(), 20), \
         learner.log.read_text()
-    assert "(25 bases)" in learner.log.read_text()
+    assert "(40 bases)" in learner.log.read_text()
 
 
 def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:

@@ -12,7 +12,7 @@ import pytest
 
 from fwgp_ros import docs_params
 from fwgp_ros.executables import EXECUTABLES
-from fwgp_ros.ros.params import Param
+from fwgp_ros.parameters import Param
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"

@@ -199,9 +199,9 @@ def test_fwgp_finds_its_way_on_paths_that_used_to_trap_it(name: str) -> None:
 
 def test_a_basis_that_stops_growing_below_its_budget_is_refined() -> None:
     """The slow star in the realistic world, seed 0 (docs/generalisation.md, "Refining"): with
-    the novelty threshold fixed its basis stops at 11 of 25 points and its period RMSE at 60 s
-    is 7.35 mm (5.97 at 120 s); refined, 17 points and 1.62 mm (1.08 at 120 s). The bound, about
-    twice the refined figure and half the stalled one, tells the two apart."""
+    the novelty threshold fixed its basis stops at 11 points, far below its budget, and its
+    RMSE at 60 s is 7.35 mm (5.97 at 120 s); refined, 17 points and 1.62 mm (1.08 at 120 s).
+    The bound, about twice the refined figure and half the stalled one, tells the two apart."""
     exp = replace(case_experiment(load_experiment(SUITE), case("star_yz_left"), 0),
                   duration=60.0, rmse_at=[60.0])
     realistic = next(w for w in exp.worlds if w.name == "realistic")

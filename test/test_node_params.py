@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 import sys
 
 import pytest
@@ -60,7 +61,8 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
     from rclpy.parameter import Parameter
 
     from fwgp_ros.nodes.controller_node import TorqueControllerNode
-    from fwgp_ros.ros.params import Param, at_least_one, declare, fraction
+    from fwgp_ros.parameters import Param, at_least_one, fraction
+    from fwgp_ros.ros.params import declare
     from sim_bridge.mjcf import TORQUE_LIMITS
 
     rclpy.init(domain_id=ros_domain_id)
@@ -154,3 +156,42 @@ def test_noise_and_the_model_file_are_live(ros_domain_id, tmp_path) -> None:
             learner.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+READ_WITHOUT_ROS = """
+import sys
+
+import fwgp_ros.docs_params
+from fwgp_ros import schemas
+from fwgp_ros.executables import EXECUTABLES
+
+nodes = [name for name in EXECUTABLES if name in schemas.SCHEMAS]
+assert sorted(nodes) == sorted(schemas.SCHEMAS), nodes
+for name in nodes:
+    assert schemas.params_of(name), name
+    schemas.list_params_of(name)
+fwgp_ros.docs_params.schemas()
+assert "rclpy" not in sys.modules, "reading the schemas imported rclpy"
+
+import fwgp_ros.ros.message_types  # the runner's bag decoder: rclpy's deserializer
+decoder = {m for m in sys.modules if m.split(".")[0] == "rclpy"}
+import fwgp_ros.experiments.learn_offline
+from fwgp_ros.experiments import experiment
+
+for name in nodes:
+    experiment._node_params({}, name)
+ros = {m for m in sys.modules if m.split(".")[0] == "rclpy"} - decoder
+adapters = sorted(m for m in sys.modules if m.startswith(
+    ("fwgp_ros.nodes", "sim_bridge.sim_node", "fwgp_ros.ros.params", "fwgp_ros.ros.periodic",
+     "fwgp_ros.ros.runner")))
+assert not ros and not adapters, (sorted(ros), adapters)
+"""
+
+
+def test_the_schemas_are_read_without_ros() -> None:
+    """The docs generator and the schemas import no rclpy at all; the headless runner and
+    fwgp_learn_offline read every node's schema without a node module, a ROS adapter or any
+    rclpy beyond the bag decoder they import anyway."""
+    done = subprocess.run([sys.executable, "-c", READ_WITHOUT_ROS], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr

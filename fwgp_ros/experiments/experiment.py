@@ -24,7 +24,6 @@ from fwgp_ros import builders
 from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
-from fwgp_ros.executables import EXECUTABLES
 from fwgp_ros.experiments import outcomes
 from fwgp_ros.experiments.cases import Case, ExperimentError, load_cases
 from fwgp_ros.experiments.closed_loop import ClosedLoop, Trace, World
@@ -36,10 +35,11 @@ from fwgp_ros.experiments.trace_bag import write_trace_bag
 from fwgp_ros.ik.base import IKMethod
 from fwgp_ros.ik.fwgp import FwgpIK
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
+from fwgp_ros.parameters import ParameterError, resolve
 from fwgp_ros.provenance import code_revision
 from fwgp_ros.ros.model_msg import model_to_msg
-from fwgp_ros.ros.params import ParameterError, resolve
-from fwgp_ros.ros.periodic import LOOP_PARAMS
+from fwgp_ros.schemas import params_of
+from fwgp_ros.schemas.loop import LOOP_PARAMS
 from fwgp_ros.share import DataNotFoundError, experiments_dir
 from fwgp_ros.trajectories.commander import CommandError, TrajectoryCommander
 from sim_bridge.wam import WamSim, model_path
@@ -129,10 +129,9 @@ def load_worlds(path: Path) -> dict[str, tuple[World, dict[str, dict[str, Any]]]
 
 
 def _node_params(files: dict[str, dict[str, Any]], name: str) -> dict[str, Any]:
-    """Validated like the node validates them (the node module declares them)."""
-    module = __import__(EXECUTABLES[name], fromlist=["PARAMS"])
+    """Validated like the node validates them (its schema in :mod:`fwgp_ros.schemas`)."""
     try:
-        return resolve((*LOOP_PARAMS, *module.PARAMS), files.get(name, {}), name)
+        return resolve((*LOOP_PARAMS, *params_of(name)), files.get(name, {}), name)
     except ParameterError as exc:
         raise ExperimentError(str(exc)) from exc
 

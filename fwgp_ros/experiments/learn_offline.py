@@ -29,10 +29,10 @@ from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, plausible_joints, plausible_
 from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
 from fwgp_ros.models.outlier_gate import OutlierGate
 from fwgp_ros.models.sogp import SparseOnlineGP
-from fwgp_ros.nodes.learner_node import PARAMS
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros.message_types import decode
 from fwgp_ros.ros.messages import JointStateDecoder
+from fwgp_ros.schemas.forward_model_learner import PARAMS
 
 NODE = "forward_model_learner"
 Pair = tuple[tuple[int, int], np.ndarray, np.ndarray]

@@ -6,22 +6,9 @@ kinematics (:mod:`fwgp_ros.ik.analytic`), as a drop-in for ``ik_optimizer``: sam
 from __future__ import annotations
 
 from fwgp_ros import builders
-from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
-from fwgp_ros.ros.params import Param, non_negative, positive
+from fwgp_ros.nodes.ik_base import FloatArray, IkNode
 from fwgp_ros.ros.runner import run_node
-
-PARAMS = (
-    Param("gain", 20.0, "K [1/s] of the task-space error feedback", (non_negative,)),
-    Param("nullspace_gain", 0.5, "k₀ [1/s] of the null-space pull to theta_rest",
-          (non_negative,)),
-    Param("damping_threshold", 0.05, "ε [m/rad]: damp when σ_min(J) falls below it",
-          (positive,)),
-    Param("max_damping", 0.05, "ρ_max [m/rad] of the damped least squares at σ_min = 0",
-          (non_negative,)),
-    Param("max_gap", 0.1, "s between desired points beyond which ẋ_d restarts from 0",
-          (positive,)),
-    *SHARED_PARAMS,
-)
+from fwgp_ros.schemas.analytic_ik import PARAMS
 
 
 class AnalyticIkNode(IkNode):

@@ -17,65 +17,15 @@ from nav_msgs.msg import Path as NavPath
 from std_msgs.msg import String
 
 from fwgp_ros import builders
-from fwgp_ros.kinematics.wam_dh import POINT_REACH
+from fwgp_ros.parameters import ParameterError
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import from_stamp, point_stamped, to_stamp
-from fwgp_ros.ros.params import (
-    Param,
-    ParameterError,
-    all_finite,
-    all_positive,
-    between,
-    declare,
-    length,
-    non_negative,
-    one_of,
-    positive,
-)
+from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
+from fwgp_ros.schemas.trajectory_commander import PARAMS
 from fwgp_ros.timing import TokenBucket
-from fwgp_ros.trajectories.commander import (
-    MAX_POSES,
-    CommandError,
-    ShapeDefaults,
-    TrajectoryCommander,
-)
-from fwgp_ros.trajectories.shapes import PLANES
-
-_D = ShapeDefaults()
-PARAMS = (
-    Param("initial_command", "", "command applied once the start point is known ('' = hold)"),
-    Param("start_at_measured", True, "start holding at the first task_space/measured point"),
-    Param("start_point", [0.58, 0.0, 0.226], "start point [m] when start_at_measured is false",
-          (length(3), all_finite)),
-    Param("center", list(_D.center), "default centre [m] of figure_eight and star",
-          (length(3), all_finite)),
-    Param("size", list(_D.size), "default figure_eight width, height [m]",
-          (length(2), all_positive)),
-    Param("plane", _D.plane, "default plane of figure_eight and star", (one_of(*PLANES),)),
-    Param("period", _D.period, "default period [s] of figure_eight and star", (positive,)),
-    Param("star_radius", _D.star_radius, "default outer radius [m] of the star", (positive,)),
-    Param("circle_center", list(_D.circle_center), "default circle centre [m]",
-          (length(3), all_finite)),
-    Param("circle_radius", _D.circle_radius, "default circle radius [m]", (positive,)),
-    Param("circle_plane", _D.circle_plane, "default circle plane", (one_of(*PLANES),)),
-    Param("circle_period", _D.circle_period, "default circle period [s]", (positive,)),
-    Param("blend_time", _D.blend_time, "shortest switch between paths [s]", (positive,)),
-    Param("max_speed", _D.max_speed, "peak speed [m/s] of a move onto a path", (positive,)),
-    Param("max_path_speed", _D.max_path_speed, "reject paths faster than this [m/s]",
-          (positive,)),
-    Param("workspace_radius", _D.workspace_radius, "reject paths beyond this distance [m]",
-          (positive,)),
-    Param("workspace_floor", _D.workspace_floor, "reject paths below this z [m] (wam_base)",
-          (between(-POINT_REACH, POINT_REACH),)),
-    Param("max_command_rate", 5.0, "commands a second accepted on average (bursts of as "
-          "many); more are rejected", (positive,)),
-    Param("lookahead", 0.002, "s ahead of now each desired point is published for (one period:"
-          " the IK's target is then ready when the state it is meant for arrives)",
-          (non_negative,)),
-    Param("frame_id", "wam_base", "frame of the desired points"),
-)
+from fwgp_ros.trajectories.commander import MAX_POSES, CommandError, TrajectoryCommander
 
 
 class TrajectoryCommanderNode(PeriodicNode):

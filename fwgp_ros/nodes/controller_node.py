@@ -24,56 +24,15 @@ from fwgp_ros.control.computed_torque import ComputedTorque
 from fwgp_ros.control.reference import JointReference
 from fwgp_ros.control.speed_guard import SpeedGuard, add_guarded, within_limits
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.parameters import ParameterError
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp
-from fwgp_ros.ros.params import (
-    Param,
-    ParameterError,
-    all_non_negative,
-    all_positive,
-    declare,
-    each_at_most,
-    length,
-    non_negative,
-    positive,
-)
+from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
+from fwgp_ros.schemas.torque_controller import PARAMS
 from fwgp_ros.timing import RESTART_JUMP, STAMP_TOLERANCE, restarted
-from sim_bridge.mjcf import TORQUE_LIMITS
 from sim_bridge.wam import model_path
-
-PARAMS = (
-    Param("kp", [900.0] * 7, "position gains [1/s^2] of the error dynamics",
-          (length(7), all_non_negative), live=True),
-    Param("kd", [60.0] * 7, "velocity gains [1/s]", (length(7), all_non_negative),
-          live=True),
-    Param("torque_limits", list(TORQUE_LIMITS), "torque bounds [N m], at most the "
-          "simulated WAM's own bounds", (length(7), all_positive, each_at_most(TORQUE_LIMITS)),
-          live=True),
-    Param("mass_scale", [1.0] * 7, "scale of each link's mass and inertia in the model",
-          (length(7), all_positive)),
-    Param("disturbance_time_constant", 0.0, "low-pass time constant [s] of the disturbance "
-          "observer, which adds the torques the model does not explain (0: off)",
-          (non_negative,)),
-    Param("velocity_filter_tau", 0.01, "low-pass time constant [s] of q̇_d estimated from a "
-          "joint_command without velocity", (positive,)),
-    Param("accel_filter_tau", 0.02, "low-pass time constant [s] of q̈_d", (positive,)),
-    Param("max_extrapolation", 0.02,
-          "longest time [s] q_d is carried along q̇_d from its target's stamp, ahead or back",
-          (positive,)),
-    Param("command_timeout", 0.05, "s without a joint_command before holding", (positive,)),
-    Param("state_timeout", 0.05, "s without joint_states before commanding stops",
-          (positive,)),
-    Param("max_state_age", 0.25, "realtime: a joint_states stamped more than this many s "
-          "before this node's clock is dropped (0: no check; else at least state_timeout; needs "
-          "the hosts' clocks to agree)", (non_negative,)),
-    Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the command of a new state",
-          (positive,)),
-    Param("lockstep_pipelined", False, "lockstep: apply the target solved from the state "
-          "before (the IK works in parallel: faster, but learning is less robust) instead of "
-          "waiting for the one solved from this state"),
-)
 
 
 class TorqueControllerNode(PeriodicNode):

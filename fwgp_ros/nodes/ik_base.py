@@ -28,25 +28,11 @@ from numpy.typing import NDArray
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from fwgp_ros.kinematics.wam_dh import (
-    JOINT_LOWER,
-    JOINT_NAMES,
-    JOINT_UPPER,
-    MAX_JOINT_SPEED,
-    THETA_REST,
-)
+from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER
+from fwgp_ros.parameters import Param, ParameterError
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, joint_state, to_stamp
-from fwgp_ros.ros.params import (
-    Param,
-    ParameterError,
-    all_finite,
-    all_positive,
-    declare,
-    length,
-    non_negative,
-    positive,
-)
+from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.timing import STAMP_TOLERANCE, restarted
 
@@ -54,27 +40,11 @@ FloatArray = NDArray[np.float64]
 RECENT_DESIRED = 64  # lockstep: desired points kept to pick the one for a state from
 MAX_QUEUED_STATES = 50  # lockstep: states waiting to be solved (more: a stalled IK skips)
 
-SHARED_PARAMS = (
-    Param("theta_rest", THETA_REST.tolist(), "rest posture [rad]", (length(7), all_finite)),
-    Param("limit_margin", 0.05, "distance [rad] kept from every joint limit (room for the "
-          "tracking error: the arm itself must never reach a limit)", (non_negative,)),
-    Param("max_joint_speed", MAX_JOINT_SPEED.tolist(), "rate limit [rad/s] of the published target",
-          (length(7), all_positive)),
-    Param("desired_timeout", 0.5, "s without task_space/desired before holding the target",
-          (positive,)),
-    Param("state_timeout", 0.05, "s without joint_states before the target stops moving (a "
-          "target that moved on without the arm would make the arm lunge when states return)",
-          (positive,)),
-    Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the desired point of a state",
-          (positive,)),
-    Param("lockstep_desired_lead", 0.002, "lockstep: s after a state's stamp of the desired "
-          "point solved for (the commander's lookahead: one period)", (non_negative,)),
-)
-
 
 class IkNode(PeriodicNode):
     def __init__(self, name: str, params: Sequence[Param]) -> None:
-        """``params``: the node's own parameters followed by :data:`SHARED_PARAMS`."""
+        """``params``: the node's own parameters followed by
+        :data:`fwgp_ros.schemas.ik_shared.SHARED_PARAMS`."""
         super().__init__(name)
         p = declare(self, params)
         self.p = p

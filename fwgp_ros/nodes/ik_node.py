@@ -16,40 +16,14 @@ from fwgp_ros.ik.cg_inverse import ForwardModel
 from fwgp_ros.ik.delayed_model import DelayedModels
 from fwgp_ros.ik.variance_penalty import inverted_model
 from fwgp_ros.models.sogp import SparseOnlineGP
-from fwgp_ros.nodes.ik_base import SHARED_PARAMS, FloatArray, IkNode
+from fwgp_ros.nodes.ik_base import FloatArray, IkNode
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.array_blocks import LayoutError
 from fwgp_ros.ros.model_msg import msg_to_model
-from fwgp_ros.ros.params import Param, at_least_one, non_negative, positive
 from fwgp_ros.ros.runner import run_node
+from fwgp_ros.schemas.ik_optimizer import PARAMS
 
 MAX_MODEL_MEAN = 10.0  # m: a model predicting beyond it at its own basis points is garbage
-
-PARAMS = (
-    Param("regularization", 3e-4, "λ of the rest-posture term (the paper: 1e-5)", (non_negative,)),
-    Param("variance_penalty", 1e-4, "β of the GP-variance term (0: the paper's F exactly)",
-          (non_negative,)),
-    Param("max_evals", 10, "evaluation budget of one inversion", (positive,)),
-    Param("tolerance", 5e-5, "residual [m] at which an inversion stops", (positive,)),
-    Param("exploration_std", 0.02, "std [rad] per joint of the excitation added while the "
-          "model cannot reach its target (0: none)", (non_negative,)),
-    Param("exploration_tau", 1.0, "correlation time [s] of the excitation", (positive,)),
-    Param("exploration_residual", 0.01, "m: the model's residual above which the excitation "
-          "starts (exploration_std at twice it)", (positive,)),
-    Param("exploration_max_gain", 3.0, "the excitation grows with the residual up to this "
-          "multiple of exploration_std", (at_least_one,)),
-    Param("seed", 0, "seed of the excitation", (non_negative,)),
-    Param("catch_up_speed", 0.1, "m/s: the target moves the tracked point, as the model "
-          "predicts it, at most this much faster than the desired point moves (0: no limit)",
-          (non_negative,)),
-    Param("trust_radius", 0.2, "rad: each solution stays this close to the current joints",
-          (positive,)),
-    Param("max_model_size", 200, "largest basis accepted on fwgp/model (a larger model is "
-          "refused before it is built)", (positive,)),
-    Param("lockstep_model_delay", 0.03, "lockstep: s of sample time between a state and the "
-          "newest model it may use (fixed, so runs repeat exactly)", (non_negative,)),
-    *SHARED_PARAMS,
-)
 
 
 class IkOptimizerNode(IkNode):

@@ -26,20 +26,15 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
 from fwgp_ros.ros.messages import JointStateDecoder
-from fwgp_ros.ros.params import Param, declare, one_of, positive
+from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.periodic import DrainedByOwner, drain
 from fwgp_ros.ros.runner import LoopingNode, run_node
 from fwgp_ros.scene import Scene
+from fwgp_ros.schemas.wam_markers import PARAMS
 from fwgp_ros.signals import StopFlag
 from fwgp_ros.timing import DeadlineClock
 
 FRAME = "wam_base"
-PARAMS = (
-    Param("rate_hz", 30.0, "markers published per second", (positive,)),
-    Param("trail_s", 10.0, "s of the desired and tracked paths drawn", (positive,)),
-    Param("tracked_topic", "task_space/measured", "the red trail's topic",
-          (one_of("task_space/measured", "task_space/end_effector", "task_space/ball"),)),
-)
 INPUTS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 GREY, GREEN, RED, BLUE = ((0.6, 0.6, 0.6), (0.1, 0.8, 0.2), (0.9, 0.1, 0.1), (0.2, 0.3, 0.9))
 

@@ -27,32 +27,18 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
 from fwgp_ros.bag.errors import BagError, UnknownTypeError
-from fwgp_ros.bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE, BagWriter
+from fwgp_ros.bag.writer import BagWriter
+from fwgp_ros.parameters import READ_ONLY, ParameterError
 from fwgp_ros.ros.bag_qos import matches, offer_of, recording_profile
 from fwgp_ros.ros.message_types import message_class
 from fwgp_ros.ros.messages import diagnostic_status
-from fwgp_ros.ros.params import READ_ONLY, Param, ParameterError, declare, one_of, positive
+from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.periodic import DrainedByOwner
 from fwgp_ros.ros.runner import LoopingNode, run_node
+from fwgp_ros.schemas.mcap_recorder import LIST_PARAMS, PARAMS
 from fwgp_ros.signals import StopFlag
 from fwgp_ros.timing import DeadlineClock, LoopStats
 
-PARAMS = (
-    Param("output", "", "bag folder to create ('' = fwgp_bag_<date>-<time> here)"),
-    Param("global_topics", ["/clock", "/diagnostics"],
-          "discovery mode: topics outside the namespace recorded too"),
-    Param("exclude_topics", ["/rosout", "/parameter_events"], "never recorded"),
-    Param("compression", "zstd", "chunk compression", (one_of(*COMPRESSION),)),
-    Param("chunk_size", DEFAULT_CHUNK_SIZE,
-          "bytes per chunk: what a SIGKILL can lose (64 KiB ≈ 60 ms of the pipeline)", (positive,)),
-    Param("queue_depth", 1000, "messages queued per topic: >= rate x worst stall "
-          "(500 Hz x a 2 s stall of the recorder)", (positive,)),
-    Param("rate_hz", 100.0, "how often the queues are emptied into the bag [Hz]", (positive,)),
-    Param("discovery_period", 0.5, "s between looks for new topics and publishers", (positive,)),
-    Param("diagnostics_period", 1.0, "s between /diagnostics messages", (positive,)),
-)
-# String-array parameters, unset by default (a Param needs a typed default).
-LIST_PARAMS = {"topics": "topics to record (unset: discover all)"}
 SERVICE_PERIOD = 0.1  # s between passes of the executor (parameter services)
 
 

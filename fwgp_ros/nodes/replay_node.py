@@ -22,39 +22,15 @@ from rosgraph_msgs.msg import Clock
 from fwgp_ros.bag.errors import BagError
 from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.bag.replay import Playback, ReplayError, ReplayOptions, parse_remaps
+from fwgp_ros.parameters import READ_ONLY, ParameterError
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.bag_qos import replay_profile
 from fwgp_ros.ros.message_types import message_class
-from fwgp_ros.ros.params import (
-    READ_ONLY,
-    Param,
-    ParameterError,
-    declare,
-    non_negative,
-    positive,
-)
+from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.runner import LoopingNode, run_node
+from fwgp_ros.schemas.bag_replay import LIST_PARAMS, PARAMS
 from fwgp_ros.signals import StopFlag
 
-PARAMS = (
-    Param("bag", "", "bag folder to play"),
-    Param("rate", 1.0, "playback speed factor (2.0: twice as fast)", (positive,)),
-    Param("start_offset", 0.0, "s of the bag skipped at the start", (non_negative,)),
-    Param("loop", False, "start over at the end, until stopped"),
-    Param("publish_clock", False, "publish the bag's time on /clock"),
-    Param("clock_rate_hz", 100.0, "/clock messages per wall second", (positive,)),
-    Param("queue_depth", 100, "keep-last depth of the publishers", (positive,)),
-    Param("wait_for_subscribers", 0.0,
-          "s to wait at most for a subscriber on every played topic (0: don't wait)",
-          (non_negative,)),
-    Param("delay", 0.0, "s between creating the publishers and the first message",
-          (non_negative,)),
-    Param("progress_period", 1.0, "s between progress lines", (positive,)),
-)
-LIST_PARAMS = {
-    "topics": "topics to play (unset: all)",
-    "remap": "FROM:=TO entries: play FROM's messages on TO",
-}
 SERVICE_PERIOD = 0.1  # s between passes of the executor (parameter services)
 ACK_TIMEOUT = Duration(seconds=1.0)
 

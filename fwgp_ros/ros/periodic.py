@@ -32,24 +32,14 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
-from fwgp_ros.health import DEFAULT_MISS_WARN, loop_problems, rejected_problems
+from fwgp_ros.health import loop_problems, rejected_problems
 from fwgp_ros.ros.messages import diagnostic_status
-from fwgp_ros.ros.params import Param, declare, fraction, one_of, positive
+from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.runner import LoopingNode, spin_until
+from fwgp_ros.schemas.loop import LOOP_PARAMS
 from fwgp_ros.signals import StopFlag
 from fwgp_ros.timing import DeadlineClock, LoopStats
 
-LOOP_PARAMS = (
-    Param("rate_hz", 500.0, "loop rate [Hz] in realtime mode", (positive,)),
-    Param("diagnostics_period", 1.0, "s between /diagnostics messages", (positive,)),
-    Param("diagnostics_miss_warn", DEFAULT_MISS_WARN,
-          "realtime: WARN when more than this fraction of a diagnostics window's ticks missed "
-          "their deadline", (fraction,)),
-    Param("max_stamp_ahead", 0.5, "s: an input stamped further ahead of the node's clock is "
-          "dropped and counted as future_stamps, never waited for", (positive,)),
-    Param("loop", "drain", "realtime loop: drain (take messages in the loop) or executor",
-          (one_of("drain", "executor"),)),
-)
 SERVICE_PERIOD = 0.05  # s between executor passes for services and parameters (drain loop)
 
 

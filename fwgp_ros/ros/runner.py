@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from fwgp_ros.ros.params import ParameterError
+from fwgp_ros.parameters import ParameterError
 from fwgp_ros.signals import StopFlag, stop_on_signals
 
 

@@ -1,0 +1,26 @@
+"""The parameters of ``bag_replay``, ROS-free so that the headless runner and the docs read them
+without rclpy."""
+
+from __future__ import annotations
+
+from fwgp_ros.parameters import Param, non_negative, positive
+
+PARAMS = (
+    Param("bag", "", "bag folder to play"),
+    Param("rate", 1.0, "playback speed factor (2.0: twice as fast)", (positive,)),
+    Param("start_offset", 0.0, "s of the bag skipped at the start", (non_negative,)),
+    Param("loop", False, "start over at the end, until stopped"),
+    Param("publish_clock", False, "publish the bag's time on /clock"),
+    Param("clock_rate_hz", 100.0, "/clock messages per wall second", (positive,)),
+    Param("queue_depth", 100, "keep-last depth of the publishers", (positive,)),
+    Param("wait_for_subscribers", 0.0,
+          "s to wait at most for a subscriber on every played topic (0: don't wait)",
+          (non_negative,)),
+    Param("delay", 0.0, "s between creating the publishers and the first message",
+          (non_negative,)),
+    Param("progress_period", 1.0, "s between progress lines", (positive,)),
+)
+LIST_PARAMS = {
+    "topics": "topics to play (unset: all)",
+    "remap": "FROM:=TO entries: play FROM's messages on TO",
+}

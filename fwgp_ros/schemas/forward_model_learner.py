@@ -1,0 +1,36 @@
+"""The parameters of ``forward_model_learner``, ROS-free so that the headless runner and the
+docs read them without rclpy."""
+
+from __future__ import annotations
+
+from fwgp_ros.models.sogp import REFINEMENTS_MAX
+from fwgp_ros.parameters import Param, all_positive, non_negative, npz_path, positive
+
+PARAMS = (
+    Param("kernel_amplitude", 1.0, "C of the SE kernel [m^2]", (positive,)),
+    Param("kernel_width", [0.7], "w of the SE kernel [rad^2]: one value, or one per joint (ARD)",
+          (all_positive,)),
+    Param("noise_var", 1e-4, "observation noise variance σ² [m^2]", (positive,)),
+    Param("novelty_threshold", 1e-2, "ε_tol: a point joins the basis when γ > ε_tol",
+          (non_negative,)),
+    Param("max_basis_size", 40, "largest basis; beyond it the lowest-scoring point goes",
+          (positive,)),
+    Param("removal_floor", 0.1, "κ: each basis point's removal score is weighted by "
+          "κ + k(θ, θ_i)/k(θ, θ), so points far from the input θ go first (docs/algorithms.md); "
+          "a larger κ approaches Csató–Opper's plain score", (positive,)),
+    Param("novelty_refine_after", 5000, "samples in a row without a new basis point, while "
+          f"the basis has room, after which ε_tol halves (at most {REFINEMENTS_MAX} times; "
+          "docs/algorithms.md); 0: never, as in the paper", (non_negative,)),
+    Param("model_publish_period", 0.02, "s of sample time between fwgp/model messages "
+          "(0: after every update)", (non_negative,)),
+    Param("initial_model", "", "model file to start from ('' = untrained)"),
+    Param("model_file", "fwgp_model.npz", "path of ~/save_model and ~/load_model; a "
+          "file already there is replaced only if it is a model file", (npz_path,), live=True),
+    Param("autosave_period", 0.0, "s between saves to model_file (0: off)", (non_negative,)),
+    Param("outlier_chi2", 400.0, "refuse a sample whose squared residual exceeds this times "
+          "the model's predictive variance (0: learn every sample)", (non_negative,)),
+    Param("outlier_persist", 250, "samples refused in a row after which the next as many are "
+          "learned regardless (a real change of the world)", (positive,)),
+    Param("pair_buffer", 50, "unmatched samples kept per stream while waiting for a partner",
+          (positive,)),
+)

@@ -1,0 +1,24 @@
+"""The parameters of ``mcap_recorder``, ROS-free so that the headless runner and the docs read
+them without rclpy."""
+
+from __future__ import annotations
+
+from fwgp_ros.bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE
+from fwgp_ros.parameters import Param, one_of, positive
+
+PARAMS = (
+    Param("output", "", "bag folder to create ('' = fwgp_bag_<date>-<time> here)"),
+    Param("global_topics", ["/clock", "/diagnostics"],
+          "discovery mode: topics outside the namespace recorded too"),
+    Param("exclude_topics", ["/rosout", "/parameter_events"], "never recorded"),
+    Param("compression", "zstd", "chunk compression", (one_of(*COMPRESSION),)),
+    Param("chunk_size", DEFAULT_CHUNK_SIZE,
+          "bytes per chunk: what a SIGKILL can lose (64 KiB ≈ 60 ms of the pipeline)", (positive,)),
+    Param("queue_depth", 1000, "messages queued per topic: >= rate x worst stall "
+          "(500 Hz x a 2 s stall of the recorder)", (positive,)),
+    Param("rate_hz", 100.0, "how often the queues are emptied into the bag [Hz]", (positive,)),
+    Param("discovery_period", 0.5, "s between looks for new topics and publishers", (positive,)),
+    Param("diagnostics_period", 1.0, "s between /diagnostics messages", (positive,)),
+)
+# String-array parameters, unset by default (a Param needs a typed default).
+LIST_PARAMS = {"topics": "topics to record (unset: discover all)"}
