@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import re
 import shutil
 import stat
 import subprocess
@@ -230,6 +231,7 @@ def test_recovery_salvages_every_complete_chunk_of_a_torn_file(tmp_path) -> None
         BagReader(folder)
     result = recover(folder)
     assert result.messages == expected
+    assert result.lost is None  # a torn file has no statistics to count its losses by
     assert result.kept_original is not None and result.kept_original.exists()
     reader = BagReader(folder)
     assert reader.message_count == expected
@@ -369,5 +371,9 @@ def test_a_flipped_bit_in_a_finished_bag_is_found_and_the_original_kept(tmp_path
     out = capsys.readouterr().out
     assert "intact" not in out and "1 chunks fail their CRC" in out, out
     assert (folder / (path.name + ".damaged")).read_bytes() == bytes(data)
-    assert 0 < BagReader(folder).message_count < total
+    recovered = BagReader(folder).message_count
+    assert 0 < recovered < total
+    lost = re.search(r"lost, by the file's own statistics: (.*)", out)
+    assert lost is not None, out
+    assert sum(int(n) for n in re.findall(r" (\d+)(?:,|$)", lost.group(1))) == total - recovered
     assert damaged_chunks(path) == 0

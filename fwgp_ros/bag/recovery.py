@@ -20,7 +20,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
+from mcap.records import Channel, Chunk, Footer, Header, Message, Schema, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from fwgp_ros.bag.errors import (
@@ -48,6 +48,9 @@ class Recovery:
     torn_bytes: int = 0  # bytes after the last complete record
     topics: dict[str, int] = field(default_factory=dict)
     kept_original: Path | None = None
+    # messages lost per topic, from the statistics of a finished file (None: a torn file has
+    # none, so what its tail held is unknown)
+    lost: dict[str, int] | None = None
 
 
 def mcap_file(folder: Path) -> Path:
@@ -112,6 +115,7 @@ def recover(folder: str | os.PathLike[str]) -> Recovery:
     salvage = _Salvage(writer, result)
     size = source.stat().st_size
     finished = False
+    counts: dict[int, int] | None = None
     with source.open("rb") as f:
         records = StreamReader(f, emit_chunks=True).records
         last_good = len(MAGIC)
@@ -138,8 +142,17 @@ def recover(folder: str | os.PathLike[str]) -> Recovery:
                 finished = True
                 break
             else:
+                if isinstance(record, Statistics):
+                    counts = record.channel_message_counts
                 salvage.take(record)
         result.torn_bytes = 0 if finished else size - last_good
+        if counts is not None:
+            result.lost = {}
+            for channel, count in counts.items():
+                topic = salvage.topic_of.get(channel, f"channel {channel}")
+                result.lost[topic] = result.lost.get(topic, 0) + count
+            result.lost = {t: n - result.topics.get(t, 0) for t, n in result.lost.items()
+                           if n > result.topics.get(t, 0)}
     if result.messages == 0:
         writer.close()
         shutil.rmtree(work, ignore_errors=True)
@@ -205,6 +218,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"bag_recover: {r.file}: recovered {r.messages} messages from {r.chunks} complete "
           f"chunks ({topics}); skipped {r.bad_chunks} damaged chunks, dropped a torn tail of "
           f"{r.torn_bytes} bytes")
+    if r.lost is None:
+        print("bag_recover: the file has no statistics (torn before its summary): how many "
+              "messages its damaged part held is unknown")
+    else:
+        lost = ", ".join(f"{t} {n}" for t, n in sorted(r.lost.items())) or "none"
+        print(f"bag_recover: lost, by the file's own statistics: {lost}")
     if r.kept_original is not None:
         print(f"bag_recover: the damaged original is kept as {r.kept_original}")
     return 0
