@@ -23,8 +23,8 @@ EXPERIMENT_DIR = experiments_dir()
 
 SUITE = EXPERIMENT_DIR / "generalisation.yaml"
 # The three cases an earlier release lost for good in the ideal world (202, 168 and 170 mm at
-# 20 s), run for their first 20 s, seed 0 (6.9, 4.5 and 10.4 mm; docs/results/generalisation.json).
-# Over the suite's 8 seeds they span 6.6-45.6, 2.2-15.9 and 10.4-59.1 mm: each bound lies above
+# 20 s), run for their first 20 s, seed 0 (3.7, 8.8 and 10.4 mm; docs/results/generalisation.json).
+# Over the suite's 8 seeds they span 3.7-26.9, 2.4-10.9 and 8.4-75.9 mm: each bound lies above
 # its case's worst seed, so another CPU's round-off, which moves a run like another seed, stays
 # inside it, and below half the lost figure, so a case lost again fails.
 REGRESSION_BOUNDS_MM = {"eight_xz_right": 60.0, "eight_xz_small_fast": 40.0,
