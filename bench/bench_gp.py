@@ -1,9 +1,9 @@
 """Benchmark of the sparse online GP and the CG inversion (issue 3; not a test).
 
-1. One GP update at basis sizes m = 15, 25, 50 once the basis is full (learnt from the figure
-   eight with joint jitter): on the 500 Hz figure-eight stream, the steady state of the paper's
-   task (mostly projected updates), and the novel samples of more jittered data on their own
-   (add a point, remove the lowest score).
+1. One GP update at basis sizes m = 15, 25, 40 (the default budget) and 50 once the basis is
+   full (learnt from the figure eight with joint jitter): on the 500 Hz figure-eight stream,
+   the steady state of the paper's task (mostly projected updates), and the novel samples of
+   more jittered data on their own (add a point, remove the lowest score).
 2. One inversion of the GP at the same sizes: the tracking step (x_d = μ of the next 2 ms sample,
    warm start at the current one) and the test's problem (θ* = θ_current + U(±0.05 rad)), by the
    compiled solver and, side by side on the same problems, by the numpy reference it replaced
@@ -16,8 +16,8 @@
 
     python bench/bench_gp.py [--problems 500] [--json out.json] [--profile]
 
-Goals at m = 25: update p50 <= 15 µs; inversion p50 <= 30 µs and p99 <= 100 µs tracking,
-p50 <= 50 µs on the ±0.05 rad problem; the reference's evaluations and iterates (1e-10).
+Goals at m = 25 (issue 16's): update p50 <= 15 µs; inversion p50 <= 30 µs and p99 <= 100 µs
+tracking, p50 <= 50 µs on the ±0.05 rad problem; the reference's evaluations and iterates (1e-10).
 """
 
 from __future__ import annotations

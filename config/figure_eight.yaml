@@ -30,7 +30,7 @@
 /**/ik_optimizer:
   ros__parameters:
     regularization: 3.0e-4  # the paper: 1e-5; docs/generalisation.md, "The null space"
-    max_evals: 10  # 16 seeds headless: median 4.7, worst 9.8 mm after 30 s (20 evals, 1e-3: 27.7)
+    max_evals: 10  # docs/experiments.md, "Seeds and budgets": fewer evaluations learn more robustly
     variance_penalty: 1.0e-4
     catch_up_speed: 0.1  # m/s (docs/ball.md: faster targets whirl the ball)
 /**/torque_controller:

@@ -1,11 +1,13 @@
 """The published experiment A figures are the committed code's: the short seed-0 case (the
 RMSE of the eight's cycle ending at 20 s, FWGP and the analytic baseline, both worlds) is run
-again and compared with the table in docs/experiments.md."""
+again and compared with the table in docs/experiments.md; the tables of the longer runs
+(experiment A's 300 s, the generalisation suite) must say what their committed summaries say."""
 
 from __future__ import annotations
 
 import json
 import re
+import statistics
 from dataclasses import replace
 from pathlib import Path
 
@@ -69,3 +71,24 @@ def test_every_figure_of_the_tables_is_the_published_runner_output() -> None:
             assert table[f"{names[method]} {world}"] == round(figure(result), 2), (row, run)
     for row in ("after 20 s", "after 4 min"):
         assert documented(row, REPO / "README.md", "## Results") == documented(row), row
+
+
+def test_the_generalisation_tables_are_the_published_suite_output() -> None:
+    """The suite takes core-hours: its summary is committed, and the per-case table of
+    docs/generalisation.md (FWGP's median / worst over its seeds, LWPR's seed 0, after 4 min)
+    must say what it says."""
+    runs = json.loads((REPO / "docs" / "results" / "generalisation.json").read_text())["runs"]
+    text = (REPO / "docs" / "generalisation.md").read_text()
+    section = text[text.index("Per case after 4 min"):]
+    rows = {cells[0]: cells[1:] for line in section.splitlines() if line.startswith("| ")
+            for cells in [[c.strip() for c in line.strip("|").split("|")]]}
+    cases = sorted({r["case"] for r in runs})
+    for case in cases:
+        cells = []
+        for world in ("ideal", "realistic"):
+            fwgp = sorted(r["rmse_at_mm"]["240"] for r in runs if r["case"] == case
+                          and r["method"] == "fwgp" and r["world"] == world)
+            lwpr = [r["rmse_at_mm"]["240"] for r in runs if r["case"] == case
+                    and r["method"] == "lwpr" and r["world"] == world]
+            cells += [f"{statistics.median(fwgp):.2f} / {fwgp[-1]:.2f}", f"{lwpr[0]:.1f}"]
+        assert rows[case] == cells, case

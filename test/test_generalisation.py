@@ -24,7 +24,8 @@ EXPERIMENT_DIR = experiments_dir()
 SUITE = EXPERIMENT_DIR / "generalisation.yaml"
 # The three cases an earlier release lost for good in the ideal world (202, 168 and 170 mm at
 # 20 s), run for their first 20 s, seed 0 (3.7, 8.8 and 10.4 mm; docs/results/generalisation.json).
-# Over the suite's 8 seeds they span 3.7-26.9, 2.4-10.9 and 8.4-75.9 mm: each bound lies above
+# Over the suite's 8 seeds, both worlds, they span 3.7-26.9, 2.4-10.9 and 8.4-75.9 mm (the
+# ideal world, which this test runs: 3.7-9.6, 3.7-9.2 and 10.4-75.9): each bound lies above
 # its case's worst seed, so another CPU's round-off, which moves a run like another seed, stays
 # inside it, and below half the lost figure, so a case lost again fails.
 REGRESSION_BOUNDS_MM = {"eight_xz_right": 60.0, "eight_xz_small_fast": 40.0,
@@ -195,6 +196,23 @@ def test_fwgp_finds_its_way_on_paths_that_used_to_trap_it(name: str) -> None:
           f"{REGRESSION_BOUNDS_MM[name]} mm")
     assert not f["diverged"]
     assert f["rmse_at_mm"]["20"] < REGRESSION_BOUNDS_MM[name]
+
+
+SUITE_TARGET_MM = 5.0  # every case, every seed, both worlds, after 4 min (issue 12)
+
+
+def test_the_run_a_budget_of_25_points_left_above_5_mm_ends_within_the_target() -> None:
+    """eight_xz_right, realistic, seed 1, 4 min: 6.72 mm with a budget of 25 basis points
+    (commit c0dc89b), 1.64 mm with the default 40 (docs/generalisation.md, "The basis budget";
+    docs/results/generalisation.json). The suite's worst run of its last draw, so a default that
+    loses the budget's margin fails here."""
+    exp = case_experiment(load_experiment(SUITE), case("eight_xz_right"), 1)
+    realistic = next(w for w in exp.worlds if w.name == "realistic")
+    f = run_figures(exp, "fwgp", realistic)
+    print(f"eight_xz_right, realistic, seed 1: {f['rmse_at_mm']['240']:.2f} mm after 4 min, "
+          f"{f['basis_final']} bases")
+    assert not f["diverged"]
+    assert f["rmse_at_mm"]["240"] <= SUITE_TARGET_MM
 
 
 def test_a_basis_that_stops_growing_below_its_budget_is_refined() -> None:
