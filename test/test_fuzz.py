@@ -268,14 +268,15 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
     for _what, msg in bad_states(t):
         states.publish(msg)  # (positions only are read: Inf velocity is fine)
         probe.spin_for(SETTLE)
-    far = x_rest + np.array([10.0, 0.0, 0.0])
+    far = x_rest + np.array([10.0, 0.0, 0.0])  # beyond any reach: refused as bad_desired
+    unreachable = np.array([1.1, 0.0, 0.0])  # within the tracked points' reach, past the arm's
     points = [np.full(3, NAN), np.array([INF, 0.0, 0.0]), far]
     for _ in range(300):
         k += 1
         stamp = to_stamp(t + k * PERIOD)
         q = np.array(targets[-1].position) if targets else THETA_REST
         states.publish(joint_state(stamp, JOINT_NAMES, q))
-        x = points[k % 3] if k < 30 else far  # then a target 10 m away, for a while
+        x = points[k % 3] if k < 30 else unreachable  # then a target out of reach, for a while
         desired.publish(point_stamped(stamp, "wam_base", x))
         probe.spin_for(PERIOD)
     # One state and one desired point stamped 1000 s ahead, then the normal streams again: the
@@ -293,7 +294,7 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
     assert abs(from_stamp(targets[-1].header.stamp) - (t + k * PERIOD)) < 0.1, \
         "the IK stopped serving the normal streams after a stamp far ahead"
     counts = wait_for_counts(probe, diags, "ik_optimizer",
-                             {"bad_states": 6, "bad_desired": 10, "bad_models": 5,
+                             {"bad_states": 6, "bad_desired": 29, "bad_models": 5,
                               "stamp_restarts": 2})
     assert proc.poll() is None, proc.log.read_text()
     assert targets
@@ -306,7 +307,7 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
     log = proc.log.read_text()
     assert "ignored " in log and "Traceback" not in log
     print(f"\nIK: {counts['bad_states']} bad states, {counts['bad_desired']} bad desired, "
-          f"{counts['bad_models']} bad models ignored; 10 m target: flange "
+          f"{counts['bad_models']} bad models ignored; unreachable target: flange "
           f"{np.round(forward_kinematics(q[-1]), 3).tolist()} m, joints inside the limits")
 
 

@@ -28,7 +28,13 @@ from numpy.typing import NDArray
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER
+from fwgp_ros.kinematics.wam_dh import (
+    JOINT_LOWER,
+    JOINT_NAMES,
+    JOINT_UPPER,
+    POINT_REACH,
+    plausible_point,
+)
 from fwgp_ros.parameters import Param, ParameterError
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, joint_state, to_stamp
@@ -160,6 +166,10 @@ class IkNode(PeriodicNode):
         x = np.array([msg.point.x, msg.point.y, msg.point.z])
         if not np.all(np.isfinite(x)):
             self.reject("bad_desired", "task_space/desired", "NaN or Inf")
+            return
+        if not plausible_point(x):  # no posture reaches it: not a point to steer toward
+            self.reject("bad_desired", "task_space/desired",
+                        f"{np.round(x, 3).tolist()} m is beyond {POINT_REACH} m of the shoulder")
             return
         stamp = from_stamp(msg.header.stamp)
         if self.from_the_future("task_space/desired", stamp):
