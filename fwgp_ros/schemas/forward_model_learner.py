@@ -13,7 +13,8 @@ PARAMS = (
     Param("noise_var", 1e-4, "observation noise variance σ² [m^2]", (positive,)),
     Param("novelty_threshold", 1e-2, "ε_tol: a point joins the basis when γ > ε_tol",
           (non_negative,)),
-    Param("max_basis_size", 40, "largest basis; beyond it the lowest-scoring point goes",
+    Param("max_basis_size", 40, "largest basis; beyond it the lowest-scoring point goes (the "
+          "ik_optimizer's max_model_size must be at least this)",
           (positive,)),
     Param("removal_floor", 0.1, "κ: each basis point's removal score is weighted by "
           "κ + k(θ, θ_i)/k(θ, θ), so points far from the input θ go first (docs/algorithms.md); "

@@ -25,8 +25,9 @@ PARAMS = (
           (non_negative,)),
     Param("trust_radius", 0.2, "rad: each solution stays this close to the current joints",
           (positive,)),
-    Param("max_model_size", 200, "largest basis accepted on fwgp/model (a larger model is "
-          "refused before it is built)", (positive,)),
+    Param("max_model_size", 40, "largest basis accepted on fwgp/model, refused before it is "
+          "built (the learner's max_basis_size: decoding a model costs m^3, 12.6 ms at 200)",
+          (positive,)),
     Param("lockstep_model_delay", 0.03, "lockstep: s of sample time between a state and the "
           "newest model it may use (fixed, so runs repeat exactly)", (non_negative,)),
     *SHARED_PARAMS,
