@@ -119,7 +119,7 @@ class WamSimNode(PeriodicNode):
         self.hold_posture = None  # hold where the reset put the arm
         response.success = True
         response.message = f"reset to {self.q0.tolist()}"
-        self.get_logger().info(response.message)
+        self.throttled("info", response.message, key="reset")  # anyone may call it, at any rate
         return response
 
     def torque(self) -> np.ndarray:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -195,3 +196,41 @@ def test_the_schemas_are_read_without_ros() -> None:
     done = subprocess.run([sys.executable, "-c", READ_WITHOUT_ROS], capture_output=True,
                           text=True, timeout=120)
     assert done.returncode == 0, done.stderr
+
+
+def test_a_flood_of_service_calls_costs_one_log_line_a_second(ros_domain_id, tmp_path,
+                                                              monkeypatch) -> None:
+    """Anyone on the domain may call ~/load_model, ~/save_model and ~/reset at any rate: each
+    reply says what happened, the log says it at most once a second (issue 14: every failed
+    load was a line)."""
+    import rclpy
+    from std_srvs.srv import Trigger
+
+    from fwgp_ros.nodes.learner_node import ForwardModelLearnerNode
+
+    rclpy.init(domain_id=ros_domain_id)
+    try:
+        learner = ForwardModelLearnerNode()
+        try:
+            lines: list[str] = []
+
+            class Logger:
+                def error(self, message: str) -> None:
+                    lines.append(message)
+
+                info = warning = error
+
+            monkeypatch.setattr(learner, "get_logger", Logger)
+            learner.model_file = tmp_path / "missing.npz"
+            started = time.monotonic()
+            replies = [learner.on_load(Trigger.Request(), Trigger.Response()) for _ in range(200)]
+            replies += [learner.on_reset(Trigger.Request(), Trigger.Response())
+                        for _ in range(200)]
+            seconds = time.monotonic() - started  # a loaded machine may take more than one
+            assert not any(r.success for r in replies[:200])
+            assert all(r.success for r in replies[200:])
+            assert 2 <= len(lines) <= 2 * (1 + int(seconds)), (seconds, lines)
+        finally:
+            learner.destroy_node()
+    finally:
+        rclpy.shutdown()

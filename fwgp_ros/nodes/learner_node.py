@@ -156,7 +156,7 @@ class ForwardModelLearnerNode(PeriodicNode):
             res.success = True
         except (OSError, ModelFileError) as exc:
             res.success, res.message = False, f"cannot save {self.model_file}: {exc}"
-        self.get_logger().info(res.message)
+        self.throttled("info", res.message, key="save_model")  # anyone may call it, at any rate
         return res
 
     def on_load(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
@@ -164,18 +164,18 @@ class ForwardModelLearnerNode(PeriodicNode):
             self.gp = load_model(self.model_file, 7, 3, self.p["max_basis_size"])
         except ModelFileError as exc:
             res.success, res.message = False, f"kept the current model: {exc}"
-            self.get_logger().error(res.message)
+            self.throttled("error", res.message, key="load_model")
             return res
         self.publish_model()
         res.success, res.message = True, f"loaded {self.gp.size} bases from {self.model_file}"
-        self.get_logger().info(res.message)
+        self.throttled("info", res.message, key="load_model")
         return res
 
     def on_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         self.gp = builders.sparse_gp(self.p)
         self.publish_model()
         res.success, res.message = True, "model reset to untrained"
-        self.get_logger().info(res.message)
+        self.throttled("info", res.message, key="reset")
         return res
 
     def node_diagnostics(
