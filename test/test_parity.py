@@ -33,16 +33,21 @@ PATIENT = {n: ["lockstep_timeout:=5.0"] for n in ("wam_sim", "ik_optimizer", "an
                                                    "torque_controller")}
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method, pipelined", [("fwgp", False), ("analytic", False),
+                                               ("fwgp", True)],
+                         ids=["fwgp", "analytic", "fwgp_pipelined"])
 def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for_bit(
-    probe, ros_env, tmp_path: Path, method: str
+    probe, ros_env, tmp_path: Path, method: str, pipelined: bool
 ) -> None:
     """FWGP from an untrained model (its first models, the excitation, the target's jumps), and
-    the analytic IK, whose targets carry their velocity."""
+    the analytic IK, whose targets carry their velocity; FWGP with the controller pipelined too
+    (each torque from the target solved a state before)."""
     pipelines = tmp_path / "pipelines.yaml"
     pipelines.write_text(yaml.safe_dump({"loop": {
         "params": str(config_dir() / "figure_eight.yaml"), "nodes": METHODS[method]}}))
-    specs = load_pipeline("loop", config=pipelines, lockstep=True, overrides=PATIENT)
+    overrides = {**PATIENT, "torque_controller": [*PATIENT["torque_controller"],
+                                                  f"lockstep_pipelined:={str(pipelined).lower()}"]}
+    specs = load_pipeline("loop", config=pipelines, lockstep=True, overrides=overrides)
     states: dict[float, list[float]] = {}
     targets: dict[float, list[float]] = {}
 
@@ -62,7 +67,10 @@ def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for
         assert probe.spin_until(lambda: 0.0 in states or bool(running.exited()), 120), (
             f"no first state: {sorted(states)[:3]}, exited {running.exited()}")
         with Pipeline(commander, env=ros_env, out=sink) as commanding:
-            reached = probe.spin_until(lambda: max(states) >= RUN_S or bool(
+            # ... and the target solved from the last state compared (stamped RUN_S), which a
+            # pipelined controller does not wait for before the simulator steps on
+            reached = probe.spin_until(lambda: (
+                max(states) >= RUN_S and max(targets, default=0.0) >= RUN_S - 1e-9) or bool(
                 running.exited() or commanding.exited()), 300)
             assert not (running.exited() or commanding.exited())
             assert reached, f"lockstep reached {max(states):.3f} s of {RUN_S} s"
@@ -70,6 +78,8 @@ def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for
     exp = load_experiment(experiments_dir() / "figure_eight.yaml")
     world = exp.worlds[0]  # the pipeline's parameter file is the ideal world
     e = replace(exp.in_world(world), duration=RUN_S, commands=[(0.0, "{shape: figure_eight}")])
+    e = replace(e, params={**e.params, "torque_controller": {
+        **e.params["torque_controller"], "lockstep_pipelined": pipelined}})
     trace = build_loop(e, build_method(e, method), world).run(e.duration, e.commands)
     if method == "fwgp":
         assert trace.figures[-1][1]["basis_size"] > 5 and trace.figures[-1][1]["excited_steps"]
