@@ -15,23 +15,15 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))
 from gp_cases import flange_positions, joint_path  # noqa: E402
 
 from fwgp_ros import builders  # noqa: E402
-from fwgp_ros.parameters import resolve  # noqa: E402
-from fwgp_ros.schemas import params_of  # noqa: E402
+from fwgp_ros.experiments.learn_offline import learner_parameters  # noqa: E402
 
 RATE = 500.0  # Hz
-
-
-def learner_params() -> dict:
-    raw = yaml.safe_load((REPO / "config" / "figure_eight.yaml").read_text())
-    own = raw["/**/forward_model_learner"]["ros__parameters"]
-    return resolve(params_of("forward_model_learner"), own, "forward_model_learner")
 
 
 def main() -> None:
@@ -41,7 +33,7 @@ def main() -> None:
     parser.add_argument("--offset", type=float, default=0.05, help="their offset along x [m]")
     parser.add_argument("--after", type=int, default=8_000, help="then clean pairs again")
     args = parser.parse_args()
-    p = learner_params()
+    p = learner_parameters(REPO / "config" / "figure_eight.yaml")
     gp, gate = builders.sparse_gp(p), builders.outlier_gate(p)
     probe = joint_path(np.linspace(0.0, 10.0, 200, endpoint=False))
     truth = flange_positions(probe)

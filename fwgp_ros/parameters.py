@@ -38,7 +38,7 @@ def declared_range(p: Param) -> tuple[float, float] | None:
     return max(b[0] for b in bounds), min(b[1] for b in bounds)
 
 
-def _checked(p: Param, value: Any, where: str) -> Any:
+def checked(p: Param, value: Any, where: str) -> Any:
     for check in p.checks:
         problem = check(value)
         if problem:
@@ -154,5 +154,5 @@ def resolve(params: Sequence[Param], values: dict[str, Any], where: str) -> dict
         if isinstance(value, list):
             value = [float(x) if isinstance(x, int) and not isinstance(x, bool)
                      and p.default and isinstance(p.default[0], float) else x for x in value]
-        out[p.name] = _checked(p, value, f"{where}: ")
+        out[p.name] = checked(p, value, f"{where}: ")
     return out

@@ -147,11 +147,11 @@ def recover(folder: str | os.PathLike[str]) -> Recovery:
                 salvage.take(record)
         result.torn_bytes = 0 if finished else size - last_good
         if counts is not None:
-            result.lost = {}
+            expected: dict[str, int] = {}
             for channel, count in counts.items():
                 topic = salvage.topic_of.get(channel, f"channel {channel}")
-                result.lost[topic] = result.lost.get(topic, 0) + count
-            result.lost = {t: n - result.topics.get(t, 0) for t, n in result.lost.items()
+                expected[topic] = expected.get(topic, 0) + count
+            result.lost = {t: n - result.topics.get(t, 0) for t, n in expected.items()
                            if n > result.topics.get(t, 0)}
     if result.messages == 0:
         writer.close()

@@ -57,8 +57,7 @@ def guard_velocity(target: FloatArray, velocity: FloatArray, speed: FloatArray) 
         return np.zeros_like(target)
     ratio = float(np.max(np.abs(velocity) / speed))
     guarded = velocity / ratio if ratio > 1.0 else velocity.copy()
-    outward = ((target <= JOINT_LOWER) & (guarded < 0)) | ((target >= JOINT_UPPER) & (guarded > 0))
-    guarded[outward] = 0.0
+    guarded[_outward(target, guarded)] = 0.0
     return guarded
 
 
@@ -89,4 +88,9 @@ def within_limits(q_des: FloatArray, qd_des: FloatArray) -> None:
     """Clip a reference into the joint limits in place, and stop it at a limit it runs into:
     carried along its velocity it could be driven past the stop by the velocity term."""
     np.minimum(np.maximum(q_des, JOINT_LOWER, out=q_des), JOINT_UPPER, out=q_des)
-    qd_des[((q_des <= JOINT_LOWER) & (qd_des < 0)) | ((q_des >= JOINT_UPPER) & (qd_des > 0))] = 0.0
+    qd_des[_outward(q_des, qd_des)] = 0.0
+
+
+def _outward(q: FloatArray, qd: FloatArray) -> np.ndarray:
+    """Where ``qd`` drives a joint at or past its limit further out."""
+    return ((q <= JOINT_LOWER) & (qd < 0)) | ((q >= JOINT_UPPER) & (qd > 0))

@@ -164,11 +164,9 @@ class IkNode(PeriodicNode):
 
     def on_desired(self, msg: PointStamped) -> None:
         x = np.array([msg.point.x, msg.point.y, msg.point.z])
-        if not np.all(np.isfinite(x)):
-            self.reject("bad_desired", "task_space/desired", "NaN or Inf")
-            return
-        if not plausible_point(x):  # no posture reaches it: not a point to steer toward
+        if not plausible_point(x):  # NaN, Inf, or where no posture reaches: nothing to steer to
             self.reject("bad_desired", "task_space/desired",
+                        "NaN or Inf" if not np.all(np.isfinite(x)) else
                         f"{np.round(x, 3).tolist()} m is beyond {POINT_REACH} m of the shoulder")
             return
         stamp = from_stamp(msg.header.stamp)

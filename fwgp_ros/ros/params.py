@@ -33,7 +33,7 @@ from fwgp_ros.parameters import (
     READ_ONLY,
     Param,
     ParameterError,
-    _checked,
+    checked,
     declared_range,
 )
 
@@ -65,7 +65,7 @@ def declare(node: Node, params: Sequence[Param],
             ) from exc
         if isinstance(p.default, list | tuple) and value is not None:
             value = list(value)
-        values[p.name] = _checked(p, value, "")
+        values[p.name] = checked(p, value, "")
     live = {p.name: p for p in params if p.live}
     if live:
         node.add_on_set_parameters_callback(
@@ -97,7 +97,7 @@ def _set_live(changed: list[Parameter], live: dict[str, Param], values: dict[str
             continue  # another group's parameter: its own callback judges it
         value = list(param.value) if isinstance(p.default, list | tuple) else param.value
         try:
-            accepted[p.name] = _checked(p, value, "")
+            accepted[p.name] = checked(p, value, "")
         except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
     for name, value in accepted.items():
