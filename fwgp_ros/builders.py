@@ -14,6 +14,7 @@ from fwgp_ros.ik.analytic import AnalyticIK
 from fwgp_ros.ik.cg_inverse import CGInverse
 from fwgp_ros.ik.lwpr_ik import LwprIK, velocity_model
 from fwgp_ros.ik.rate_limited import RateLimitedIK
+from fwgp_ros.ik.target_correction import TargetCorrection
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.outlier_gate import OutlierGate
 from fwgp_ros.models.sogp import SparseOnlineGP
@@ -53,6 +54,12 @@ def rate_limited_ik(p: Params, period: float, lower: FloatArray,
                          p["exploration_std"], p["exploration_tau"], p["exploration_residual"],
                          p["exploration_max_gain"], p["seed"], p["trust_radius"],
                          p["catch_up_speed"] or math.inf)
+
+
+def target_correction(p: Params) -> TargetCorrection:
+    """``ik_optimizer``'s correction of the desired point (off with a gain of 0)."""
+    return TargetCorrection(p["target_correction_gain"], p["target_correction_cell"],
+                            p["target_correction_gate"], p["target_correction_limit"])
 
 
 def analytic_ik(p: Params, lower: FloatArray, upper: FloatArray) -> AnalyticIK:

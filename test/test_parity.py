@@ -31,22 +31,26 @@ METHODS = {  # the headless method and the nodes that run it
 # A wait that expires on a loaded machine would change the run: none may here.
 PATIENT = {n: ["lockstep_timeout:=5.0"] for n in ("wam_sim", "ik_optimizer", "analytic_ik",
                                                    "torque_controller")}
+# The target correction learning from the first seconds (a gate the early errors pass).
+CORRECTED = {"target_correction_gain": 0.2, "target_correction_gate": 1.0}
 
 
-@pytest.mark.parametrize("method, pipelined", [("fwgp", False), ("analytic", False),
-                                               ("fwgp", True)],
-                         ids=["fwgp", "analytic", "fwgp_pipelined"])
+@pytest.mark.parametrize("method, pipelined, ik", [
+    ("fwgp", False, {}), ("analytic", False, {}), ("fwgp", True, {}), ("fwgp", False, CORRECTED)],
+    ids=["fwgp", "analytic", "fwgp_pipelined", "fwgp_corrected"])
 def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for_bit(
-    probe, ros_env, tmp_path: Path, method: str, pipelined: bool
+    probe, ros_env, tmp_path: Path, method: str, pipelined: bool, ik: dict[str, float]
 ) -> None:
     """FWGP from an untrained model (its first models, the excitation, the target's jumps), and
     the analytic IK, whose targets carry their velocity; FWGP with the controller pipelined too
-    (each torque from the target solved a state before)."""
+    (each torque from the target solved a state before), and with the target correction (the
+    IK then also waits for each state's measured point)."""
     pipelines = tmp_path / "pipelines.yaml"
     pipelines.write_text(yaml.safe_dump({"loop": {
         "params": str(config_dir() / "figure_eight.yaml"), "nodes": METHODS[method]}}))
     overrides = {**PATIENT, "torque_controller": [*PATIENT["torque_controller"],
-                                                  f"lockstep_pipelined:={str(pipelined).lower()}"]}
+                                                  f"lockstep_pipelined:={str(pipelined).lower()}"],
+                 "ik_optimizer": [*PATIENT["ik_optimizer"], *(f"{k}:={v}" for k, v in ik.items())]}
     specs = load_pipeline("loop", config=pipelines, lockstep=True, overrides=overrides)
     states: dict[float, list[float]] = {}
     targets: dict[float, list[float]] = {}
@@ -79,10 +83,13 @@ def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for
     world = exp.worlds[0]  # the pipeline's parameter file is the ideal world
     e = replace(exp.in_world(world), duration=RUN_S, commands=[(0.0, "{shape: figure_eight}")])
     e = replace(e, params={**e.params, "torque_controller": {
-        **e.params["torque_controller"], "lockstep_pipelined": pipelined}})
+        **e.params["torque_controller"], "lockstep_pipelined": pipelined},
+        "ik_optimizer": {**e.params["ik_optimizer"], **ik}})
     trace = build_loop(e, build_method(e, method), world).run(e.duration, e.commands)
     if method == "fwgp":
         assert trace.figures[-1][1]["basis_size"] > 5 and trace.figures[-1][1]["excited_steps"]
+    if ik:
+        assert trace.figures[-1][1]["correction_visits"] > 50, trace.figures[-1][1]
     for k, t in enumerate(trace.t):  # the stamps are the same floats: the nodes' reading
         assert t in states, f"no state stamped {t} in the pipeline"
         np.testing.assert_array_equal(states[t][:7], trace.q[k], err_msg=f"joints at {t} s")

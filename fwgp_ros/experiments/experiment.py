@@ -271,7 +271,7 @@ def build_method(exp: Experiment, method: str) -> IKMethod:
     return FwgpIK(builders.sparse_gp(learner), builders.outlier_gate(learner),
                   builders.rate_limited_ik(p, period, lower, upper),
                   p["variance_penalty"], learner["model_publish_period"],
-                  p["lockstep_model_delay"])
+                  p["lockstep_model_delay"], builders.target_correction(p))
 
 
 def build_loop(exp: Experiment, method: IKMethod, world: World) -> ClosedLoop:

@@ -7,7 +7,8 @@ learns every observed (θ, x) pair its :class:`OutlierGate` lets through; every
 derived from the GP's arrays; the IK node derives the same, bit for bit, from the message,
 since the state round-trips exactly — the inversion uses the model in force at the state's
 stamp (:class:`DelayedModels`, as the IK node does in lockstep), and the target is
-rate-limited (:class:`RateLimitedIK`).
+rate-limited (:class:`RateLimitedIK`). The target aims at the desired point as the IK node's
+:class:`TargetCorrection` corrects it, learnt from the measured points it observes.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from numpy.typing import NDArray
 from fwgp_ros.ik.cg_inverse import KernelModel
 from fwgp_ros.ik.delayed_model import DelayedModels
 from fwgp_ros.ik.rate_limited import RateLimitedIK
+from fwgp_ros.ik.target_correction import TargetCorrection
 from fwgp_ros.ik.variance_penalty import inverted_model
 from fwgp_ros.kinematics.wam_dh import plausible_joints, plausible_point
 from fwgp_ros.models.outlier_gate import OutlierGate
@@ -37,11 +39,13 @@ class FwgpIK:
         variance_penalty: float,
         publish_period: float,
         model_delay: float,
+        correction: TargetCorrection,
     ) -> None:
         self.gp = gp
         self.gate = gate
         self.ik = ik
         self.beta = variance_penalty
+        self.correction = correction
         self.publish_period = publish_period
         self.delayed: DelayedModels[Prepared] = DelayedModels(model_delay)
         self.in_force: Prepared | None = None
@@ -56,6 +60,8 @@ class FwgpIK:
 
     def observe(self, t: float, q: FloatArray, qd: FloatArray, x: FloatArray) -> None:
         self.state_stamp = t
+        if self.correction.enabled and plausible_point(x):  # as the IK node takes it
+            self.correction.measured(t, x)
         try:
             if not (plausible_joints(q) and plausible_point(x)):  # as the learner node refuses
                 raise ValueError("joints outside their limits or point out of reach")
@@ -72,6 +78,9 @@ class FwgpIK:
         return self.ik.hold(q)
 
     def step(self, x_desired: FloatArray, q: FloatArray, t: float) -> FloatArray:
+        if self.correction.enabled:
+            self.correction.desired(t, x_desired)
+            x_desired = self.correction.corrected(x_desired)
         taken = self.delayed.take(self.state_stamp)
         if taken is not None:
             self.in_force = taken
@@ -91,4 +100,5 @@ class FwgpIK:
         return {"basis_size": self.gp.size, "basis_in_force": size,
                 "basis_added": self.gp.n_added, "ik_evals": self.last_evals,
                 "excited_steps": self.ik.excited_steps, "rejected_updates": self.rejected_updates,
-                "outliers_refused": self.gate.refused}
+                "outliers_refused": self.gate.refused,
+                **(self.correction.figures() if self.correction.enabled else {})}

@@ -4,21 +4,28 @@ point by CG warm-started at the current joints, and publishes ``joint_command``.
 Before a model (or a desired point) exists it holds the posture it found. The target is
 rate-limited to the joint speed limits, so a poor early model can ask for a bad posture but
 never for a jump. Inputs, output, lockstep and holding: :mod:`fwgp_ros.nodes.ik_base`.
+
+With ``target_correction_gain`` > 0 it also reads ``task_space/measured`` and aims at the
+desired point as :class:`~fwgp_ros.ik.target_correction.TargetCorrection` corrects it; in
+lockstep a state is then solved only once its measured point has been taken.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from geometry_msgs.msg import PointStamped
 from std_msgs.msg import Float64MultiArray
 
 from fwgp_ros import builders
 from fwgp_ros.ik.cg_inverse import ForwardModel
 from fwgp_ros.ik.delayed_model import DelayedModels
 from fwgp_ros.ik.variance_penalty import inverted_model
+from fwgp_ros.kinematics.wam_dh import plausible_point
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.nodes.ik_base import FloatArray, IkNode
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.array_blocks import LayoutError
+from fwgp_ros.ros.messages import from_stamp
 from fwgp_ros.ros.model_msg import msg_to_model
 from fwgp_ros.ros.runner import run_node
 from fwgp_ros.schemas.ik_optimizer import PARAMS
@@ -46,6 +53,32 @@ class IkOptimizerNode(IkNode):
                            models_superseded=0)
         self.subscribe(Float64MultiArray, "fwgp/model", self.on_model,
                        qos.model_qos(self.lockstep))
+        self.correction = builders.target_correction(p)
+        self.measured_stamp = -np.inf
+        self.wait_for_measured = self.correction.enabled  # lockstep; off after a wait timed out
+        if self.correction.enabled:
+            self.counts.update(bad_points=0)
+            self.subscribe(PointStamped, "task_space/measured", self.on_measured,
+                           qos.input_sub(self.lockstep))
+
+    def on_desired(self, msg: PointStamped) -> None:
+        newest = self.desired_stamp
+        super().on_desired(msg)
+        if self.correction.enabled and self.desired_stamp != newest and self.desired is not None:
+            self.correction.desired(self.desired_stamp, self.desired)
+
+    def on_measured(self, msg: PointStamped) -> None:
+        x = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if not plausible_point(x):
+            self.reject("bad_points", "task_space/measured", "NaN, Inf or out of reach")
+            return
+        stamp = from_stamp(msg.header.stamp)
+        if self.from_the_future("task_space/measured", stamp) or stamp <= self.measured_stamp:
+            return
+        self.correction.measured(stamp, x)
+        self.measured_stamp = stamp
+        self.wait_for_measured = True
+        self.maybe_trigger()
 
     def on_model(self, msg: Float64MultiArray) -> None:
         """Lockstep: every model, prepared at once and used from its stamp on. Realtime: only
@@ -85,10 +118,21 @@ class IkOptimizerNode(IkNode):
         self.model, self.forward, self.penalties = prepared
 
     def inputs_ready(self) -> bool:
+        return self.model_ready() and self.measured_ready()
+
+    def model_ready(self) -> bool:
         return not self.wait_for_models or self.delayed.known(self.state_stamp)
 
+    def measured_ready(self) -> bool:
+        return not self.wait_for_measured or self.measured_stamp >= self.state_stamp
+
     def on_wait_expired(self) -> None:
-        if not self.inputs_ready():
+        if not self.measured_ready():
+            self.wait_for_measured = False
+            self.get_logger().warning(
+                f"no task_space/measured for t = {self.state_stamp:.3f} s within "
+                "lockstep_timeout: correcting from what comes, without waiting")
+        if not self.model_ready():
             self.counts["model_waits_expired"] += 1
             self.wait_for_models = False
             self.get_logger().warning(
@@ -111,6 +155,8 @@ class IkOptimizerNode(IkNode):
 
     def solve(self, x_desired: FloatArray, stamp: float, q: FloatArray) -> FloatArray:
         assert self.forward is not None
+        if self.correction.enabled:
+            x_desired = self.correction.corrected(x_desired)
         try:
             result = self.ik.step(self.forward, x_desired, q, self.penalties)
         except ValueError as exc:  # the model is not finite here: hold until a new one comes
@@ -134,6 +180,7 @@ class IkOptimizerNode(IkNode):
             "basis_size": 0 if self.model is None else self.model.size,
             "model_age_s": model_age if np.isfinite(model_age) else -1.0,
             "excited_steps": self.ik.excited_steps,
+            **(self.correction.figures() if self.correction.enabled else {}),
         }
         return figures, problems
 

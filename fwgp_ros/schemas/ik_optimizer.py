@@ -28,6 +28,15 @@ PARAMS = (
     Param("max_model_size", 40, "largest basis accepted on fwgp/model, refused before it is "
           "built (the learner's max_basis_size: decoding a model costs m^3, 12.6 ms at 200)",
           (positive,)),
+    Param("target_correction_gain", 0.0, "share of a visit's mean error x_d - x by which the "
+          "correction of the desired point at that cell moves (iterative learning of a "
+          "repeated path, docs/algorithms.md; 0: off, the paper's IK)", (non_negative,)),
+    Param("target_correction_cell", 0.01, "m: edge of the cubes of the path the correction "
+          "is learnt per", (positive,)),
+    Param("target_correction_gate", 0.1, "m: a visit with a larger mean error teaches the "
+          "correction nothing", (positive,)),
+    Param("target_correction_limit", 0.1, "m: largest correction of a desired point",
+          (positive,)),
     Param("lockstep_model_delay", 0.03, "lockstep: s of sample time between a state and the "
           "newest model it may use (fixed, so runs repeat exactly)", (non_negative,)),
     *SHARED_PARAMS,

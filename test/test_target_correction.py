@@ -1,0 +1,70 @@
+"""The target correction learns a repeated path's systematic error and nothing else."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fwgp_ros.ik.target_correction import MAX_CELLS, TargetCorrection
+
+PERIOD = 0.62
+DT = 0.002
+
+
+def circle(t: float) -> np.ndarray:
+    phase = 2 * np.pi * t / PERIOD
+    return np.array([0.55 + 0.2 * np.cos(phase), 0.2 * np.sin(phase), 0.05])
+
+
+def run(correction: TargetCorrection, plant, turns: int) -> float:
+    """A plant that lands at ``plant(aim)``; the RMSE over the last turn [m]."""
+    errors = []
+    steps = round(turns * PERIOD / DT)
+    for k in range(steps):
+        t = k * DT
+        desired = circle(t)
+        correction.desired(t, desired)
+        reached = plant(correction.corrected(desired))
+        correction.measured(t, reached)
+        if k >= steps - round(PERIOD / DT):
+            errors.append(np.linalg.norm(desired - reached))
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def test_a_repeated_path_missed_by_a_constant_scale_is_corrected_within_a_cell_s_resolution():
+    """The fast ball circle's failure, in kind: the tracked point circles 10 % too wide."""
+    def too_wide(aim: np.ndarray) -> np.ndarray:
+        return np.array([0.55, 0.0, 0.05]) + 1.1 * (aim - np.array([0.55, 0.0, 0.05]))
+
+    assert run(TargetCorrection(0.0, 0.01, 0.1, 0.1), too_wide, 100) > 0.019
+    corrected = TargetCorrection(0.2, 0.01, 0.1, 0.1)
+    assert run(corrected, too_wide, 100) < 0.004  # a 1 cm cell's step, times 1.1
+    assert 100 < corrected.figures()["correction_cells"] < 400
+
+
+def test_errors_above_the_gate_teach_nothing_and_the_correction_stays_within_its_limit():
+    far = TargetCorrection(0.5, 0.01, 0.1, 0.1)
+    run(far, lambda aim: aim + np.array([0.0, 0.0, 0.3]), 5)
+    assert far.figures()["correction_cells"] == 0 and far.figures()["correction_gated"] > 0
+    near = TargetCorrection(0.5, 0.01, 0.1, 0.03)
+    run(near, lambda aim: aim + np.array([0.0, 0.0, 0.08]), 20)
+    assert 0.029 < near.figures()["correction_max_m"] <= 0.03 + 1e-12
+
+
+def test_a_flood_of_desired_points_cannot_grow_the_correction_without_bound():
+    correction = TargetCorrection(0.1, 0.01, 0.1, 0.1)
+    rng = np.random.default_rng(0)
+    for k, x in enumerate(rng.uniform(-0.8, 0.8, (3 * MAX_CELLS, 3))):
+        correction.desired(k, x)
+        correction.measured(k, x + 0.01)
+    assert correction.figures()["correction_cells"] == MAX_CELLS
+
+
+def test_a_measured_point_is_paired_with_the_desired_point_for_its_time():
+    correction = TargetCorrection(1.0, 0.01, 0.1, 0.1)
+    a, b = np.array([0.5, 0.0, 0.2]), np.array([0.6, 0.0, 0.2])
+    correction.desired(1.0, a)
+    correction.desired(1.002, b)  # for the next state: not this one's
+    correction.measured(1.0, a - 0.005)
+    correction.measured(1.002, b)  # ends a's visit
+    np.testing.assert_allclose(correction.corrected(a), a + 0.005)
+    np.testing.assert_array_equal(correction.corrected(b), b)
