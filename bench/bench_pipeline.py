@@ -4,10 +4,13 @@ Runs ``fwgp_bringup figure_eight`` (sim, learner, IK, controller, commander, rec
 processes) in real time (or ``--lockstep``) and reads every node's /diagnostics and its /proc
 CPU counters. Side by side, alternating ``--repeat`` times in one invocation:
 ``--compare loop`` (executor vs drain loop), ``--compare nice`` (all nodes at one priority vs
-the pipeline's ``nice``), ``--against REV`` (this tree vs git revision REV).
+the pipeline's ``nice``), ``--compare composition`` (separate processes vs the ``fwgp_loop``
+process: simulator, commander, IK and controller in one), ``--against REV`` (this tree vs git
+revision REV).
 
     ./fwgp run bench.bench_pipeline --quick              # 10 s
     ./fwgp run bench.bench_pipeline --lockstep --against HEAD~1 --repeat 3 --json out.json
+    ./fwgp run bench.bench_pipeline --compare composition --repeat 3   # issue 17's targets
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ class Variant:
     tree: Path = REPO  # source tree the nodes run from
     env: tuple[tuple[str, str], ...] = ()  # extra environment of every node
     params: tuple[tuple[str, str], ...] = ()  # (node, "name:=value") overrides
+    composed: bool = False  # simulator, commander, IK and controller in one fwgp_loop process
 
 
 COMPARISONS = {
@@ -58,6 +62,7 @@ COMPARISONS = {
               Variant("clock_100Hz")),
     "model_rate": (Variant("model_50Hz"), Variant(
         "model_10Hz", params=(("forward_model_learner", "model_publish_period:=0.1"),))),
+    "composition": (Variant("separate"), Variant("composed", composed=True)),
 }
 
 
@@ -74,7 +79,7 @@ def run_variant(variant: Variant, duration: float, lockstep: bool, domain: int) 
         for node, override in variant.params:
             overrides[node].append(override)
         specs = load_pipeline("figure_eight", config=variant.tree / "config" / "pipelines.yaml",
-                              lockstep=lockstep, overrides=overrides)
+                              lockstep=lockstep, overrides=overrides, composed=variant.composed)
         if not variant.nice:
             specs = [dataclasses.replace(s, nice=0) for s in specs]
         env = {**os.environ, "ROS_DOMAIN_ID": str(domain),
@@ -115,8 +120,9 @@ def run_variant(variant: Variant, duration: float, lockstep: bool, domain: int) 
         context.try_shutdown()
     if dead:
         raise RuntimeError(f"nodes died during the benchmark: {dead}")
+    # per node (its diagnostics) and per process (its CPU): fwgp_loop holds several nodes
     return {name: summarize(windows.get(name, []), cpu.get(name, float("nan")))
-            for name in sorted(cpu)}
+            for name in sorted(set(cpu) | (set(windows) & set(LOOP_NODES)))}
 
 
 def summarize(windows: list[dict[str, str]], cpu: float) -> dict[str, float]:
@@ -161,19 +167,23 @@ def print_table(title: str, figures: dict[str, dict]) -> None:
               f" {f['period_max_ms']:7.1f} {f['miss_pct']:7.2f} {f['cpu_pct']:6.1f}"
               f" {f.get('input_age_p50_ms', np.nan):7.2f} {f.get('input_age_p99_ms', np.nan):7.2f}"
               f"  {other}")
-    total = sum(f["cpu_pct"] for f in figures.values())
+    total = 100 * total_cpu(figures)
     print(f"{'total CPU':<22} {total:.0f} % of one core ({total / 100:.2f} of 2 cores)")
 
 
 def total_cpu(figures: dict[str, dict]) -> float:
-    return sum(f["cpu_pct"] for f in figures.values()) / 100
+    """Cores, over the processes (a node inside fwgp_loop has no CPU figure of its own)."""
+    return float(np.nansum([f["cpu_pct"] for f in figures.values()])) / 100
 
 
 def print_ratios(base: Variant, new: Variant, runs: dict[str, list[dict]]) -> None:
     """Ratios new / base, per repetition (each pair ran back to back)."""
     print(f"\nratio {new.label} / {base.label}, per pair of runs")
     for a, b in zip(runs[base.label], runs[new.label], strict=True):
-        parts = [f"total CPU {total_cpu(b) / total_cpu(a):.2f}"]
+        parts = [f"cores {total_cpu(a):.2f} → {total_cpu(b):.2f}"]
+        latency = [f.get("torque_controller", {}).get("state_to_torque_p99_ms") for f in (a, b)]
+        if None not in latency:
+            parts.append(f"state→torque p99 {latency[0]:.2f} → {latency[1]:.2f} ms")
         if "real_time_factor" in b.get("wam_sim", {}):
             rtf_a, rtf_b = (f["wam_sim"]["real_time_factor"] for f in (a, b))
             parts.append(f"RTF {rtf_a:.3f} → {rtf_b:.3f} ({rtf_b / rtf_a:.2f})")

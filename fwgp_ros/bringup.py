@@ -24,7 +24,7 @@ from typing import IO, Any
 
 import yaml
 
-from fwgp_ros.executables import EXECUTABLES
+from fwgp_ros.executables import COMPOSABLE, EXECUTABLES
 from fwgp_ros.share import DataNotFoundError, config_dir
 from fwgp_ros.signals import stop_on_signals
 
@@ -83,9 +83,12 @@ def load_pipeline(
     lockstep: bool = False,
     params_file: Path | None = None,
     overrides: dict[str, list[str]] | None = None,
+    composed: bool = False,
 ) -> list[NodeSpec]:
     """The nodes of pipeline ``name`` with their ROS arguments; BringupError if malformed.
-    ``config`` defaults to the package's pipelines.yaml (:mod:`fwgp_ros.share`)."""
+    ``config`` defaults to the package's pipelines.yaml (:mod:`fwgp_ros.share`). ``composed``:
+    its composable nodes (simulator, commander, IK, controller) run as one ``fwgp_loop``
+    process, the others (learner, recorder) as their own."""
     if config is None:
         config = default_pipelines()
     try:
@@ -116,21 +119,35 @@ def load_pipeline(
     params = params_file or (config.parent / entry["params"] if "params" in entry else None)
     if params is not None and not params.is_file():
         raise BringupError(f"parameter file {params} does not exist")
+    ros_args = ["--ros-args"]
+    if namespace:
+        ros_args += ["-r", f"__ns:={namespace}"]
+    if params is not None:
+        ros_args += ["--params-file", str(params)]
+    settings = {node: [*([lockstep_override(node)] if lockstep else []),
+                       *(f"{k}:={_yaml_value(v)}" for k, v in parameters.get(node, {}).items()),
+                       *(overrides or {}).get(node, [])] for node in nodes}
+    in_loop = [n for n in nodes if composed and n in COMPOSABLE]
+    if in_loop and "wam_sim" not in in_loop:
+        raise BringupError(f"pipeline {name!r}: a composed loop needs wam_sim")
     specs = []
     for node in nodes:
-        args = ["--ros-args"]
-        if namespace:
-            args += ["-r", f"__ns:={namespace}"]
-        if params is not None:
-            args += ["--params-file", str(params)]
-        if lockstep:
-            args += ["-p", "mode:=lockstep"] if node == "wam_sim" else ["-p", "use_sim_time:=true"]
-        for key, value in parameters.get(node, {}).items():
-            args += ["-p", f"{key}:={_yaml_value(value)}"]
-        for override in (overrides or {}).get(node, []):
-            args += ["-p", override]
-        specs.append(NodeSpec(node, args, nice.get(node, 0)))
+        if node not in in_loop:
+            args = [*ros_args, *(a for setting in settings[node] for a in ("-p", setting))]
+            specs.append(NodeSpec(node, args, nice.get(node, 0)))
+        elif node == "wam_sim":  # the loop process takes the simulator's place
+            # rcl's -p would set a parameter of every node in the process: one node's each
+            per_node = [a for n in in_loop for setting in settings[n]
+                        for a in ("--param", f"{n}:{setting.replace(':=', '=', 1)}")]
+            specs.append(NodeSpec("fwgp_loop", ["--nodes", ",".join(in_loop), *per_node,
+                                                *ros_args], min(nice.get(n, 0) for n in in_loop)))
     return specs
+
+
+def lockstep_override(executable: str) -> str:
+    """What ``--lockstep`` sets on a node: the simulator steps in lockstep, every other node
+    runs on its /clock."""
+    return "mode:=lockstep" if executable == "wam_sim" else "use_sim_time:=true"
 
 
 def _yaml_value(value: Any) -> str:
@@ -227,6 +244,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--namespace", default="", help="ROS namespace (one per robot)")
     parser.add_argument("--lockstep", action="store_true",
                         help="sim in lockstep, the other nodes on /clock")
+    parser.add_argument("--composed", action="store_true",
+                        help="simulator, commander, IK and controller in one fwgp_loop process")
     parser.add_argument("--duration", type=float, default=0.0, help="stop after S s (0: never)")
     return parser.parse_args(argv)
 
@@ -235,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
         specs = load_pipeline(args.pipeline, args.pipelines, args.namespace, args.lockstep,
-                              args.params)
+                              args.params, composed=args.composed)
     except BringupError as exc:
         print(f"fwgp_bringup: {exc}", file=sys.stderr)
         return 2

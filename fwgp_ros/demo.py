@@ -98,6 +98,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="pipelines file (default: config/pipelines.yaml of the package)")
     parser.add_argument("--lockstep", action="store_true",
                         help="sim in lockstep: simulated seconds, independent of the CPU")
+    parser.add_argument("--composed", action="store_true",
+                        help="simulator, commander, IK and controller in one fwgp_loop process")
     parser.add_argument("--window", type=float, default=5.0, help="progress window [s]")
     parser.add_argument("--tracked", choices=("end_effector", "ball"), default="end_effector")
     parser.add_argument("--no-data-timeout", type=float, default=30.0,
@@ -135,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     bag = args.bag or Path(time.strftime("fwgp_demo_%Y%m%d-%H%M%S"))
     try:
         specs = load_pipeline(args.pipeline, args.pipelines, lockstep=args.lockstep,
-                              overrides={"mcap_recorder": [f"output:={bag}"]})
+                              overrides={"mcap_recorder": [f"output:={bag}"]},
+                              composed=args.composed)
     except BringupError as exc:
         print(f"fwgp_demo: {exc}", file=sys.stderr)
         return 2

@@ -9,6 +9,7 @@ EXECUTABLES: dict[str, str] = {
     "lwpr_ik": "fwgp_ros.nodes.lwpr_node",
     "torque_controller": "fwgp_ros.nodes.controller_node",
     "trajectory_commander": "fwgp_ros.nodes.commander_node",
+    "fwgp_loop": "fwgp_ros.ros.composed",
     "wam_markers": "fwgp_ros.nodes.markers_node",
     "fwgp_bringup": "fwgp_ros.bringup",
     "fwgp_demo": "fwgp_ros.demo",
@@ -18,6 +19,16 @@ EXECUTABLES: dict[str, str] = {
     "fwgp_learn_offline": "fwgp_ros.experiments.learn_offline",
     "fwgp_report": "fwgp_ros.experiments.report",
     "fwgp_experiment": "fwgp_ros.experiments.experiment",
+}
+
+# The nodes ``fwgp_loop`` can run in its one process: executable → its node class (in its module).
+COMPOSABLE: dict[str, str] = {
+    "wam_sim": "WamSimNode",
+    "trajectory_commander": "TrajectoryCommanderNode",
+    "ik_optimizer": "IkOptimizerNode",
+    "analytic_ik": "AnalyticIkNode",
+    "lwpr_ik": "LwprIkNode",
+    "torque_controller": "TorqueControllerNode",
 }
 
 

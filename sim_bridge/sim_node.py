@@ -65,17 +65,16 @@ class WamSimNode(PeriodicNode):
         self.wall_offset = 0.0  # time.time() − time.monotonic(): realtime stamps are the slots
         self.clock_due = -np.inf  # lockstep: sim time of the next /clock
 
-        self.pub_joints = self.create_publisher(JointState, "joint_states", qos.STREAM_PUB)
-        self.pub_measured = self.create_publisher(PointStamped, "task_space/measured",
-                                                  qos.STREAM_PUB)
+        self.pub_joints = self.advertise(JointState, "joint_states", qos.STREAM_PUB)
+        self.pub_measured = self.advertise(PointStamped, "task_space/measured", qos.STREAM_PUB)
         self.pub_ee = self.create_publisher(PointStamped, "task_space/end_effector",
                                             qos.STREAM_PUB)
         self.pub_ball = (self.create_publisher(PointStamped, "task_space/ball", qos.STREAM_PUB)
                          if self.sim.has_ball else None)
         self.pub_clock = (self.create_publisher(Clock, "/clock", qos.STREAM_PUB)
                           if self.lockstep else None)
-        self.subscribe(Float64MultiArray, "effort_controller/commands",
-                                 self.on_command, qos.COMMAND)
+        self.subscribe(Float64MultiArray, "effort_controller/commands", self.on_command,
+                       qos.COMMAND)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.view: PassiveView | None = None
         if p["viewer"]:
@@ -193,9 +192,21 @@ class WamSimNode(PeriodicNode):
         samples, then actuates). Lockstep: the command for the last state is in (or timed out):
         step, publish; but no time passes before the first command, so a run does not depend
         on how long its nodes took to start."""
+        self.read()
+        self.write()
+
+    def read(self) -> None:
+        """Realtime: publish the state of now. Lockstep: nothing, the state went out with its
+        step. A composed loop runs its controllers between :meth:`read` and :meth:`write`, as
+        ros2_control's controller manager does, so the step applies the torque computed from
+        the state just read."""
         if not self.lockstep:
             self.publish_state()
-        elif not self.loop_closed:
+
+    def write(self) -> None:
+        """Step with the latest command (or the hold); lockstep: then publish the new state,
+        or before the first command the initial state again."""
+        if self.lockstep and not self.loop_closed:
             self.throttled("info", "lockstep: waiting for the first effort command before time "
                            "starts; publishing the initial state again", period=5.0)
             self.publish_state()  # for the nodes that joined after it was first sent

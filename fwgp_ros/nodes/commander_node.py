@@ -45,8 +45,7 @@ class TrajectoryCommanderNode(PeriodicNode):
         self.core: TrajectoryCommander | None = None
         self.counts = {"accepted": 0, "rejected": 0}
         self.command_budget = TokenBucket(p["max_command_rate"])
-        self.pub_desired = self.create_publisher(PointStamped, "task_space/desired",
-                                                 qos.STREAM_PUB)
+        self.pub_desired = self.advertise(PointStamped, "task_space/desired", qos.STREAM_PUB)
         self.pub_status = self.create_publisher(String, "trajectory/status", qos.LATCHED)
         self.subscribe(String, "trajectory/command", self.on_command, qos.COMMAND)
         self.subscribe(NavPath, "trajectory/path", self.on_path, qos.COMMAND)

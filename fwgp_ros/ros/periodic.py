@@ -14,6 +14,14 @@ node's subscriptions (rclpy's own ``WaitSet``, as the executor uses it) and take
 message itself, including the ``/clock`` of the node's time source; ``loop: executor`` waits
 in ``spin_once``. Either way the loop's rate, period jitter and deadline misses go to
 ``/diagnostics`` with the node's own figures.
+
+:meth:`PeriodicNode.run` is one node's loop; a composed loop (:mod:`fwgp_ros.ros.composed`)
+drives several nodes in one process through the same pieces: :meth:`~PeriodicNode.start_loop`,
+:meth:`~PeriodicNode.take_inputs` or :meth:`~PeriodicNode.wait_for_trigger`,
+:meth:`~PeriodicNode.begin_tick` / :meth:`~PeriodicNode.tick` / :meth:`~PeriodicNode.end_tick`,
+:meth:`~PeriodicNode.publish_diagnostics_if_due`, with the loop topics' publishers
+(:meth:`~PeriodicNode.advertise`) handing messages to the subscribers in the process
+(:meth:`~PeriodicNode.take_locally`).
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
 from fwgp_ros.health import loop_problems, rejected_problems
+from fwgp_ros.ros.handoff import Outlet
 from fwgp_ros.ros.messages import diagnostic_status
 from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.runner import LoopingNode, spin_until
@@ -70,6 +79,21 @@ def _never(_msg: Any) -> None:
     """The executor never runs drained subscriptions."""
 
 
+def serve_then_sleep(
+    executor: SingleThreadedExecutor, serve_due: float, remaining: Callable[[], float],
+    stop: StopFlag,
+) -> float:
+    """The drain loop's wait: one executor pass for services and parameters if one is due
+    (every SERVICE_PERIOD), then sleep the ``remaining()`` s to the deadline (or until a stop);
+    return when the next pass is due. The pass comes first, in the slack before the deadline."""
+    now = time.monotonic()
+    if now >= serve_due:
+        serve_due = now + SERVICE_PERIOD
+        executor.spin_once(timeout_sec=0.0)
+    stop.wait(max(0.0, remaining()))
+    return serve_due
+
+
 class PeriodicNode(LoopingNode):
     """Subclasses implement :meth:`tick` and may override the hooks below."""
 
@@ -95,6 +119,8 @@ class PeriodicNode(LoopingNode):
         self.slot = 0.0  # time.monotonic() [s] of the current tick's slot (realtime: deadline)
         self._triggered = False
         self._log_due: dict[str, float] = {}  # throttled() key → monotonic time it may log again
+        self.outlets: list[Outlet] = []  # the loop topics it publishes (advertise)
+        self._diag_due = self._serve_due = time.monotonic()
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
 
     # hooks ------------------------------------------------------------------------------
@@ -125,6 +151,23 @@ class PeriodicNode(LoopingNode):
                                        callback_group=self._drained_group)
         self._drained[id(sub)] = (sub, callback)
         return sub
+
+    def advertise(self, msg_type: Any, topic: str, qos: QoSProfile) -> Outlet:
+        """A publisher of a loop topic, which a composed loop may also hand to its nodes."""
+        outlet = Outlet(self.create_publisher(msg_type, topic, qos))
+        self.outlets.append(outlet)
+        return outlet
+
+    def loop_inputs(self) -> list[tuple[Subscription, Callable[[Any], None]]]:
+        """(subscription, callback) of every subscription the loop takes from DDS itself."""
+        return list(self._drained.values())
+
+    def take_locally(self, sub: Subscription) -> Callable[[Any], None]:
+        """Stop taking ``sub`` from DDS (a composed loop hands its messages over in-process
+        instead: no copy twice); return its callback."""
+        _, callback = self._drained.pop(id(sub))
+        self.destroy_subscription(sub)
+        return callback
 
     def trigger(self) -> None:
         self._triggered = True
@@ -186,23 +229,47 @@ class PeriodicNode(LoopingNode):
         if not self._drained:
             spin_until(executor, clock.remaining)
             return
+        self._serve_due = serve_then_sleep(executor, self._serve_due, clock.remaining, stop)
+        self.take_inputs()
+
+    def start_loop(self, diagnostics_offset: float = 0.0) -> None:
+        """Before the first tick: the first diagnostics after ``diagnostics_period`` (plus
+        ``diagnostics_offset``: a composed loop spreads its nodes' reports over the period),
+        then :meth:`on_start`."""
         now = time.monotonic()
-        if now >= self._serve_due:
-            self._serve_due = now + SERVICE_PERIOD
-            executor.spin_once(timeout_sec=0.0)
-        stop.wait(max(0.0, clock.remaining()))
+        self._diag_due = now + self.diagnostics_period + diagnostics_offset
+        self._serve_due = now
+        self.on_start()
+
+    def take_inputs(self) -> None:
+        """Hand every queued message the loop takes itself to its callback: realtime its
+        drained subscriptions (the executor serves the rest), lockstep every subscription,
+        ``/clock`` of the node's time source included."""
+        if self.lockstep:
+            self._take_everything()
+            return
         for sub, callback in self._drained.values():
             drain(sub, callback)
+
+    def begin_tick(self, slot: float) -> float:
+        """Start the tick of the slot beginning at ``slot`` [monotonic s]; return its start."""
+        self.slot = slot
+        started = self.stats.tick_started()
+        if self.input_stamp is not None and not self.lockstep:  # sim time stands still
+            self.stats.input_age(self.now() - self.input_stamp)
+        return started
+
+    def end_tick(self, started: float) -> None:
+        """The tick begun at ``started`` is done: its work, and a miss if it ended late."""
+        self.stats.tick_finished(started, self.slot)
 
     def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
         clock = DeadlineClock(self.period)
         dropped = 0
-        self._diag_due = time.monotonic() + self.diagnostics_period
-        self._serve_due = time.monotonic()
-        self.on_start()
+        self.start_loop()
         while not stop.is_set():
             if self.lockstep:
-                if not self._wait_for_trigger(executor, stop):
+                if not self.wait_for_trigger(executor, stop):
                     continue
                 slot = time.monotonic()
             else:
@@ -210,15 +277,17 @@ class PeriodicNode(LoopingNode):
                 slot = clock.deadline
                 clock.advance()
                 dropped = clock.dropped_periods
-            self.slot = slot
-            started = self.stats.tick_started()
-            if self.input_stamp is not None and not self.lockstep:  # sim time stands still
-                self.stats.input_age(self.now() - self.input_stamp)
+            started = self.begin_tick(slot)
             self.tick()
-            self.stats.tick_finished(started, slot)
-            self._maybe_publish_diagnostics(dropped)
+            self.end_tick(started)
+            self.publish_diagnostics_if_due(dropped)
 
-    def _wait_for_trigger(self, executor: SingleThreadedExecutor, stop: StopFlag) -> bool:
+    def has_outside_inputs(self) -> bool:
+        """Whether the loop takes any subscription from DDS itself (in a composed loop: those
+        its peers in the process do not hand over)."""
+        return bool(self._drained)
+
+    def wait_for_trigger(self, executor: SingleThreadedExecutor, stop: StopFlag) -> bool:
         """Serve callbacks until triggered (True, also after the trigger timeout) or a stop
         (False)."""
         give_up = None if self.trigger_timeout is None else time.monotonic() + self.trigger_timeout
@@ -234,7 +303,7 @@ class PeriodicNode(LoopingNode):
                 self.trigger_timeouts += 1
                 self.on_trigger_timeout()
                 return True
-            self._maybe_publish_diagnostics(0)
+            self.publish_diagnostics_if_due(0)
             limit = self._diag_due if give_up is None else min(give_up, self._diag_due)
             timeout = max(0.0, min(limit - now, 0.05))
             if not self.drain_loop:
@@ -273,7 +342,7 @@ class PeriodicNode(LoopingNode):
             except InvalidHandle:
                 continue
 
-    def _maybe_publish_diagnostics(self, dropped: int) -> None:
+    def publish_diagnostics_if_due(self, dropped: int) -> None:
         now = time.monotonic()
         if now < self._diag_due:
             return

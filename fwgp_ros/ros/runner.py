@@ -1,4 +1,5 @@
-"""``main()`` plumbing shared by every node: init, clean exit on Ctrl-C and SIGTERM.
+"""``main()`` plumbing shared by every node and the composed loop: init, clean exit on Ctrl-C
+and SIGTERM.
 
 rclpy's own signal handlers are disabled so that a signal only sets a flag: the node's loop
 ends its current period, the node releases what it holds and the process exits with 0.
@@ -8,6 +9,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
+from typing import Protocol
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
@@ -21,6 +23,18 @@ from fwgp_ros.parameters import ParameterError
 from fwgp_ros.signals import StopFlag, stop_on_signals
 
 
+class Loop(Protocol):
+    """What :func:`run_node` runs: one node's own loop, or a composed loop over several."""
+
+    def loop_nodes(self) -> Sequence[Node]:
+        """The nodes whose services and parameters the executor serves."""
+        ...
+
+    def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
+        """Loop until ``stop`` is set."""
+        ...
+
+
 class LoopingNode(Node):
     """A node that owns its loop: it runs until ``stop`` is set, serving callbacks itself.
 
@@ -30,6 +44,9 @@ class LoopingNode(Node):
     def __init__(self, name: str) -> None:
         super().__init__(name)
         self.add_on_set_parameters_callback(_refuse_clock_switch)
+
+    def loop_nodes(self) -> Sequence[Node]:
+        return (self,)
 
     def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
         raise NotImplementedError
@@ -43,9 +60,10 @@ def _refuse_clock_switch(changed: list[Parameter]) -> SetParametersResult:
 
 
 def run_node(
-    factory: Callable[[], LoopingNode], name: str, args: Sequence[str] | None = None
+    factory: Callable[[], Loop], name: str, args: Sequence[str] | None = None
 ) -> int:
-    """Build the node with ``factory`` and run its loop until a signal; return the exit code."""
+    """Build the node (or composed loop) with ``factory`` and run its loop until a signal;
+    return the exit code."""
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:  # e.g. a --ros-args value that is not valid YAML
@@ -53,19 +71,20 @@ def run_node(
         return 2
     stop = stop_on_signals()
     executor = SingleThreadedExecutor()
-    node: LoopingNode | None = None
+    loop: Loop | None = None
     try:
         try:
-            node = factory()
+            loop = factory()
         except ParameterError as exc:
             rclpy.logging.get_logger(name).fatal(str(exc))
             return 2
-        executor.add_node(node)
-        node.run(executor, stop)
+        for node in loop.loop_nodes():
+            executor.add_node(node)
+        loop.run(executor, stop)
         return 0
     finally:
         executor.shutdown(timeout_sec=0.5)
-        if node is not None:
+        for node in loop.loop_nodes() if loop is not None else ():
             node.destroy_node()
         rclpy.try_shutdown()
 
