@@ -1,0 +1,179 @@
+"""The composed loop (``fwgp_loop``: simulator, commander, IK and controller in one process),
+in lockstep: every topic still published with its type and publisher, tracking, external
+inputs (the learner's models, a user's command), and two runs with the same seed that publish
+the same bytes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from fwgp_ros.bringup import Pipeline, load_pipeline
+from fwgp_ros.metrics import tracking_errors, window_rmse
+from fwgp_ros.ros.messages import from_stamp
+
+ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RUN_S = 3.0  # s of sim per run
+RMSE_BOUND = 0.01  # m over 1–3 s with the trained model (measured 2.7 mm)
+# Topic → (type, publishing node): what the separate processes publish (docs/architecture.md).
+TOPICS = {
+    "/joint_states": ("sensor_msgs/msg/JointState", "wam_sim"),
+    "/task_space/measured": ("geometry_msgs/msg/PointStamped", "wam_sim"),
+    "/task_space/end_effector": ("geometry_msgs/msg/PointStamped", "wam_sim"),
+    "/clock": ("rosgraph_msgs/msg/Clock", "wam_sim"),
+    "/task_space/desired": ("geometry_msgs/msg/PointStamped", "trajectory_commander"),
+    "/trajectory/status": ("std_msgs/msg/String", "trajectory_commander"),
+    "/joint_command": ("sensor_msgs/msg/JointState", "ik_optimizer"),
+    "/effort_controller/commands": ("std_msgs/msg/Float64MultiArray", "torque_controller"),
+    "/fwgp/model": ("std_msgs/msg/Float64MultiArray", "forward_model_learner"),
+}
+# Topic → its subscribers in this test: a node of the loop takes what its peers publish from
+# them (no DDS subscription, nothing twice), and DDS only for what comes from outside.
+SUBSCRIBERS = {
+    "/joint_states": {"forward_model_learner", "test_probe"},
+    "/task_space/measured": {"forward_model_learner"},
+    "/task_space/desired": {"test_probe"},
+    "/joint_command": {"test_probe"},
+    "/effort_controller/commands": {"test_probe"},
+    "/fwgp/model": {"ik_optimizer"},
+    "/trajectory/command": {"trajectory_commander"},
+    "/trajectory/path": {"trajectory_commander"},
+}
+# A wait that expires on a loaded machine would change the run: none may here.
+PATIENT = {n: ["lockstep_timeout:=5.0"] for n in ("wam_sim", "ik_optimizer", "torque_controller")}
+
+
+class Payloads:
+    """The serialized messages of the loop's topics, as the probe took them off DDS."""
+
+    def __init__(self, probe) -> None:  # type: ignore[no-untyped-def]
+        self.states: dict[float, bytes] = {}
+        self.targets: dict[float, bytes] = {}
+        self.desired: dict[float, bytes] = {}
+        self.torques: list[bytes] = []
+        self.repeats_differ: list[float] = []  # stamps sent twice with different bytes
+        self.status: list[dict] = []  # type: ignore[type-arg]
+        node = probe.node
+        for topic, kind, into in (("joint_states", JointState, self.states),
+                                  ("joint_command", JointState, self.targets),
+                                  ("task_space/desired", PointStamped, self.desired)):
+            node.create_subscription(kind, topic, self._keep(kind, into), ALL, raw=True)
+        node.create_subscription(Float64MultiArray, "effort_controller/commands",
+                                 self.torques.append, ALL, raw=True)
+        node.create_subscription(String, "trajectory/status",
+                                 lambda m: self.status.append(json.loads(m.data)), LATCHED)
+
+    def _keep(self, kind: type, into: dict[float, bytes]):  # type: ignore[no-untyped-def]
+        def keep(raw: bytes) -> None:
+            stamp = from_stamp(deserialize_message(raw, kind).header.stamp)
+            if into.setdefault(stamp, raw) != raw:
+                self.repeats_differ.append(stamp)
+        return keep
+
+    def sim_time(self) -> float:
+        return max(self.states, default=-1.0)
+
+    def steps(self) -> int:
+        """States up to RUN_S after the first: each was made by one torque."""
+        return sum(0.0 < s <= RUN_S for s in self.states)
+
+    def complete(self) -> bool:
+        """Every state, target and torque up to RUN_S (the topics arrive independently)."""
+        return (self.sim_time() >= RUN_S and max(self.targets, default=0.0) >= RUN_S
+                and len(self.torques) >= self.steps())
+
+    def points(self, payloads: dict[float, bytes]) -> np.ndarray:
+        msgs = [deserialize_message(payloads[s], PointStamped) for s in sorted(payloads)]
+        return np.array([[from_stamp(m.header.stamp), m.point.x, m.point.y, m.point.z]
+                         for m in msgs])
+
+
+def run_composed(probe, ros_env, tmp_path: Path, trained_model: Path,  # type: ignore[no-untyped-def]
+                 then_command: bool = False) -> Payloads:
+    """RUN_S s of the composed figure eight in lockstep, the learner from ``trained_model``.
+    The learner starts once the probe has the first state: until its first model no sim time
+    passes (the simulator republishes its first state), so the probe sees every state."""
+    seen = Payloads(probe)
+    ee: dict[float, bytes] = {}
+    probe.node.create_subscription(PointStamped, "task_space/end_effector",
+                                   lambda raw: ee.setdefault(from_stamp(deserialize_message(
+                                       raw, PointStamped).header.stamp), raw), ALL, raw=True)
+    overrides = {**PATIENT, "forward_model_learner": [f"initial_model:={trained_model}"]}
+    specs = load_pipeline("figure_eight", lockstep=True, overrides=overrides, composed=True)
+    loop = [s for s in specs if s.executable == "fwgp_loop"]
+    learner = [s for s in specs if s.executable == "forward_model_learner"]
+    assert [s.executable for s in specs] == ["fwgp_loop", "forward_model_learner",
+                                             "mcap_recorder"]
+    with (open(tmp_path / "loop.log", "w") as log,
+          Pipeline(loop, env=ros_env, out=log) as running):
+        assert probe.spin_until(lambda: 0.0 in seen.states or bool(running.exited()), 120), (
+            f"no first state, exited {running.exited()}")
+        with Pipeline(learner, env=ros_env, out=log) as learning:
+            probe.spin_until(lambda: bool(running.exited() or learning.exited())
+                             or seen.complete(), 300)
+            assert not (running.exited() or learning.exited()), (
+                f"exited: {running.exited()} {learning.exited()}")
+            assert seen.complete(), f"lockstep reached {seen.sim_time():.3f} s"
+            topics = dict(probe.node.get_topic_names_and_types())
+            for topic, (kind, node) in TOPICS.items():
+                assert topics.get(topic) == [kind], f"{topic}: {topics.get(topic)}"
+                publishers = probe.node.get_publishers_info_by_topic(topic)
+                assert [p.node_name for p in publishers] == [node], topic
+            for topic, nodes in SUBSCRIBERS.items():
+                subscribers = probe.node.get_subscriptions_info_by_topic(topic)
+                assert {s.node_name for s in subscribers} == nodes, topic
+            if then_command:  # a user's command reaches the commander inside the loop
+                command = probe.node.create_publisher(String, "trajectory/command", 10)
+                probe.spin_until(lambda: command.get_subscription_count() > 0, 10)
+                before = len(seen.status)
+                command.publish(String(data="{shape: star}"))
+                assert probe.spin_until(lambda: len(seen.status) > before, 30), seen.status
+                assert seen.status[-1]["state"] == "accepted", seen.status[-1]
+                assert seen.status[-1]["active"]["shape"] == "star"
+    assert "Traceback" not in (tmp_path / "loop.log").read_text()
+    d, a = seen.points(seen.desired), seen.points(ee)
+    t, err = tracking_errors(d[:, 0], d[:, 1:], a[:, 0], a[:, 1:])
+    tracked = window_rmse(t, err, 1.0, RUN_S)
+    print(f"RMSE 1–{RUN_S:g} s: {1e3 * tracked:.2f} mm")
+    assert tracked < RMSE_BOUND
+    return seen
+
+
+def test_the_composed_lockstep_loop_publishes_every_topic_tracks_and_repeats_byte_for_byte(
+    probe, ros_env, tmp_path: Path, trained_model: Path
+) -> None:
+    runs = []
+    for k in range(2):
+        (tmp_path / str(k)).mkdir()
+        runs.append(run_composed(probe, ros_env, tmp_path / str(k), trained_model,
+                                 then_command=k == 1))
+        for sub in list(probe.node.subscriptions):  # the next run subscribes afresh
+            probe.node.destroy_subscription(sub)
+    first, second = runs
+    assert not first.repeats_differ and not second.repeats_differ
+    stamps = [s for s in sorted(first.states) if s <= RUN_S]
+    assert len(stamps) > RUN_S * 500  # every state, from the first
+    for name in ("states", "targets", "desired"):
+        a, b = getattr(first, name), getattr(second, name)
+        common = [s for s in sorted(a) if s <= RUN_S]
+        assert common and all(a[s] == b.get(s) for s in common), f"{name} differ"
+    # one torque per state after the first: the k-th torque made the (k+1)-th state
+    assert first.steps() == second.steps() == len(stamps) - 1
+    assert first.torques[:first.steps()] == second.torques[:first.steps()]
+
+
+def test_a_bad_parameter_of_a_composed_node_is_named(spawn) -> None:  # type: ignore[no-untyped-def]
+    proc = spawn("-m", "fwgp_ros.ros.composed", "--param", "torque_controller:rate_hz=0.0")
+    assert proc.wait(timeout=60) == 2
+    log = proc.log.read_text()  # type: ignore[attr-defined]
+    assert "torque_controller: parameter 'rate_hz'" in log, log
+    assert "Traceback" not in log
