@@ -33,21 +33,25 @@ PATIENT = {n: ["lockstep_timeout:=5.0"] for n in ("wam_sim", "ik_optimizer", "an
                                                    "torque_controller")}
 
 
-@pytest.mark.parametrize("method, pipelined", [("fwgp", False), ("analytic", False),
-                                               ("fwgp", True)],
-                         ids=["fwgp", "analytic", "fwgp_pipelined"])
+@pytest.mark.parametrize("method, pipelined, composed", [
+    ("fwgp", False, False), ("analytic", False, False), ("fwgp", True, False),
+    ("fwgp", False, True), ("fwgp", True, True)],
+    ids=["fwgp", "analytic", "fwgp_pipelined", "fwgp_composed", "fwgp_pipelined_composed"])
 def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for_bit(
-    probe, ros_env, tmp_path: Path, method: str, pipelined: bool
+    probe, ros_env, tmp_path: Path, method: str, pipelined: bool, composed: bool
 ) -> None:
     """FWGP from an untrained model (its first models, the excitation, the target's jumps), and
     the analytic IK, whose targets carry their velocity; FWGP with the controller pipelined too
-    (each torque from the target solved a state before)."""
+    (each torque from the target solved a state before); FWGP with the simulator, commander, IK
+    and controller composed in one process (``fwgp_loop``), so that the composed run is the
+    separate processes' run too."""
     pipelines = tmp_path / "pipelines.yaml"
     pipelines.write_text(yaml.safe_dump({"loop": {
         "params": str(config_dir() / "figure_eight.yaml"), "nodes": METHODS[method]}}))
     overrides = {**PATIENT, "torque_controller": [*PATIENT["torque_controller"],
                                                   f"lockstep_pipelined:={str(pipelined).lower()}"]}
-    specs = load_pipeline("loop", config=pipelines, lockstep=True, overrides=overrides)
+    specs = load_pipeline("loop", config=pipelines, lockstep=True, overrides=overrides,
+                          composed=composed)
     states: dict[float, list[float]] = {}
     targets: dict[float, list[float]] = {}
 
@@ -59,10 +63,12 @@ def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for
     probe.node.create_subscription(
         JointState, "joint_command",
         lambda m: targets.__setitem__(from_stamp(m.header.stamp), list(m.position)), ALL)
-    # Sim time stands at 0 until the commander gives the IK a desired point, and the simulator
-    # republishes its first state meanwhile: once the probe has it, it sees every state after.
-    loop = [s for s in specs if s.executable != "trajectory_commander"]
-    commander = [s for s in specs if s.executable == "trajectory_commander"]
+    # Sim time stands at 0 until the IK has a desired point (from the commander) and a model
+    # (from the learner), and the simulator republishes its first state meanwhile: once the
+    # probe has it, it sees every state after. The composed loop holds the commander.
+    gate = "forward_model_learner" if composed else "trajectory_commander"
+    loop = [s for s in specs if s.executable != gate]
+    commander = [s for s in specs if s.executable == gate]
     with open("/dev/null", "w") as sink, Pipeline(loop, env=ros_env, out=sink) as running:
         assert probe.spin_until(lambda: 0.0 in states or bool(running.exited()), 120), (
             f"no first state: {sorted(states)[:3]}, exited {running.exited()}")
