@@ -1,14 +1,16 @@
-"""The composed loop (``fwgp_loop``: simulator, commander, IK and controller in one process),
-in lockstep: every topic still published with its type and publisher, tracking, external
+"""The composed loop (``fwgp_loop``: simulator, commander, IK and controller in one process).
+In lockstep: every topic still published with its type and publisher, tracking, external
 inputs (the learner's models, a user's command), and two runs with the same seed that publish
-the same bytes."""
+the same bytes. In realtime: every node's diagnostics, a namespace, a clean SIGTERM."""
 
 from __future__ import annotations
 
 import json
+import signal
 from pathlib import Path
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -18,6 +20,7 @@ from std_msgs.msg import Float64MultiArray, String
 from fwgp_ros.bringup import Pipeline, load_pipeline
 from fwgp_ros.metrics import tracking_errors, window_rmse
 from fwgp_ros.ros.messages import from_stamp
+from fwgp_ros.share import config_dir
 
 ALL = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -177,3 +180,39 @@ def test_a_bad_parameter_of_a_composed_node_is_named(spawn) -> None:  # type: ig
     log = proc.log.read_text()  # type: ignore[attr-defined]
     assert "torque_controller: parameter 'rate_hz'" in log, log
     assert "Traceback" not in log
+
+
+def test_the_realtime_composed_loop_reports_every_node_in_a_namespace_and_stops_on_sigterm(
+    probe, spawn
+) -> None:  # type: ignore[no-untyped-def]
+    """Behaviour only (CI machines are slow and noisy): each node of the process publishes its
+    own loop figures, the topics are in the namespace, and SIGTERM ends the process cleanly."""
+    seen: dict[str, list[dict[str, str]]] = {}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            seen.setdefault(status.name.split(":")[0], []).append(
+                {kv.key: kv.value for kv in status.values})
+
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
+    proc = spawn("-m", "fwgp_ros.ros.composed", "--nodes",
+                 "wam_sim,analytic_ik,torque_controller,trajectory_commander", "--ros-args",
+                 "-r", "__ns:=/robot2", "--params-file", str(config_dir() / "figure_eight.yaml"))
+    names = [f"/robot2/{n}" for n in ("wam_sim", "analytic_ik", "torque_controller",
+                                      "trajectory_commander")]
+    probe.spin_until(lambda: proc.poll() is not None or all(
+        len(seen.get(n, [])) >= 3 for n in names), 90)
+    assert proc.poll() is None, proc.log.read_text()  # type: ignore[attr-defined]
+    for name in names:
+        assert len(seen.get(name, [])) >= 3, f"{name}: {len(seen.get(name, []))} reports"
+        last = seen[name][-1]
+        assert last["mode"] == "realtime" and float(last["ticks"]) > 0
+    for name in ("wam_sim", "analytic_ik", "torque_controller"):
+        assert "input_age_p50_ms" in seen[f"/robot2/{name}"][-1], name
+    assert np.isfinite(float(seen["/robot2/torque_controller"][-1]["state_to_torque_p50_ms"]))
+    topics = dict(probe.node.get_topic_names_and_types())
+    assert {"/robot2/joint_states", "/robot2/joint_command", "/robot2/task_space/desired",
+            "/robot2/effort_controller/commands"} <= set(topics)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=10) == 0
+    assert "Traceback" not in proc.log.read_text()  # type: ignore[attr-defined]
