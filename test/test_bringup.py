@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from fwgp_ros.bringup import BringupError, load_pipeline
+from fwgp_ros.ros.composed import node_parameters
 from fwgp_ros.share import config_dir
 
 CONFIG_DIR = config_dir()
@@ -76,6 +77,33 @@ def test_lockstep_sets_the_sim_mode_and_sim_time() -> None:
     specs = {s.executable: s for s in load_pipeline("figure_eight", lockstep=True)}
     assert "mode:=lockstep" in specs["wam_sim"].arguments
     assert "use_sim_time:=true" in specs["ik_optimizer"].arguments
+
+
+def test_composed_puts_the_loop_nodes_in_one_process_with_each_nodes_own_parameters() -> None:
+    specs = load_pipeline("ball_slow", lockstep=True, composed=True, namespace="/r2",
+                          overrides={"torque_controller": ["kp:=[1.0]"]})
+    assert [s.executable for s in specs] == ["fwgp_loop", "forward_model_learner",
+                                             "mcap_recorder"]
+    loop = specs[0].arguments
+    ros = loop.index("--ros-args")
+    assert loop[:2] == ["--nodes", "wam_sim,ik_optimizer,torque_controller,trajectory_commander"]
+    params = [loop[i + 1] for i in range(2, ros, 2)]
+    assert loop[2:ros:2] == ["--param"] * len(params)
+    assert params == ["wam_sim:mode=lockstep", 'wam_sim:model="ball"',
+                      'wam_sim:tracked_point="ball"', "ik_optimizer:use_sim_time=true",
+                      "torque_controller:use_sim_time=true", "torque_controller:kp=[1.0]",
+                      "trajectory_commander:use_sim_time=true",
+                      'trajectory_commander:initial_command="{shape: circle, period: 24.0}"']
+    assert loop[ros:ros + 3] == ["--ros-args", "-r", "__ns:=/r2"]  # rcl's -p: every node's
+    assert "-p" not in loop and "-p" in specs[1].arguments
+    assert specs[0].nice == 0 and specs[1].nice == 10
+
+
+def test_the_composed_loop_reads_one_parameter_per_node() -> None:
+    assert node_parameters(["a:x=1", "a:y=[1.0, 2]", 'b:x="s"', "b:z={shape: star}"]) == {
+        "a": {"x": 1, "y": [1.0, 2]}, "b": {"x": "s", "z": {"shape": "star"}}}
+    with pytest.raises(SystemExit, match="expected NODE:NAME=VALUE"):
+        node_parameters(["x:=1"])
 
 
 def test_a_dying_node_stops_the_pipeline_and_says_which(spawn, pipelines: Path) -> None:

@@ -142,8 +142,8 @@ class ComposedLoop:
         self.sim.get_logger().info(f"composed loop of {names}; in-process: "
                                    f"{', '.join(self.handed)}")
         spread = self.sim.diagnostics_period / len(self.nodes)  # one report per pass at most
-        for i, node in enumerate((*self.chain, self.sim)):  # the sim's first state goes last
-            node.start_loop(i * spread)
+        for i, node in enumerate((*self.chain, self.sim)):  # in lockstep the simulator's start
+            node.start_loop(i * spread)                     # hands the first state to the others
         gc.collect()
         gc.freeze()  # start-up's objects are never scanned again: shorter collections
         if self.sim.lockstep:

@@ -173,8 +173,12 @@ class PeriodicNode(LoopingNode):
         self._triggered = True
 
     def now(self) -> float:
-        """The node's clock [s]: wall time, or sim time under use_sim_time."""
-        return self.get_clock().now().nanoseconds * 1e-9
+        """The node's clock [s]: wall time, or sim time under use_sim_time. Read as
+        ``Clock.now`` reads it, without building a ``Time`` (5 µs instead of 12, at a dozen
+        calls a period)."""
+        clock = self.get_clock().handle
+        with clock:
+            return clock.get_now().nanoseconds * 1e-9
 
     def stamps_restarted(self, topic: str, stamp: float, newest: float) -> None:
         """Count in ``stamp_restarts`` and log a stream that starts over (its source
