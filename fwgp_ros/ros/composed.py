@@ -19,6 +19,9 @@ of them publishes stays a DDS subscription: ``fwgp/model`` from the learner,
 ``trajectory/command`` and ``trajectory/path`` from a user, or ``task_space/desired`` when the
 commander runs in its own process.
 
+Those DDS copies go out at the end of the pass, after the simulator's step, so that the state
+→ torque path does not wait for them (their order and stamps are what they were).
+
 **Timing.** Realtime: one absolute-deadline clock for the process; each pass first takes the
 DDS inputs from outside, services and parameters are served every ``SERVICE_PERIOD`` in the
 slack before the deadline. Lockstep (the simulator in ``mode: lockstep``, the others on
@@ -135,7 +138,15 @@ class ComposedLoop:
                                          f"{sub.msg_type.__name__}")
                 outlet.local.append(node.take_locally(sub))
                 handed.add(topic)
+        self.held = [o for o in outlets.values() if o.local]
+        for outlet in self.held:
+            outlet.hold()
         return sorted(handed)
+
+    def flush(self) -> None:
+        """The DDS copies of the pass's handed-over messages."""
+        for outlet in self.held:
+            outlet.flush()
 
     def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
         names = ", ".join(n.get_name() for n in self.nodes)
@@ -144,6 +155,7 @@ class ComposedLoop:
         spread = self.sim.diagnostics_period / len(self.nodes)  # one report per pass at most
         for i, node in enumerate((*self.chain, self.sim)):  # in lockstep the simulator's start
             node.start_loop(i * spread)                     # hands the first state to the others
+        self.flush()
         gc.collect()
         gc.freeze()  # start-up's objects are never scanned again: shorter collections
         if self.sim.lockstep:
@@ -168,6 +180,7 @@ class ComposedLoop:
                 node.end_tick(started)
             self.sim.write()
             self.sim.end_tick(sim_started)
+            self.flush()
             for node in self.nodes:
                 node.publish_diagnostics_if_due(clock.dropped_periods)
 
@@ -186,6 +199,7 @@ class ComposedLoop:
                 started = node.begin_tick(time.monotonic())
                 node.tick()
                 node.end_tick(started)
+            self.flush()
             for node in self.nodes:
                 node.publish_diagnostics_if_due(0)
             if time.monotonic() >= serve_due:

@@ -2,8 +2,9 @@
 
 Every message still goes out on DDS, for the processes and tools outside; a composed loop adds
 the callbacks of the nodes in its own process that take the topic, which then get the same
-message object at once, without serialisation (they must not modify it). Outside a composed
-loop the list is empty and the outlet is the publisher.
+message object at once, without serialisation (they must not modify it), and may hold the DDS
+copies until the end of its pass, so that publishing them costs the state → torque path
+nothing. Outside a composed loop the outlet is the publisher.
 """
 
 from __future__ import annotations
@@ -15,13 +16,15 @@ from rclpy.publisher import Publisher
 
 
 class Outlet:
-    """``publish`` on DDS, then to every in-process subscriber in ``local``."""
+    """``publish`` to every in-process subscriber in ``local``, and on DDS (at once, or at
+    :meth:`flush` while :meth:`hold` is on)."""
 
-    __slots__ = ("local", "publisher")
+    __slots__ = ("held", "local", "publisher")
 
     def __init__(self, publisher: Publisher) -> None:
         self.publisher = publisher
         self.local: list[Callable[[Any], None]] = []
+        self.held: list[Any] | None = None
 
     @property
     def topic_name(self) -> str:
@@ -32,7 +35,21 @@ class Outlet:
     def msg_type(self) -> Any:
         return self.publisher.msg_type
 
+    def hold(self) -> None:
+        """From now on, DDS copies wait for :meth:`flush`."""
+        self.held = []
+
     def publish(self, msg: Any) -> None:
-        self.publisher.publish(msg)
         for callback in self.local:
             callback(msg)
+        if self.held is None:
+            self.publisher.publish(msg)
+        else:
+            self.held.append(msg)
+
+    def flush(self) -> None:
+        """Publish the held DDS copies, in their order."""
+        assert self.held is not None
+        for msg in self.held:
+            self.publisher.publish(msg)
+        self.held.clear()
