@@ -12,10 +12,13 @@ from pathlib import Path
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
 
 from fwgp_ros.bringup import Pipeline, load_pipeline
 from fwgp_ros.metrics import tracking_errors, window_rmse
@@ -174,6 +177,14 @@ def test_the_composed_lockstep_loop_publishes_every_topic_tracks_and_repeats_byt
     assert first.torques[:first.steps()] == second.torques[:first.steps()]
 
 
+def call(probe, kind: type, name: str, request: object):  # type: ignore[no-untyped-def]
+    client = probe.node.create_client(kind, name)
+    assert client.wait_for_service(timeout_sec=10), name
+    future = client.call_async(request)
+    assert probe.spin_until(future.done, timeout=10), name
+    return future.result()
+
+
 def test_a_bad_parameter_of_a_composed_node_is_named(spawn) -> None:  # type: ignore[no-untyped-def]
     proc = spawn("-m", "fwgp_ros.ros.composed", "--param", "torque_controller:rate_hz=0.0")
     assert proc.wait(timeout=60) == 2
@@ -213,6 +224,13 @@ def test_the_realtime_composed_loop_reports_every_node_in_a_namespace_and_stops_
     topics = dict(probe.node.get_topic_names_and_types())
     assert {"/robot2/joint_states", "/robot2/joint_command", "/robot2/task_space/desired",
             "/robot2/effort_controller/commands"} <= set(topics)
+    # every node's services and parameters are served: a reset, a live gain, a refused value
+    assert call(probe, Trigger, "/robot2/wam_sim/reset", Trigger.Request()).success
+    kp = Parameter("kp", value=[500.0] * 7).to_parameter_msg()
+    bad = Parameter("kp", value=[-1.0] * 7).to_parameter_msg()
+    results = call(probe, SetParameters, "/robot2/torque_controller/set_parameters",
+                   SetParameters.Request(parameters=[kp, bad])).results
+    assert [r.successful for r in results] == [True, False], results
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=10) == 0
     assert "Traceback" not in proc.log.read_text()  # type: ignore[attr-defined]
