@@ -1,5 +1,6 @@
 # Named pipelines for `fwgp_bringup NAME`: which executables run, with which parameter file
-# (relative to this folder). Every node is its own OS process. `nice` lowers the scheduling
+# (relative to this folder). Every node is its own OS process (with `fwgp_bringup --composed`
+# the simulator, commander, IK and controller share one: fwgp_loop). `nice` lowers the scheduling
 # priority of the nodes the simulator never waits for (learner, recorder; the commander only
 # feeds the IK, a period ahead), so that on two cores the simulator, IK and controller get a
 # core when they need one (bench/bench_pipeline.py --compare nice).
