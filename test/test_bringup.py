@@ -102,7 +102,7 @@ def test_composed_puts_the_loop_nodes_in_one_process_with_each_nodes_own_paramet
 def test_the_composed_loop_reads_one_parameter_per_node() -> None:
     assert node_parameters(["a:x=1", "a:y=[1.0, 2]", 'b:x="s"', "b:z={shape: star}"]) == {
         "a": {"x": 1, "y": [1.0, 2]}, "b": {"x": "s", "z": {"shape": "star"}}}
-    with pytest.raises(SystemExit, match="expected NODE:NAME=VALUE"):
+    with pytest.raises(ValueError, match="expected NODE:NAME=VALUE"):
         node_parameters(["x:=1"])
 
 

@@ -226,8 +226,11 @@ def node_parameters(settings: Sequence[str]) -> dict[str, dict[str, Any]]:
         target, sep, value = setting.partition("=")
         node, colon, name = target.partition(":")
         if not (sep and colon and node and name):
-            raise SystemExit(f"fwgp_loop: --param {setting!r}: expected NODE:NAME=VALUE")
-        out.setdefault(node, {})[name] = yaml.safe_load(value)
+            raise ValueError(f"--param {setting!r}: expected NODE:NAME=VALUE")
+        try:
+            out.setdefault(node, {})[name] = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"--param {setting!r}: the value is not YAML") from exc
     return out
 
 
@@ -238,7 +241,11 @@ def main(args: list[str] | None = None) -> int:
     settings = list(opts.param)
     if opts.lockstep:
         settings = [f"{n}:{lockstep_override(n).replace(':=', '=')}" for n in names] + settings
-    per_node = node_parameters(settings)
+    try:
+        per_node = node_parameters(settings)
+    except ValueError as exc:
+        print(f"fwgp_loop: bad command line: {exc}", file=sys.stderr)
+        return 2
     if not per_node:
         return run_node(lambda: ComposedLoop(names), "fwgp_loop", argv)
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", prefix="fwgp_loop_",
