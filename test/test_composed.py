@@ -69,12 +69,12 @@ class Payloads:
         self.repeats_differ: list[float] = []  # stamps sent twice with different bytes
         self.status: list[dict] = []  # type: ignore[type-arg]
         node = probe.node
-        for topic, kind, into in (("joint_states", JointState, self.states),
-                                  ("joint_command", JointState, self.targets),
-                                  ("task_space/desired", PointStamped, self.desired)):
-            node.create_subscription(kind, topic, self._keep(kind, into), ALL, raw=True)
-        node.create_subscription(Float64MultiArray, "effort_controller/commands",
-                                 self.torques.append, ALL, raw=True)
+        self.subs = [node.create_subscription(kind, topic, self._keep(kind, into), ALL, raw=True)
+                     for topic, kind, into in (("joint_states", JointState, self.states),
+                                               ("joint_command", JointState, self.targets),
+                                               ("task_space/desired", PointStamped, self.desired))]
+        self.subs.append(node.create_subscription(Float64MultiArray, "effort_controller/commands",
+                                                  self.torques.append, ALL, raw=True))
         node.create_subscription(String, "trajectory/status",
                                  lambda m: self.status.append(json.loads(m.data)), LATCHED)
 
@@ -84,6 +84,10 @@ class Payloads:
             if into.setdefault(stamp, raw) != raw:
                 self.repeats_differ.append(stamp)
         return keep
+
+    def matched(self) -> bool:
+        """Every payload topic's publisher is matched: nothing it sends from now on is lost."""
+        return all(sub.get_publisher_count() > 0 for sub in self.subs)
 
     def sim_time(self) -> float:
         return max(self.states, default=-1.0)
@@ -121,7 +125,8 @@ def run_composed(probe, ros_env, tmp_path: Path, trained_model: Path,  # type: i
                                              "mcap_recorder"]
     with (open(tmp_path / "loop.log", "w") as log,
           Pipeline(loop, env=ros_env, out=log) as running):
-        assert probe.spin_until(lambda: 0.0 in seen.states or bool(running.exited()), 120), (
+        assert probe.spin_until(lambda: (0.0 in seen.states and seen.matched())
+                                or bool(running.exited()), 120), (
             f"no first state, exited {running.exited()}")
         with Pipeline(learner, env=ros_env, out=log) as learning:
             probe.spin_until(lambda: bool(running.exited() or learning.exited())
