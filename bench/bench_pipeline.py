@@ -193,6 +193,25 @@ def print_ratios(base: Variant, new: Variant, runs: dict[str, list[dict]]) -> No
         print("  " + "  ".join(parts))
 
 
+def print_targets(figures: dict[str, dict], lockstep: bool) -> None:
+    """Issue 17's targets for the composed loop, met or not, in this run."""
+    loop = [figures[n] for n in LOOP_NODES if n in figures]
+    if lockstep:
+        rtf = figures["wam_sim"].get("real_time_factor", float("nan"))
+        checks = [(f"real-time factor {rtf:.2f} ≥ 3", rtf >= 3)]
+    else:
+        rate = float(np.min([f["rate_hz"] for f in loop]))  # nan (no reports) fails
+        miss = float(np.max([f["miss_pct"] for f in loop]))
+        p99 = figures["torque_controller"].get("state_to_torque_p99_ms", float("nan"))
+        cores = total_cpu(figures)
+        checks = [(f"every loop node, learner too, ≥ 499.9 Hz (lowest {rate:.1f})",
+                   rate >= 499.9),
+                  (f"misses ≤ 0.1 % (worst {miss:.2f} %)", miss <= 0.1),
+                  (f"state → torque p99 ≤ 2 ms ({p99:.2f})", p99 <= 2.0),
+                  (f"≤ 1.2 cores ({cores:.2f})", cores <= 1.2)]
+    print("targets: " + "; ".join(f"{text} {'yes' if ok else 'NO'}" for text, ok in checks))
+
+
 def checkout(rev: str, into: Path) -> Path:
     """The tree of git revision ``rev`` under ``into`` (no worktree bookkeeping)."""
     archive = subprocess.run(["git", "-C", str(REPO), "archive", rev], check=True,
@@ -228,6 +247,8 @@ def main() -> int:
                 runs[variant.label].append(figures)
                 print_table(f"{variant.label}, {mode}, {duration:g} s, run {repetition + 1}",
                             figures)
+                if variant.composed:
+                    print_targets(figures, args.lockstep)
     if len(variants) == 2:
         print_ratios(*variants, runs)
     if args.json:
