@@ -48,6 +48,7 @@ from rclpy.utilities import remove_ros_args
 from fwgp_ros.bringup import lockstep_override
 from fwgp_ros.executables import COMPOSABLE, EXECUTABLES
 from fwgp_ros.parameters import ParameterError
+from fwgp_ros.ros.handoff import Outlet
 from fwgp_ros.ros.periodic import SERVICE_PERIOD, PeriodicNode, serve_then_sleep
 from fwgp_ros.ros.runner import run_node
 from fwgp_ros.signals import StopFlag
@@ -93,11 +94,11 @@ class ComposedLoop:
             self.chain = built[1:]
             self.nodes: tuple[PeriodicNode, ...] = tuple(built)
             self._check_timing()
+            self.handed = self._wire()
         except BaseException:
             for node in built:
                 node.destroy_node()
             raise
-        self.handed = self._wire()
 
     def loop_nodes(self) -> tuple[PeriodicNode, ...]:
         return self.nodes
@@ -136,7 +137,7 @@ class ComposedLoop:
                                          f"{sub.msg_type.__name__}")
                 outlet.local.append(node.take_locally(sub))
                 handed.add(topic)
-        self.held = [o for o in outlets.values() if o.local]
+        self.held: list[Outlet] = [o for o in outlets.values() if o.local]
         for outlet in self.held:
             outlet.hold()
         return sorted(handed)
