@@ -33,25 +33,36 @@ PATIENT = {n: ["lockstep_timeout:=5.0"] for n in ("wam_sim", "ik_optimizer", "an
                                                    "torque_controller")}
 
 
+LOOP = ("wam_sim", "ik_optimizer", "torque_controller", "trajectory_commander")
+
+
 @pytest.mark.parametrize("method, pipelined, composed", [
-    ("fwgp", False, False), ("analytic", False, False), ("fwgp", True, False),
-    ("fwgp", False, True), ("fwgp", True, True)],
-    ids=["fwgp", "analytic", "fwgp_pipelined", "fwgp_composed", "fwgp_pipelined_composed"])
+    ("fwgp", False, ()), ("analytic", False, ()), ("fwgp", True, ()), ("fwgp", False, LOOP),
+    ("fwgp", True, LOOP), ("analytic", False, ("wam_sim", "analytic_ik", "torque_controller"))],
+    ids=["fwgp", "analytic", "fwgp_pipelined", "fwgp_composed", "fwgp_pipelined_composed",
+         "analytic_composed_commander_outside"])
 def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for_bit(
-    probe, ros_env, tmp_path: Path, method: str, pipelined: bool, composed: bool
+    probe, ros_env, tmp_path: Path, method: str, pipelined: bool, composed: tuple[str, ...]
 ) -> None:
     """FWGP from an untrained model (its first models, the excitation, the target's jumps), and
     the analytic IK, whose targets carry their velocity; FWGP with the controller pipelined too
-    (each torque from the target solved a state before); FWGP with the simulator, commander, IK
-    and controller composed in one process (``fwgp_loop``), so that the composed run is the
-    separate processes' run too."""
+    (each torque from the target solved a state before). Then with the nodes ``composed`` in one
+    ``fwgp_loop`` process, so that the composed run is the separate processes' run too: FWGP
+    with the simulator, commander, IK and controller in it, and the analytic IK with the
+    commander outside (its desired points come over DDS, and the IK waits for them)."""
+    params = str(config_dir() / "figure_eight.yaml")
+    inside = [n for n in METHODS[method] if n in composed]
     pipelines = tmp_path / "pipelines.yaml"
-    pipelines.write_text(yaml.safe_dump({"loop": {
-        "params": str(config_dir() / "figure_eight.yaml"), "nodes": METHODS[method]}}))
+    pipelines.write_text(yaml.safe_dump({
+        "loop": {"params": params, "nodes": inside or METHODS[method]},
+        "outside": {"params": params, "nodes": [n for n in METHODS[method] if n not in inside]},
+    }))
     overrides = {**PATIENT, "torque_controller": [*PATIENT["torque_controller"],
                                                   f"lockstep_pipelined:={str(pipelined).lower()}"]}
     specs = load_pipeline("loop", config=pipelines, lockstep=True, overrides=overrides,
-                          composed=composed)
+                          composed=bool(composed))
+    if composed:
+        specs += load_pipeline("outside", config=pipelines, lockstep=True, overrides=overrides)
     states: dict[float, list[float]] = {}
     targets: dict[float, list[float]] = {}
 
@@ -65,8 +76,8 @@ def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for
         lambda m: targets.__setitem__(from_stamp(m.header.stamp), list(m.position)), ALL)
     # Sim time stands at 0 until the IK has a desired point (from the commander) and a model
     # (from the learner), and the simulator republishes its first state meanwhile: once the
-    # probe has it, it sees every state after. The composed loop holds the commander.
-    gate = "forward_model_learner" if composed else "trajectory_commander"
+    # probe has it, it sees every state after. A composed loop may hold the commander.
+    gate = "forward_model_learner" if "trajectory_commander" in composed else "trajectory_commander"
     loop = [s for s in specs if s.executable != gate]
     commander = [s for s in specs if s.executable == gate]
     with open("/dev/null", "w") as sink, Pipeline(loop, env=ros_env, out=sink) as running:
