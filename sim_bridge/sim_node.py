@@ -67,9 +67,8 @@ class WamSimNode(PeriodicNode):
 
         self.pub_joints = self.advertise(JointState, "joint_states", qos.STREAM_PUB)
         self.pub_measured = self.advertise(PointStamped, "task_space/measured", qos.STREAM_PUB)
-        self.pub_ee = self.create_publisher(PointStamped, "task_space/end_effector",
-                                            qos.STREAM_PUB)
-        self.pub_ball = (self.create_publisher(PointStamped, "task_space/ball", qos.STREAM_PUB)
+        self.pub_ee = self.advertise(PointStamped, "task_space/end_effector", qos.STREAM_PUB)
+        self.pub_ball = (self.advertise(PointStamped, "task_space/ball", qos.STREAM_PUB)
                          if self.sim.has_ball else None)
         self.pub_clock = (self.create_publisher(Clock, "/clock", qos.STREAM_PUB)
                           if self.lockstep else None)

@@ -11,14 +11,14 @@ diagnostics; the loop only drives their :class:`~fwgp_ros.ros.periodic.PeriodicN
 **Handoff.** A message one of them publishes on a topic another one takes is handed to that
 node's callback directly (the same object) and still published on DDS, so the learner, the
 recorder and every tool see the topics, types and stamps they see from separate processes;
-those DDS copies go out at the end of the pass, after the simulator's step, off the state →
-torque path. The taking node's DDS subscription to such a topic is destroyed, so nothing
-arrives twice, and nothing from outside the process arrives on it either: the loop owns
-``joint_states``, ``task_space/measured``, ``task_space/desired``, ``joint_command`` and
-``effort_controller/commands`` as a controller manager owns its command interfaces. What none
-of them publishes stays a DDS subscription: ``fwgp/model`` from the learner,
-``trajectory/command`` and ``trajectory/path`` from a user, or ``task_space/desired`` when the
-commander runs in its own process.
+the DDS copies of every loop topic (``PeriodicNode.advertise``) go out at the end of the
+pass, after the simulator's step, off the state → torque path. The taking node's DDS
+subscription to such a topic is destroyed, so nothing arrives twice, and nothing from outside
+the process arrives on it either: the loop owns ``joint_states``, ``task_space/measured``,
+``task_space/desired``, ``joint_command`` and ``effort_controller/commands`` as a controller
+manager owns its command interfaces. What none of them publishes stays a DDS subscription:
+``fwgp/model`` from the learner, ``trajectory/command`` and ``trajectory/path`` from a user,
+or ``task_space/desired`` when the commander runs in its own process.
 
 **Timing.** Realtime: one absolute-deadline clock for the process; each pass first takes the
 DDS inputs from outside, services and parameters are served every ``SERVICE_PERIOD`` in the
@@ -137,13 +137,13 @@ class ComposedLoop:
                                          f"{sub.msg_type.__name__}")
                 outlet.local.append(node.take_locally(sub))
                 handed.add(topic)
-        self.held: list[Outlet] = [o for o in outlets.values() if o.local]
+        self.held: list[Outlet] = list(outlets.values())
         for outlet in self.held:
             outlet.hold()
         return sorted(handed)
 
     def flush(self) -> None:
-        """The DDS copies of the pass's handed-over messages."""
+        """The DDS copies of the pass's messages on the loop topics."""
         for outlet in self.held:
             outlet.flush()
 
