@@ -7,10 +7,14 @@ never for a jump. Inputs, output, lockstep and holding: :mod:`fwgp_ros.nodes.ik_
 
 With ``target_correction_gain`` > 0 it also reads ``task_space/measured`` and aims at the
 desired point as :class:`~fwgp_ros.ik.target_correction.TargetCorrection` corrects it; in
-lockstep a state is then solved only once its measured point has been taken.
+lockstep a state is then solved only once its measured point has come; the correction
+learns from the points stamped up to the state being solved, as the headless runner does,
+however early later ones arrive (a pipelined controller lets the simulator run a state ahead).
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
@@ -31,6 +35,7 @@ from fwgp_ros.ros.runner import run_node
 from fwgp_ros.schemas.ik_optimizer import PARAMS
 
 MAX_MODEL_MEAN = 10.0  # m: a model predicting beyond it at its own basis points is garbage
+MAX_PENDING_MEASURED = 100  # measured points waiting for their state to be solved
 
 
 class IkOptimizerNode(IkNode):
@@ -55,6 +60,8 @@ class IkOptimizerNode(IkNode):
                        qos.model_qos(self.lockstep))
         self.correction = builders.target_correction(p)
         self.measured_stamp = -np.inf
+        self.pending_measured: deque[tuple[float, FloatArray]] = deque(
+            maxlen=MAX_PENDING_MEASURED)
         self.wait_for_measured = self.correction.enabled  # lockstep; off after a wait timed out
         if self.correction.enabled:
             self.counts.update(bad_points=0)
@@ -75,7 +82,7 @@ class IkOptimizerNode(IkNode):
         stamp = from_stamp(msg.header.stamp)
         if self.from_the_future("task_space/measured", stamp) or stamp <= self.measured_stamp:
             return
-        self.correction.measured(stamp, x)
+        self.pending_measured.append((stamp, x))
         self.measured_stamp = stamp
         self.wait_for_measured = True
         self.maybe_trigger()
@@ -95,6 +102,8 @@ class IkOptimizerNode(IkNode):
         if self.newest_model is not None:
             msg, self.newest_model = self.newest_model, None
             self.prepare(msg)
+        while self.pending_measured and self.pending_measured[0][0] <= self.state_stamp:
+            self.correction.measured(*self.pending_measured.popleft())
         super().tick()
 
     def prepare(self, msg: Float64MultiArray) -> None:
