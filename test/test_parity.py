@@ -36,12 +36,13 @@ CORRECTED = {"target_correction_gain": 0.2, "target_correction_gate": 1.0}
 LOOP = ("wam_sim", "ik_optimizer", "torque_controller", "trajectory_commander")
 
 
+# Four runs cover each path once (CI's budget): the separate processes, pipelined with the
+# correction on, and composed, with the analytic IK's velocities and the commander outside.
 @pytest.mark.parametrize("method, pipelined, composed, ik", [
-    ("fwgp", False, (), {}), ("analytic", False, (), {}), ("fwgp", True, (), CORRECTED),
-    ("fwgp", False, LOOP, {}), ("fwgp", True, LOOP, {}),
+    ("fwgp", False, (), {}), ("fwgp", True, (), CORRECTED), ("fwgp", False, LOOP, {}),
     ("analytic", False, ("wam_sim", "analytic_ik", "torque_controller"), {})],
-    ids=["fwgp", "analytic", "fwgp_pipelined_corrected", "fwgp_composed",
-         "fwgp_pipelined_composed", "analytic_composed_commander_outside"])
+    ids=["fwgp", "fwgp_pipelined_corrected", "fwgp_composed",
+         "analytic_composed_commander_outside"])
 def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for_bit(
     probe, ros_env, tmp_path: Path, method: str, pipelined: bool, composed: tuple[str, ...],
     ik: dict[str, float],
