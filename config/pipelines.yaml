@@ -28,7 +28,6 @@ ball_fast:
     wam_sim: {model: ball, tracked_point: ball}
     trajectory_commander: {initial_command: "{shape: circle, period: 0.62}"}
     forward_model_learner: {max_basis_size: 25}  # the paper's 20-25 (docs/ball.md)
-    ik_optimizer: {target_correction_gain: 0.01}  # the orbit's lever (docs/ball.md)
 sim_only:
   params: figure_eight.yaml
   nodes: [wam_sim]

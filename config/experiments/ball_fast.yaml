@@ -6,12 +6,9 @@ params: ../figure_eight.yaml
 # observer would answer its pull on the flange; over seeds 0-3 it made the slow circle's last
 # turn worse (median 25 against 14 mm; docs/ball.md), so the ball's arm goes without it.
 # Its basis stays within the paper's 20-25 points (docs/ball.md, "The basis budget").
-# The IK corrects the desired point from the errors of earlier turns: the GP's lever, learnt
-# on the orbit, leaves the ball circling too wide for minutes without it (docs/ball.md).
 node_parameters:
   torque_controller: {disturbance_time_constant: 0.0}
   forward_model_learner: {max_basis_size: 25}
-  ik_optimizer: {target_correction_gain: 0.01}
 model: ball
 tracked: ball
 duration: 1200.0
