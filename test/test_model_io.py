@@ -284,3 +284,31 @@ def test_the_refinement_is_saved_and_an_older_or_bad_one_is_handled(tmp_path: Pa
     rewrite(path, hyperparameters={**hyper, "refine_after": -5})
     with pytest.raises(ModelFileError, match="refine_after"):
         load_model(path, 7, 3)
+
+
+def test_a_loaded_model_names_the_learner_parameters_its_file_differs_in(
+    model: SparseOnlineGP, saved: Path
+) -> None:
+    """Its own values are the ones it learns with; the node warns about each that differs
+    (ε_tol as before the model's refinements halved it; one width against seven equal ones is
+    no difference)."""
+    loaded = load_model(saved)
+
+    def configured(amplitude: float, width: object, noise_var: float, floor: float | None,
+                   refine_after: int, eps_tol: float = model.eps_tol) -> SparseOnlineGP:
+        return SparseOnlineGP(7, 3, SquaredExponential(amplitude, width), noise_var=noise_var,
+                              eps_tol=eps_tol, max_size=99, removal_floor=floor,
+                              refine_after=refine_after)
+
+    same = configured(model.kernel.amplitude, model.kernel.width, model.noise_var,
+                      model.removal_floor, model.refine_after)
+    assert model_io.differing_hyperparameters(loaded, same) == []
+    other = configured(2.0, 0.5, 1e-3, 0.3, model.refine_after + 1, model.eps_tol * 2)
+    named = [d.split()[0] for d in model_io.differing_hyperparameters(loaded, other)]
+    assert named == ["kernel_amplitude", "kernel_width", "noise_var", "novelty_threshold",
+                     "removal_floor", "novelty_refine_after"]
+    one = configured(1.0, 0.7, 1e-4, 0.1, 0)
+    seven = configured(1.0, np.full(7, 0.7), 1e-4, 0.1, 0)
+    assert model_io.differing_hyperparameters(one, seven) == []
+    one.refinements, one.eps_tol = 2, one.eps_tol / 4  # as two halvings leave it
+    assert model_io.differing_hyperparameters(one, seven) == []

@@ -55,20 +55,11 @@ def save_model(model: SparseOnlineGP, path: str | os.PathLike[str],
     if path.exists() and not replace_any and not is_model_file(path):
         raise ModelFileError(f"{path}: exists and is not a fwgp_ros model file; not replaced")
     state = model.state()
-    width = state["width"]
     metadata = {
         "format": FORMAT,
         "version": FORMAT_VERSION,
         "kernel": model.kernel.name,
-        "hyperparameters": {
-            "amplitude": model.kernel.amplitude,
-            "width": width.tolist(),
-            "noise_var": model.noise_var,
-            "eps_tol": model.eps_tol,
-            "max_size": model.max_size,
-            "removal_floor": model.removal_floor,
-            "refine_after": model.refine_after,
-        },
+        "hyperparameters": hyperparameters(model),
         "input_dim": model.input_dim,
         "output_dim": model.output_dim,
         "size": model.size,
@@ -88,6 +79,41 @@ def save_model(model: SparseOnlineGP, path: str | os.PathLike[str],
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def hyperparameters(model: SparseOnlineGP) -> dict[str, Any]:
+    """What a model file stores of how ``model`` learns (JSON types)."""
+    return {
+        "amplitude": model.kernel.amplitude,
+        "width": model.state()["width"].tolist(),
+        "noise_var": model.noise_var,
+        "eps_tol": model.eps_tol,
+        "max_size": model.max_size,
+        "removal_floor": model.removal_floor,
+        "refine_after": model.refine_after,
+    }
+
+
+# a file's hyper-parameter → the learner's parameter it comes from (max_size is checked apart)
+LEARNER_PARAMETERS = {"amplitude": "kernel_amplitude", "width": "kernel_width",
+                      "noise_var": "noise_var", "eps_tol": "novelty_threshold",
+                      "removal_floor": "removal_floor", "refine_after": "novelty_refine_after"}
+
+
+def differing_hyperparameters(loaded: SparseOnlineGP, configured: SparseOnlineGP) -> list[str]:
+    """The learner's parameters in which a loaded model differs from the node's own untrained
+    one, as "name file (parameter value)": the file's arrays were computed with its values, so
+    they are the ones used, and a user who set others should hear so. ε_tol is compared as it
+    was before the loaded model's refinements halved it."""
+    mine, theirs = hyperparameters(configured), hyperparameters(loaded)
+    theirs["eps_tol"] = loaded.eps_tol * 2.0 ** loaded.refinements
+    if np.size(theirs["width"]) != np.size(mine["width"]):  # one width against one per joint
+        theirs["width"], mine["width"] = (np.broadcast_to(w, loaded.input_dim).tolist()
+                                          for w in (theirs["width"], mine["width"]))
+    return [f"{name} {theirs[key]} ({mine[key]})" for key, name in LEARNER_PARAMETERS.items()
+            if not np.allclose(np.asarray(theirs[key] if theirs[key] is not None else np.nan),
+                               np.asarray(mine[key] if mine[key] is not None else np.nan),
+                               rtol=1e-12, atol=0.0, equal_nan=True)]
 
 
 def load_model(

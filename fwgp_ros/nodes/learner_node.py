@@ -21,7 +21,12 @@ from std_srvs.srv import Trigger
 
 from fwgp_ros import builders
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, POINT_REACH, plausible_joints, plausible_point
-from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
+from fwgp_ros.models.model_io import (
+    ModelFileError,
+    differing_hyperparameters,
+    load_model,
+    save_model,
+)
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.parameters import ParameterError
 from fwgp_ros.ros import qos
@@ -52,6 +57,7 @@ class ForwardModelLearnerNode(PeriodicNode):
             except ModelFileError as exc:
                 raise ParameterError(f"parameter 'initial_model': {exc}") from exc
             self.get_logger().info(f"starting from {p['initial_model']} ({self.gp.size} bases)")
+            self.warn_if_differing()
         self.model_file = Path(p["model_file"])
         if p["autosave_period"] > 0 and not self.model_file.resolve().parent.is_dir():
             raise ParameterError(f"parameter 'model_file': no folder {self.model_file.parent} "
@@ -167,9 +173,19 @@ class ForwardModelLearnerNode(PeriodicNode):
             self.throttled("error", res.message, key="load_model")
             return res
         self.publish_model()
+        self.warn_if_differing()
         res.success, res.message = True, f"loaded {self.gp.size} bases from {self.model_file}"
         self.throttled("info", res.message, key="load_model")
         return res
+
+    def warn_if_differing(self) -> None:
+        """A loaded model learns with the hyper-parameters its arrays were computed with: say
+        where they are not the node's (a user tuning them would otherwise see no effect)."""
+        differing = differing_hyperparameters(self.gp, builders.sparse_gp(self.p))
+        if differing:
+            self.throttled("warning", "the loaded model learns with its own file's values, not "
+                           f"this node's parameters: {', '.join(differing)} (file (parameter))",
+                           key="differing_hyperparameters")
 
     def on_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         self.gp = builders.sparse_gp(self.p)
