@@ -68,3 +68,18 @@ def test_a_measured_point_is_paired_with_the_desired_point_for_its_time():
     correction.measured(1.002, b)  # ends a's visit
     np.testing.assert_allclose(correction.corrected(a), a + 0.005)
     np.testing.assert_array_equal(correction.corrected(b), b)
+
+
+def test_stamps_that_go_back_start_a_new_timeline_and_keep_what_was_learnt():
+    correction = TargetCorrection(1.0, 0.01, 0.1, 0.1)
+    a, b = np.array([0.5, 0.0, 0.2]), np.array([0.6, 0.0, 0.2])
+    for t, x in ((5.0, a), (5.002, b)):
+        correction.desired(t, x)
+        correction.measured(t, x - 0.004)
+    learnt = correction.corrected(a).copy()
+    correction.desired(0.0, b)  # the source restarted: 0.0 pairs with b, not with a's 5.0
+    correction.measured(0.0, b)  # the visit of b in progress is dropped, not mixed with this
+    correction.desired(0.002, a)
+    correction.measured(0.002, a)  # ends the new visit of b: its mean error 0
+    np.testing.assert_array_equal(correction.corrected(a), learnt)
+    np.testing.assert_array_equal(correction.corrected(b), b)

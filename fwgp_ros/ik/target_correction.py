@@ -28,15 +28,21 @@ Cell = tuple[int, int, int]
 
 
 class TargetCorrection:
+    """The correction per cell, learnt from measured points paired by stamp with the desired
+    points given; stamps that go back (a restarted source) start a new timeline for pairing,
+    and the offsets learnt stay (they belong to the path, not to a time)."""
+
     def __init__(self, gain: float, cell: float, gate: float, limit: float) -> None:
         if not (gain >= 0 and cell > 0 and gate > 0 and limit > 0):
-            raise ValueError("gain must be >= 0; cell, gate and limit > 0")
+            raise ValueError(f"gain {gain} must be >= 0; cell {cell}, gate {gate} and limit "
+                             f"{limit} > 0")
         self.gain, self.cell, self.gate, self.limit = gain, cell, gate, limit
         self.offsets: dict[Cell, FloatArray] = {}
         self.recent: deque[tuple[float, FloatArray]] = deque(maxlen=RECENT_DESIRED)
         self.visit: Cell | None = None
         self.visit_sum = np.zeros(3)
         self.visit_n = 0
+        self.measured_stamp = -np.inf
         self.visits_learnt = 0
         self.visits_gated = 0
 
@@ -45,16 +51,22 @@ class TargetCorrection:
         return self.gain > 0
 
     def key(self, x: FloatArray) -> Cell:
+        """The cube of edge ``cell`` that holds ``x``: where a correction is kept."""
         i, j, k = np.floor(x / self.cell).astype(int)
         return int(i), int(j), int(k)
 
     def desired(self, stamp: float, x: FloatArray) -> None:
         """A desired point the IK was given (in stamp order)."""
+        if self.recent and stamp <= self.recent[-1][0]:
+            self.recent.clear()
         self.recent.append((stamp, x))
 
     def measured(self, stamp: float, x: FloatArray) -> None:
         """The tracked point measured at ``stamp``: its error against the desired point for
         that time (the newest stamped at or before it) joins the current visit."""
+        if stamp <= self.measured_stamp:  # a new timeline: the visit in progress is not one
+            self.visit, self.visit_sum, self.visit_n = None, np.zeros(3), 0
+        self.measured_stamp = stamp
         paired = next((d for s, d in reversed(self.recent) if s <= stamp + STAMP_TOLERANCE),
                       None)
         if paired is None:
@@ -93,6 +105,7 @@ class TargetCorrection:
         return x if offset is None else x + offset
 
     def figures(self) -> dict[str, float | int]:
+        """For the IK's diagnostics: how much it has learnt, and how much it refused."""
         largest = max((float(np.linalg.norm(o)) for o in self.offsets.values()), default=0.0)
         return {"correction_cells": len(self.offsets), "correction_max_m": largest,
                 "correction_visits": self.visits_learnt, "correction_gated": self.visits_gated}

@@ -33,6 +33,7 @@ from fwgp_ros.ros.messages import from_stamp
 from fwgp_ros.ros.model_msg import msg_to_model
 from fwgp_ros.ros.runner import run_node
 from fwgp_ros.schemas.ik_optimizer import PARAMS
+from fwgp_ros.timing import restarted
 
 MAX_MODEL_MEAN = 10.0  # m: a model predicting beyond it at its own basis points is garbage
 MAX_PENDING_MEASURED = 100  # measured points waiting for their state to be solved
@@ -64,7 +65,7 @@ class IkOptimizerNode(IkNode):
             maxlen=MAX_PENDING_MEASURED)
         self.wait_for_measured = self.correction.enabled  # lockstep; off after a wait timed out
         if self.correction.enabled:
-            self.counts.update(bad_points=0)
+            self.counts.update(bad_points=0, measured_waits_expired=0)
             self.subscribe(PointStamped, "task_space/measured", self.on_measured,
                            qos.input_sub(self.lockstep))
 
@@ -80,7 +81,13 @@ class IkOptimizerNode(IkNode):
             self.reject("bad_points", "task_space/measured", "NaN, Inf or out of reach")
             return
         stamp = from_stamp(msg.header.stamp)
-        if self.from_the_future("task_space/measured", stamp) or stamp <= self.measured_stamp:
+        if self.from_the_future("task_space/measured", stamp):
+            return
+        if restarted(stamp, self.measured_stamp):
+            self.stamps_restarted("task_space/measured", stamp, self.measured_stamp)
+            self.measured_stamp = -np.inf
+            self.pending_measured.clear()  # the old timeline's: never to be solved
+        if stamp <= self.measured_stamp:
             return
         self.pending_measured.append((stamp, x))
         self.measured_stamp = stamp
@@ -137,10 +144,11 @@ class IkOptimizerNode(IkNode):
 
     def on_wait_expired(self) -> None:
         if not self.measured_ready():
+            self.counts["measured_waits_expired"] += 1
             self.wait_for_measured = False
-            self.get_logger().warning(
-                f"no task_space/measured for t = {self.state_stamp:.3f} s within "
-                "lockstep_timeout: correcting from what comes, without waiting")
+            self.throttled("warning", f"no task_space/measured for t = {self.state_stamp:.3f} s "
+                           "within lockstep_timeout: correcting from what comes, without "
+                           "waiting", key="measured_waits_expired")
         if not self.model_ready():
             self.counts["model_waits_expired"] += 1
             self.wait_for_models = False

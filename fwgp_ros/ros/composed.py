@@ -161,6 +161,7 @@ class ComposedLoop:
             self._run_lockstep(executor, stop)
         else:
             self._run_realtime(executor, stop)
+        self.flush()  # a pass a stop ended still sends what its nodes published
 
     def _run_realtime(self, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
         clock = DeadlineClock(self.sim.period)

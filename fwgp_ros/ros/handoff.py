@@ -4,7 +4,9 @@ Every message still goes out on DDS, for the processes and tools outside; a comp
 the callbacks of the nodes in its own process that take the topic, which then get the same
 message object at once, without serialisation (they must not modify it), and may hold the DDS
 copies until the end of its pass, so that publishing them costs the state → torque path
-nothing. Outside a composed loop the outlet is the publisher.
+nothing. Outside a composed loop the outlet is the publisher. A local callback that raises
+ends the loop, as the same error in a node's own process would end that node (fail fast:
+no loop goes on with one of its nodes half-updated).
 """
 
 from __future__ import annotations
@@ -50,6 +52,6 @@ class Outlet:
     def flush(self) -> None:
         """Publish the held DDS copies, in their order."""
         assert self.held is not None
-        for msg in self.held:
+        held, self.held = self.held, []  # a publish that raises sends none of them twice
+        for msg in held:
             self.publisher.publish(msg)
-        self.held.clear()
