@@ -239,3 +239,29 @@ def test_the_realtime_composed_loop_reports_every_node_in_a_namespace_and_stops_
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=10) == 0
     assert "Traceback" not in proc.log.read_text()  # type: ignore[attr-defined]
+
+
+def test_a_composed_lockstep_loop_that_cannot_step_waits_and_lets_its_nodes_time_out(
+    probe, spawn
+) -> None:  # type: ignore[no-untyped-def]
+    """Desired points less than the IK's lead ahead of their state (a commander configured
+    with a shorter lookahead) hold the start for ever unless the IK's lockstep_timeout adapts
+    the lead, as it does in its own process: the idle passes are paced (the initial state
+    republished at most every 10 ms, not as fast as the CPU allows) and the timeout acts."""
+    states: list[float] = []
+    probe.node.create_subscription(
+        JointState, "joint_states", lambda m: states.append(from_stamp(m.header.stamp)), ALL)
+    proc = spawn("-m", "fwgp_ros.ros.composed", "--lockstep", "--nodes",
+                 "wam_sim,trajectory_commander,analytic_ik,torque_controller",
+                 "--param", "trajectory_commander:lookahead=0.001",
+                 "--param", "analytic_ik:lockstep_timeout=1.0",
+                 "--ros-args", "--params-file", str(config_dir() / "figure_eight.yaml"))
+    probe.spin_until(lambda: proc.poll() is not None or max(states, default=0.0) >= 0.5, 90)
+    log = proc.log.read_text()  # type: ignore[attr-defined]
+    assert proc.poll() is None, log
+    assert max(states) >= 0.5, f"sim time stuck at {max(states)} s"
+    assert "less than lockstep_desired_lead" in log, log
+    restarts = sum(1 for s in states if s == 0.0)  # the initial state while it could not step
+    assert restarts <= 300, f"{restarts} initial states: the idle loop was not paced"
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=10) == 0

@@ -58,6 +58,7 @@ if TYPE_CHECKING:
     from sim_bridge.sim_node import WamSimNode
 
 HARDWARE = "wam_sim"  # read first, written last
+IDLE_WAIT = 0.01  # s between lockstep passes in which the simulator could not step
 IK_NODES = ("ik_optimizer", "analytic_ik", "lwpr_ik")
 DEFAULT_NODES = ("wam_sim", "trajectory_commander", "ik_optimizer", "torque_controller")
 
@@ -190,7 +191,10 @@ class ComposedLoop:
         # without a timeout (the commander) is triggered by them alone.
         waits = [n.has_outside_inputs() and n.trigger_timeout is not None for n in order]
         serve_due = time.monotonic()
+        idle_since: float | None = None  # monotonic s since the passes stopped moving sim time
+        timed_out: set[int] = set()  # nodes whose lockstep_timeout has run out while idle
         while not stop.is_set():
+            sim_time = self.sim.sim.time
             for node, wait in zip(order, waits, strict=True):
                 if not wait:
                     node.take_inputs()
@@ -200,6 +204,19 @@ class ComposedLoop:
                 node.tick()
                 node.end_tick(started)
             self.flush()
+            if self.sim.sim.time != sim_time:
+                idle_since = None
+                timed_out.clear()
+            else:  # no step: pace the passes, and let each node's own timeout act as alone
+                now = time.monotonic()
+                idle_since = now if idle_since is None else idle_since
+                for node in order:
+                    if (node.trigger_timeout is not None and id(node) not in timed_out
+                            and now - idle_since >= node.trigger_timeout):
+                        timed_out.add(id(node))
+                        node.trigger_timeouts += 1
+                        node.on_trigger_timeout()
+                stop.wait(IDLE_WAIT)
             for node in self.nodes:
                 node.publish_diagnostics_if_due(0)
             if time.monotonic() >= serve_due:
