@@ -3,7 +3,7 @@ them without rclpy."""
 
 from __future__ import annotations
 
-from fwgp_ros.parameters import Param, at_least_one, non_negative, positive
+from fwgp_ros.parameters import Param, at_least_one, between, fraction, non_negative, positive
 from fwgp_ros.schemas.ik_shared import SHARED_PARAMS
 
 PARAMS = (
@@ -30,9 +30,10 @@ PARAMS = (
           (positive,)),
     Param("target_correction_gain", 0.0, "share of a visit's mean error x_d - x by which the "
           "correction of the desired point at that cell moves (iterative learning of a "
-          "repeated path, docs/algorithms.md; 0: off, the paper's IK)", (non_negative,)),
+          "repeated path, docs/algorithms.md; 0: off, the paper's IK)", (fraction,)),
     Param("target_correction_cell", 0.01, "m: edge of the cubes of the path the correction "
-          "is learnt per", (positive,)),
+          "is learnt per (at least 1 mm: finer, a path would use up the 10 000 cells)",
+          (between(0.001, 1.0),)),
     Param("target_correction_gate", 0.1, "m: a visit with a larger mean error teaches the "
           "correction nothing", (positive,)),
     Param("target_correction_limit", 0.1, "m: largest correction of a desired point",
