@@ -60,10 +60,11 @@ class FwgpIK:
 
     def observe(self, t: float, q: FloatArray, qd: FloatArray, x: FloatArray) -> None:
         self.state_stamp = t
-        if self.correction.enabled and plausible_point(x):  # as the IK node takes it
+        point_plausible = plausible_point(x)
+        if self.correction.enabled and point_plausible:  # as the IK node takes it
             self.correction.measured(t, x)
         try:
-            if not (plausible_joints(q) and plausible_point(x)):  # as the learner node refuses
+            if not (plausible_joints(q) and point_plausible):  # as the learner node refuses
                 raise ValueError("joints outside their limits or point out of reach")
             if not self.gate.learn(self.gp, q, x):
                 return
