@@ -68,12 +68,30 @@ class NodeSpec:
         return [sys.executable, "-P", "-m", EXECUTABLES[self.executable], *self.arguments]
 
 
+COMPOSED_LOOP = "fwgp_loop"  # the executable that runs the composable nodes in one process
+
+
 def default_pipelines() -> Path:
     """The package's pipelines.yaml, source or installed; BringupError if it cannot be found."""
     try:
         return config_dir() / "pipelines.yaml"
     except DataNotFoundError as exc:
         raise BringupError(str(exc)) from exc
+
+
+def _read_pipelines(config: Path) -> dict[str, Any]:
+    try:
+        pipelines = yaml.safe_load(config.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise BringupError(f"cannot read pipelines from {config}: {exc}") from exc
+    if not isinstance(pipelines, dict):
+        raise BringupError(f"{config}: expected a mapping of pipeline names to pipelines")
+    return pipelines
+
+
+def pipeline_names(config: Path | None = None) -> list[str]:
+    """The pipelines ``config`` (default: the package's pipelines.yaml) defines."""
+    return sorted(_read_pipelines(config or default_pipelines()))
 
 
 def load_pipeline(
@@ -89,15 +107,10 @@ def load_pipeline(
     ``config`` defaults to the package's pipelines.yaml (:mod:`fwgp_ros.share`). ``composed``:
     its composable nodes (simulator, commander, IK, controller) run as one ``fwgp_loop``
     process, the others (learner, recorder) as their own."""
-    if config is None:
-        config = default_pipelines()
-    try:
-        pipelines = yaml.safe_load(config.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise BringupError(f"cannot read pipelines from {config}: {exc}") from exc
-    if not isinstance(pipelines, dict) or name not in pipelines:
-        known = sorted(pipelines) if isinstance(pipelines, dict) else []
-        raise BringupError(f"unknown pipeline {name!r} in {config}; known: {known}")
+    config = config or default_pipelines()
+    pipelines = _read_pipelines(config)
+    if name not in pipelines:
+        raise BringupError(f"unknown pipeline {name!r} in {config}; known: {sorted(pipelines)}")
     entry = pipelines[name]
     nodes = entry.get("nodes") if isinstance(entry, dict) else None
     if not isinstance(nodes, list) or not nodes:
@@ -139,7 +152,7 @@ def load_pipeline(
             # rcl's -p would set a parameter of every node in the process: one node's each
             per_node = [a for n in in_loop for setting in settings[n]
                         for a in ("--param", f"{n}:{setting.replace(':=', '=', 1)}")]
-            specs.append(NodeSpec("fwgp_loop", ["--nodes", ",".join(in_loop), *per_node,
+            specs.append(NodeSpec(COMPOSED_LOOP, ["--nodes", ",".join(in_loop), *per_node,
                                                 *ros_args], min(nice.get(n, 0) for n in in_loop)))
     return specs
 

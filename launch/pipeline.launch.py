@@ -1,60 +1,49 @@
 """The whole pipeline on a full ROS 2 install: ``ros2 launch fwgp_ros pipeline.launch.py``.
 
-Same nodes and parameters as ``fwgp_bringup <pipeline>``, read from config/pipelines.yaml: the
-pipeline's parameter file, then its per-node ``parameters`` (e.g. ball_slow's ball model).
-Arguments: ``pipeline`` (default figure_eight), ``namespace`` (default: none; leave it out rather
-than give it empty, which ros2 launch refuses), ``lockstep`` (true/false).
+The processes and arguments of ``fwgp_bringup <pipeline>``, built by the same code
+(:func:`fwgp_ros.bringup.load_pipeline` over config/pipelines.yaml: the pipeline's parameter
+file, its per-node ``parameters``, its nice levels). Arguments: ``pipeline`` (default
+figure_eight), ``namespace`` (default: none; leave it out rather than give it empty, which ros2
+launch refuses), ``lockstep`` and ``composed`` (true/false).
 """
 
-from pathlib import Path
-
-import yaml
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchContext, LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
-from launch_ros.parameter_descriptions import ParameterValue
+
+from fwgp_ros.bringup import COMPOSED_LOOP, NodeSpec, load_pipeline, pipeline_names
 
 
-def _config() -> Path:
-    return Path(get_package_share_directory("fwgp_ros")) / "config"
+def _flag(context: LaunchContext, name: str) -> bool:
+    return LaunchConfiguration(name).perform(context).lower() == "true"
 
 
-def _pipelines() -> dict:
-    return yaml.safe_load((_config() / "pipelines.yaml").read_text())
+def _node(spec: NodeSpec) -> Node:
+    # ``exec_name`` labels the output: without it launch names a process after its command's
+    # first word, which for a niced node is ``nice`` ("[nice-2]").
+    prefix = f"nice -n {spec.nice}" if spec.nice else None
+    if spec.executable == COMPOSED_LOOP:
+        # No ``name``: launch would remap ``__node`` for the process, renaming all its nodes.
+        return Node(package="fwgp_ros", executable=spec.executable, exec_name=spec.executable,
+                    arguments=spec.arguments, output="screen", prefix=prefix)
+    return Node(package="fwgp_ros", executable=spec.executable, name=spec.executable,
+                exec_name=spec.executable, arguments=spec.arguments, output="screen",
+                prefix=prefix)
 
 
 def nodes(context: LaunchContext) -> list[Node]:
-    config = _config()
-    name = LaunchConfiguration("pipeline").perform(context)
-    entry = _pipelines()[name]
-    lockstep = LaunchConfiguration("lockstep").perform(context).lower() == "true"
-    namespace = LaunchConfiguration("namespace").perform(context)
-    params: list = [str(config / entry["params"])] if "params" in entry else []
-    launched = []
-    for executable in entry["nodes"]:
-        extra = {}
-        if lockstep:
-            extra = {"mode": "lockstep"} if executable == "wam_sim" else {"use_sim_time": True}
-        # A string stays a string: launch_ros would read "{shape: circle}" as a YAML mapping.
-        pipeline_params = {k: ParameterValue(v, value_type=str) if isinstance(v, str) else v
-                           for k, v in entry.get("parameters", {}).get(executable, {}).items()}
-        nice = entry.get("nice", {}).get(executable, 0)
-        # Each node is named after its executable (as its code names it). ``exec_name`` labels
-        # its output: without it launch names a process after its command's first word, which
-        # for a niced node is ``nice`` ("[nice-2]").
-        launched.append(Node(package="fwgp_ros", executable=executable, name=executable,
-                             exec_name=executable, namespace=namespace,
-                             parameters=[*params, extra, pipeline_params], output="screen",
-                             prefix=f"nice -n {nice}" if nice else None))
-    return launched
+    specs = load_pipeline(LaunchConfiguration("pipeline").perform(context),
+                           namespace=LaunchConfiguration("namespace").perform(context),
+                           lockstep=_flag(context, "lockstep"),
+                           composed=_flag(context, "composed"))
+    return [_node(spec) for spec in specs]
 
 
 def generate_launch_description() -> LaunchDescription:
     return LaunchDescription([
         DeclareLaunchArgument(
-            "pipeline", default_value="figure_eight", choices=list(_pipelines()),
+            "pipeline", default_value="figure_eight", choices=pipeline_names(),
             description="which pipeline of config/pipelines.yaml to start (its nodes, "
                         "parameter file, per-node parameters and nice levels)"),
         DeclareLaunchArgument(
@@ -65,5 +54,10 @@ def generate_launch_description() -> LaunchDescription:
             "lockstep", default_value="false", choices=["true", "false"],
             description="true: wam_sim steps only when its torque has arrived and every other "
                         "node runs on /clock (sim time); false: realtime at 500 Hz"),
+        DeclareLaunchArgument(
+            "composed", default_value="false", choices=["true", "false"],
+            description="true: simulator, commander, IK and controller in one fwgp_loop "
+                        "process, ticked in data-flow order (docs/benchmarks.md); false: "
+                        "one process per node"),
         OpaqueFunction(function=nodes),
     ])

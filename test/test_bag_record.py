@@ -36,10 +36,6 @@ STREAMS = {  # pipeline topic -> type, one topic per message type
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-# Reliable keep-last loses a sample whose first delivery failed (a stalled reader's transport
-# queue overflowing) once the writer's history has moved on: the test's writers keep 2 s of
-# 500 Hz, as the recorder's queues do, so that only the recorder itself could lose anything.
-RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 STORE = get_typestore(Stores.ROS2_JAZZY)
 assert set(STREAMS.values()) == set(PIPELINE_TYPES)
 
@@ -47,7 +43,8 @@ assert set(STREAMS.values()) == set(PIPELINE_TYPES)
 class Streams:
     """The test's publishers: each message carries its index, so the bag can be checked."""
 
-    def __init__(self, node, topics: dict[str, str], profile: QoSProfile = RELIABLE) -> None:
+    def __init__(self, node, topics: dict[str, str],
+                 profile: QoSProfile = qos.STREAM_PUB) -> None:
         self.pubs = {t: node.create_publisher(message_class(ty), t, profile)
                      for t, ty in topics.items()}
         self.types = topics
@@ -111,8 +108,22 @@ def stop(proc: subprocess.Popen[str], sig: int = signal.SIGTERM) -> int:
     return proc.wait(timeout=15)
 
 
+def stall(proc: subprocess.Popen[str], after: float, seconds: float) -> threading.Thread:
+    """SIGSTOP ``proc`` for ``seconds``, ``after`` s from now: a recorder starved of the CPU."""
+    def run() -> None:
+        time.sleep(after)
+        proc.send_signal(signal.SIGSTOP)
+        time.sleep(seconds)
+        proc.send_signal(signal.SIGCONT)
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
+
+
 def test_records_20_s_of_every_pipeline_type_at_500_hz_without_loss(probe, spawn,
                                                                     tmp_path) -> None:
+    """With the pipeline's own publisher QoS, through two 0.5 s stalls of the recorder (with
+    writers keeping 10 samples, as they once did, each stall lost ~170 per topic)."""
     latched = probe.node.create_publisher(String, "trajectory/status", qos.LATCHED)
     latched.publish(String(data="latched 0"))  # published before the recorder started
     folder = tmp_path / "bag"
@@ -123,8 +134,11 @@ def test_records_20_s_of_every_pipeline_type_at_500_hz_without_loss(probe, spawn
     assert probe.spin_until(lambda: streams.matched() and best_effort.matched(), 20), \
         proc.log.read_text()
     thread = best_effort.in_background(20.0)
+    stalls = [stall(proc, 5.0, 0.5), stall(proc, 12.0, 0.5)]
     sent = streams.publish(20.0)
     thread.join(timeout=30)
+    for s in stalls:
+        s.join(timeout=30)
     time.sleep(1.0)
     assert stop(proc) == 0, proc.log.read_text()
     assert sent == 10_000
@@ -133,9 +147,9 @@ def test_records_20_s_of_every_pipeline_type_at_500_hz_without_loss(probe, spawn
     for topic in STREAMS:
         name = topic if topic.startswith("/") else f"/{topic}"
         assert got[name] == list(range(sent)), f"{name}: {len(got[name])} of {sent}"
-    # Best effort is matched (a reliable subscription would get nothing); its loss is
-    # allowed by its QoS, and none is expected here.
-    assert len(got["/task_space/ball"]) >= 0.995 * best_effort.sent
+    # Best effort is matched (a reliable subscription would get nothing); its loss is allowed
+    # by its QoS: what came while the recorder was stopped (1 s of the 20), little else.
+    assert len(got["/task_space/ball"]) >= (0.995 - 1.0 / 20.0) * best_effort.sent
     assert got["/task_space/ball"] == sorted(set(got["/task_space/ball"]))
     with Reader(folder) as bag:
         conns = {c.topic: c for c in bag.connections}

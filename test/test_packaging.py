@@ -353,8 +353,9 @@ def _calls(tree: Any, name: str) -> list[Any]:
 def test_launch_files_describe_every_argument_and_label_every_node_by_its_name() -> None:
     """``launch`` is not installed here, so the files are checked as code: they compile, every
     ``DeclareLaunchArgument`` has a description (``ros2 launch --show-args``), and every
-    ``Node`` has ``name`` and ``exec_name``, the label of its output lines (a niced node
-    would otherwise show as ``[nice-N]``)."""
+    ``Node`` has ``exec_name``, the label of its output lines (a niced node would otherwise
+    show as ``[nice-N]``), and ``name``, except the composed loop's (a name would rename
+    every node in its process)."""
     import ast
 
     files = sorted((REPO / "launch").glob("*.launch.py"))
@@ -372,6 +373,57 @@ def test_launch_files_describe_every_argument_and_label_every_node_by_its_name()
             assert isinstance(description, str) and len(description) > 20, (path.name, name)
         nodes = _calls(tree, "Node")
         assert nodes, path.name
+        loop_branches = [n for n in ast.walk(tree) if isinstance(n, ast.If)
+                         and "COMPOSED_LOOP" in ast.unparse(n.test)]
+        in_loop_branch = {id(c) for b in loop_branches for c in _calls(ast.Module(b.body), "Node")}
         for call in nodes:
             keywords = {k.arg for k in call.keywords}
-            assert {"name", "exec_name"} <= keywords, f"{path.name}: {ast.unparse(call)}"
+            wanted = {"exec_name"} if id(call) in in_loop_branch else {"name", "exec_name"}
+            assert wanted <= keywords, f"{path.name}: {ast.unparse(call)}"
+            assert id(call) not in in_loop_branch or "name" not in keywords, path.name
+
+
+def test_the_pipeline_launch_file_starts_what_fwgp_bringup_starts(monkeypatch) -> None:
+    """``launch`` is not installed here: minimal stand-ins for the four names the file uses
+    run its ``nodes`` function, which must give fwgp_bringup's processes and arguments, in
+    both modes, and name every node but the composed loop."""
+    import importlib.util
+    import types
+
+    from fwgp_ros.bringup import load_pipeline
+
+    args = {"pipeline": "ball_slow", "namespace": "/robot2", "lockstep": "true",
+            "composed": "false"}
+
+    class Config:
+        def __init__(self, name: str) -> None:
+            self.name = name
+
+        def perform(self, _context: Any) -> str:
+            return args[self.name]
+
+    def stand_in(**names: Any) -> types.ModuleType:
+        module = types.ModuleType("stand_in")
+        module.__dict__.update(names)
+        return module
+
+    monkeypatch.setitem(sys.modules, "launch", stand_in(
+        LaunchContext=object, LaunchDescription=list))
+    monkeypatch.setitem(sys.modules, "launch.actions", stand_in(
+        DeclareLaunchArgument=lambda *a, **k: (a, k), OpaqueFunction=lambda **k: k))
+    monkeypatch.setitem(sys.modules, "launch.substitutions", stand_in(LaunchConfiguration=Config))
+    monkeypatch.setitem(sys.modules, "launch_ros.actions", stand_in(Node=lambda **k: k))
+    spec = importlib.util.spec_from_file_location("pipeline_launch",
+                                                  REPO / "launch" / "pipeline.launch.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for composed in ("false", "true"):
+        args["composed"] = composed
+        launched = module.nodes(None)
+        specs = load_pipeline("ball_slow", namespace="/robot2", lockstep=True,
+                              composed=composed == "true")
+        assert [(n["executable"], n["arguments"]) for n in launched] == \
+            [(s.executable, s.arguments) for s in specs]
+        assert [n.get("name") for n in launched] == \
+            [None if s.executable == "fwgp_loop" else s.executable for s in specs]
+        assert ("fwgp_loop" in [s.executable for s in specs]) == (composed == "true")

@@ -65,7 +65,7 @@ class TorqueControllerNode(PeriodicNode):
         self.counts = {"holds": 0, "state_stale_periods": 0, "saturated_periods": 0,
                        "bad_states": 0, "old_states": 0, "bad_commands": 0, "limited_commands": 0,
                        "stamp_restarts": 0, "torques_sent": 0}
-        self.pub = self.advertise(Float64MultiArray, "effort_controller/commands", qos.COMMAND)
+        self.pub = self.advertise(Float64MultiArray, "effort_controller/commands", qos.COMMAND_PUB)
         self.subscribe(JointState, "joint_states", self.on_state, qos.input_sub(self.lockstep))
         self.subscribe(JointState, "joint_command", self.on_command, qos.COMMAND)
 

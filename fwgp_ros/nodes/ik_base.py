@@ -81,7 +81,7 @@ class IkNode(PeriodicNode):
         self.wait_for_desired = True  # lockstep; off after a wait for it timed out
         self.counts = {"solves": 0, "bad_desired": 0, "bad_states": 0, "hold_ticks": 0,
                        "stamp_restarts": 0, "state_stale_ticks": 0, "states_skipped": 0}
-        self.pub = self.advertise(JointState, "joint_command", qos.COMMAND)
+        self.pub = self.advertise(JointState, "joint_command", qos.COMMAND_PUB)
         self.subscribe(JointState, "joint_states", self.on_state, self.state_qos())
         self.subscribe(PointStamped, "task_space/desired", self.on_desired,
                        qos.input_sub(self.lockstep))

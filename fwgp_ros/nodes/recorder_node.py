@@ -180,7 +180,8 @@ class McapRecorderNode(LoopingNode):
 
     def publish_diagnostics(self) -> None:
         figures: dict[str, float | int | str] = dict(self.stats.summary())
-        gaps = sum(r.sequence_gaps for r in self.recorded.values())
+        gapped = {t: r.sequence_gaps for t, r in self.recorded.items() if r.sequence_gaps}
+        gaps = sum(gapped.values())
         figures.update({
             "topics": len(self.recorded),
             "messages": sum(r.messages for r in self.recorded.values()),
@@ -192,7 +193,8 @@ class McapRecorderNode(LoopingNode):
         if self.max_batch > self.p["queue_depth"] // 2:
             problems.append(f"a queue was {self.max_batch}/{self.p['queue_depth']} full")
         if gaps:
-            problems.append(f"{gaps} messages missed (publisher sequence gaps)")
+            where = ", ".join(f"{n} on {t}" for t, n in sorted(gapped.items()))
+            problems.append(f"{gaps} messages missed (publisher sequence gaps: {where})")
         self.max_batch = 0
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
