@@ -16,12 +16,13 @@ from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from test_bag_record import RELIABLE, start_recorder, stop
+from test_bag_record import start_recorder, stop
 
 from fwgp_ros.bringup import Pipeline, load_pipeline
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, THETA_REST, forward_kinematics
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import from_stamp, joint_state, point_stamped, reporting_node
 
 RUN_SIM_S = 11.0  # s of simulated motion recorded (the report needs > 8 s)
@@ -40,8 +41,8 @@ def run_cli(*argv: str) -> subprocess.CompletedProcess[str]:
 def test_offline_learning_from_a_bag_equals_online_learning(probe, spawn, tmp_path) -> None:
     folder = tmp_path / "bag"
     proc = start_recorder(spawn, folder, "-p", "topics:=[joint_states, task_space/measured]")
-    js = probe.node.create_publisher(JointState, "joint_states", RELIABLE)
-    pt = probe.node.create_publisher(PointStamped, "task_space/measured", RELIABLE)
+    js = probe.node.create_publisher(JointState, "joint_states", qos.STREAM_PUB)
+    pt = probe.node.create_publisher(PointStamped, "task_space/measured", qos.STREAM_PUB)
     assert probe.spin_until(
         lambda: js.get_subscription_count() > 0 and pt.get_subscription_count() > 0, 20)
     # The online learner's view: every pair, in stamp order, into the figure eight's GP
