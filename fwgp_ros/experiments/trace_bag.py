@@ -22,8 +22,8 @@ from fwgp_ros.bag.writer import BagWriter
 from fwgp_ros.experiments.closed_loop import Trace
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
 from fwgp_ros.ros.cdr import serialize
+from fwgp_ros.ros.history import WRITER_HISTORY
 from fwgp_ros.ros.messages import diagnostic_status, joint_state, point_stamped, to_stamp
-from fwgp_ros.ros.qos import WRITER_HISTORY
 
 RELIABLE = [offer("reliable", "volatile", "keep_last", WRITER_HISTORY)]  # as the nodes offer
 LATCHED = [offer("reliable", "transient_local", "keep_last", 1)]

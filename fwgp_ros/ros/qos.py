@@ -2,16 +2,14 @@
 
 Publishers are reliable so that every subscriber matches them: the control loop subscribes
 best effort with depth 1 (the latest value is all it wants), the recorder reliably with a deep
-queue (it wants every message). A reliable reader never matches a best-effort writer.
+queue (it wants every message). A reliable reader never matches a best-effort writer. The
+writers' history: :mod:`fwgp_ros.ros.history`.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-# A reliable keep-last writer drops a sample its reader has not acknowledged once its history
-# moves on: a stalled recorder or learner lost ~45 messages per topic per 0.4 s stall at depth
-# 10. The writers keep 2 s of 500 Hz, as the recorder's queues do (``queue_depth``), so that a
-# reader stalled less than that misses nothing. Best-effort readers never wait for it.
-WRITER_HISTORY = 1000
+from fwgp_ros.ros.history import MODEL_QUEUE, WRITER_HISTORY
+
 STREAM_PUB = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=WRITER_HISTORY, reliability=ReliabilityPolicy.RELIABLE
 )
@@ -41,11 +39,10 @@ LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-# Lockstep: the IK picks the model in force by its stamp, so none may be overwritten unread;
-# 100 models are 2 s of the learner's default 50 a second, the recorder's stall budget too.
+# Lockstep: the IK picks the model in force by its stamp, so none may be overwritten unread.
 LATCHED_QUEUE = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=100,
+    depth=MODEL_QUEUE,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
