@@ -12,10 +12,12 @@ from numpy.typing import NDArray
 
 from fwgp_ros.ik.analytic import AnalyticIK
 from fwgp_ros.ik.cg_inverse import CGInverse
+from fwgp_ros.ik.fwgp_solver import FwgpSolver
 from fwgp_ros.ik.lwpr_ik import LwprIK, velocity_model
 from fwgp_ros.ik.rate_limited import RateLimitedIK
 from fwgp_ros.ik.target_correction import TargetCorrection
 from fwgp_ros.models.kernels import SquaredExponential
+from fwgp_ros.models.online_learner import OnlineLearner
 from fwgp_ros.models.outlier_gate import OutlierGate
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.trajectories.commander import ShapeDefaults
@@ -28,6 +30,11 @@ Params = dict[str, Any]
 def outlier_gate(p: Params) -> OutlierGate:
     """``forward_model_learner``'s test of every sample against the model."""
     return OutlierGate(p["outlier_chi2"], p["outlier_persist"])
+
+
+def online_learner(p: Params, gp: SparseOnlineGP) -> OnlineLearner:
+    """The learner's per-sample rule over ``gp`` (built by :func:`sparse_gp` or loaded)."""
+    return OnlineLearner(gp, outlier_gate(p), p["model_publish_period"])
 
 
 def sparse_gp(p: Params) -> SparseOnlineGP:
@@ -60,6 +67,12 @@ def target_correction(p: Params) -> TargetCorrection:
     """``ik_optimizer``'s correction of the desired point (off with a gain of 0)."""
     return TargetCorrection(p["target_correction_gain"], p["target_correction_cell"],
                             p["target_correction_gate"], p["target_correction_limit"])
+
+
+def fwgp_solver(p: Params, period: float, lower: FloatArray, upper: FloatArray) -> FwgpSolver:
+    """``ik_optimizer``'s rule per period: the model in force, the correction, the inversion."""
+    return FwgpSolver(rate_limited_ik(p, period, lower, upper), target_correction(p),
+                      p["lockstep_model_delay"])
 
 
 def analytic_ik(p: Params, lower: FloatArray, upper: FloatArray) -> AnalyticIK:

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
+from typing import Generic, TypeVar
 
 import numpy as np
 
@@ -141,6 +143,33 @@ def restarted(stamp: float, newest: float) -> bool:
     """A stamp this far behind the newest one: its source restarted (or the newest one was
     bogus, far in the future). Start over from it, rather than drop every later message."""
     return stamp < newest - RESTART_JUMP
+
+
+T = TypeVar("T")
+
+
+class StampedHistory(Generic[T]):
+    """The last ``size`` values of a stream, for "the value in force at t": the newest one
+    stamped at or before it. A stamp not after the newest starts a new timeline (a restarted
+    source), so values of the old one are never paired with the new."""
+
+    def __init__(self, size: int = 64) -> None:  # 0.128 s at 500 Hz: more than any IK lead
+        self._items: deque[tuple[float, T]] = deque(maxlen=size)
+
+    def add(self, stamp: float, value: T) -> None:
+        if self._items and stamp <= self._items[-1][0]:
+            self._items.clear()
+        self._items.append((stamp, value))
+
+    def at(self, t: float) -> tuple[float, T] | None:
+        """(stamp, value) in force at ``t`` (to :data:`STAMP_TOLERANCE`); None if none is."""
+        for stamp, value in reversed(self._items):
+            if stamp <= t + STAMP_TOLERANCE:
+                return stamp, value
+        return None
+
+    def clear(self) -> None:
+        self._items.clear()
 
 
 class TokenBucket:

@@ -97,8 +97,8 @@ def test_a_flood_of_models_costs_the_realtime_ik_one_preparation_a_period(
     from fwgp_ros.nodes import ik_node
 
     prepared: list[int] = []
-    real = ik_node.inverted_model
-    monkeypatch.setattr(ik_node, "inverted_model",
+    real = ik_node.prepared
+    monkeypatch.setattr(ik_node, "prepared",
                         lambda model, beta: prepared.append(model.size) or real(model, beta))
     gp = small_model()
     smaller = SparseOnlineGP(7, 3, SquaredExponential(1.0, 0.7))
@@ -112,8 +112,7 @@ def test_a_flood_of_models_costs_the_realtime_ik_one_preparation_a_period(
             node.on_model(model_to_msg(smaller, 0.0))  # the newest is the one used
             assert prepared == []
             node.tick()
-            assert prepared == [smaller.size] and node.model is not None
-            assert node.model.size == smaller.size
+            assert prepared == [smaller.size] and node.solver.basis_size == smaller.size
             assert node.counts["models_superseded"] == 50
             node.tick()
             assert prepared == [smaller.size]  # nothing new: nothing prepared
@@ -138,16 +137,16 @@ def test_a_model_not_finite_at_the_joints_makes_the_ik_hold_until_the_next_model
         try:
             node.on_model(model_to_msg(small_model(), 0.0))
             node.tick()
-            assert node.forward is not None
+            assert node.can_act()
             q = THETA_REST + 0.01
             held = node.hold(q).copy()
 
             def not_finite(*_: object) -> None:
                 raise ValueError("forward model is not finite at theta_current")
-            monkeypatch.setattr(node.ik, "step", not_finite)
+            monkeypatch.setattr(node.solver.ik, "step", not_finite)
             target = node.solve(forward_kinematics(q), 1.0, q)
             np.testing.assert_array_equal(target, held)
-            assert node.forward is None and node.counts["bad_models"] == 1
+            assert not node.can_act() and node.counts["bad_models"] == 1
         finally:
             node.destroy_node()
     finally:

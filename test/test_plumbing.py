@@ -15,7 +15,7 @@ from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros.array_blocks import LayoutError, pack, unpack
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, to_stamp
 from fwgp_ros.ros.model_msg import model_to_msg, msg_to_model
-from fwgp_ros.timing import LoopStats
+from fwgp_ros.timing import LoopStats, StampedHistory
 
 
 def test_pairs_form_by_equal_stamps_whatever_the_arrival_order() -> None:
@@ -143,6 +143,19 @@ def test_a_huge_max_size_does_not_allocate_it() -> None:
     state = SparseOnlineGP(7, 3).state()
     state["max_size"] = np.array(10_000_000)
     assert msg_to_model(pack(state), 7, 3)[0].max_size == 10_000_000
+
+
+def test_the_value_in_force_is_the_newest_at_or_before_and_a_restart_drops_the_old_timeline(
+) -> None:
+    history: StampedHistory[str] = StampedHistory(3)
+    assert history.at(1.0) is None
+    for stamp, value in ((1.0, "a"), (1.002, "b"), (1.004, "c"), (1.006, "d")):
+        history.add(stamp, value)
+    assert history.at(1.005) == (1.004, "c")
+    assert history.at(1.004 - 1e-9) == (1.004, "c")  # to the stamps' float tolerance
+    assert history.at(1.001) is None  # "a" fell out of the 3 kept
+    history.add(0.5, "new")  # the source restarted
+    assert history.at(1.006) == (0.5, "new") and history.at(0.4) is None
 
 
 def test_loop_stats_count_misses_and_report_input_age_only_when_there_is_one() -> None:

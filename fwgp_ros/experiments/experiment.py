@@ -268,10 +268,8 @@ def build_method(exp: Experiment, method: str) -> IKMethod:
     if method == "lwpr":
         return builders.lwpr_ik(p, lower, upper)
     learner = exp.params["forward_model_learner"]
-    return FwgpIK(builders.sparse_gp(learner), builders.outlier_gate(learner),
-                  builders.rate_limited_ik(p, period, lower, upper),
-                  p["variance_penalty"], learner["model_publish_period"],
-                  p["lockstep_model_delay"], builders.target_correction(p))
+    return FwgpIK(builders.online_learner(learner, builders.sparse_gp(learner)),
+                  builders.fwgp_solver(p, period, lower, upper), p["variance_penalty"])
 
 
 def build_loop(exp: Experiment, method: IKMethod, world: World) -> ClosedLoop:
@@ -319,7 +317,7 @@ def run_one(exp: Experiment, method: str, world: World, out: Path, quiet: bool) 
 
     def progress(t: float, trace: Trace) -> None:
         if isinstance(ik, FwgpIK):
-            models.append((t, model_to_msg(ik.gp, t)))
+            models.append((t, model_to_msg(ik.learner.gp, t)))
         bar.update(t, trace)
 
     trace = loop.run(exp.duration, exp.commands, progress=progress)

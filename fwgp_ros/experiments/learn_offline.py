@@ -27,12 +27,12 @@ from fwgp_ros.bag.errors import BagError
 from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, plausible_joints, plausible_point
 from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
-from fwgp_ros.models.outlier_gate import OutlierGate
-from fwgp_ros.models.sogp import SparseOnlineGP
+from fwgp_ros.models.online_learner import Learnt, OnlineLearner
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.ros.message_types import decode
 from fwgp_ros.ros.messages import JointStateDecoder
 from fwgp_ros.schemas.forward_model_learner import PARAMS
+from fwgp_ros.timing import stamp_seconds
 
 NODE = "forward_model_learner"
 Pair = tuple[tuple[int, int], np.ndarray, np.ndarray]
@@ -111,16 +111,13 @@ def pairs_from_bag(
     counts.dropped = dict(pairer.dropped)
 
 
-def learn(gp: SparseOnlineGP, gate: OutlierGate, pairs: Iterator[Pair], counts: Counts) -> None:
-    """One GP update per pair through the learner's outlier test, counting what is refused."""
-    for _stamp, theta, x in pairs:
-        try:
-            learned = gate.learn(gp, theta, x)
-        except ValueError:
-            counts.rejected_updates += 1
-            continue
-        counts.updates += learned
-        counts.outliers += not learned
+def learn(learner: OnlineLearner, pairs: Iterator[Pair], counts: Counts) -> None:
+    """Each pair through the learner node's own rule, counting what it refuses."""
+    for stamp, theta, x in pairs:
+        learnt = learner.learn(stamp_seconds(*stamp), theta, x)
+        counts.rejected_updates += learnt is Learnt.REJECTED
+        counts.outliers += learnt is Learnt.REFUSED
+        counts.updates += learnt in (Learnt.LEARNT, Learnt.SNAPSHOT_DUE)
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -153,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         counts = Counts()
         pairs = pairs_from_bag(reader, f"{ns}/joint_states", f"{ns}/task_space/measured",
                                StampPairer(p["pair_buffer"]), counts)
-        learn(gp, builders.outlier_gate(p), pairs, counts)
+        learn(builders.online_learner(p, gp), pairs, counts)
         if counts.updates == 0:
             raise BagError(f"{args.bag}: no joint_states / task_space/measured pairs with "
                            f"equal stamps to learn from")

@@ -1,14 +1,12 @@
-"""FWGP as one :class:`~fwgp_ros.ik.base.IKMethod`: the learner and the IK optimizer of the
-pipeline in one object, for the headless loop.
+"""FWGP as one :class:`~fwgp_ros.ik.base.IKMethod` for the headless loop: the learner's and
+the IK optimizer's cores, scheduled as the two nodes run them over ``fwgp/model``.
 
-It is the same composition the two nodes make over ``fwgp/model``: the sparse online GP
-learns every observed (θ, x) pair its :class:`OutlierGate` lets through; every
-``publish_period`` of sample time a snapshot of it is "published" — the model CG inverts,
-derived from the GP's arrays; the IK node derives the same, bit for bit, from the message,
-since the state round-trips exactly — the inversion uses the model in force at the state's
-stamp (:class:`DelayedModels`, as the IK node does in lockstep), and the target is
-rate-limited (:class:`RateLimitedIK`). The target aims at the desired point as the IK node's
-:class:`TargetCorrection` corrects it, learnt from the measured points it observes.
+Each observed (θ, x) pair goes to :class:`OnlineLearner`; when it says a snapshot is due, the
+snapshot is "published": the model CG inverts, derived from the GP's arrays (the IK node
+derives the same, bit for bit, from the message, since the state round-trips exactly), queued
+to come in force at its stamp in :class:`FwgpSolver`, as the IK node does in lockstep. The
+measured points teach the solver's target correction, each with the desired point in force
+at its stamp, as the IK node pairs them.
 """
 
 from __future__ import annotations
@@ -16,90 +14,58 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from fwgp_ros.ik.cg_inverse import KernelModel
-from fwgp_ros.ik.delayed_model import DelayedModels
-from fwgp_ros.ik.rate_limited import RateLimitedIK
-from fwgp_ros.ik.target_correction import TargetCorrection
-from fwgp_ros.ik.variance_penalty import inverted_model
-from fwgp_ros.kinematics.wam_dh import plausible_joints, plausible_point
-from fwgp_ros.models.outlier_gate import OutlierGate
-from fwgp_ros.models.sogp import SparseOnlineGP
-from fwgp_ros.timing import elapsed
+from fwgp_ros.ik.fwgp_solver import FwgpSolver, prepared
+from fwgp_ros.kinematics.wam_dh import plausible_point
+from fwgp_ros.models.online_learner import UNTRAINED_STAMP, Learnt, OnlineLearner
+from fwgp_ros.timing import StampedHistory
 
 FloatArray = NDArray[np.float64]
-Prepared = tuple[int, KernelModel, int]  # basis size, what CG inverts, penalty residuals
 
 
 class FwgpIK:
-    def __init__(
-        self,
-        gp: SparseOnlineGP,
-        gate: OutlierGate,
-        ik: RateLimitedIK,
-        variance_penalty: float,
-        publish_period: float,
-        model_delay: float,
-        correction: TargetCorrection,
-    ) -> None:
-        self.gp = gp
-        self.gate = gate
-        self.ik = ik
+    def __init__(self, learner: OnlineLearner, solver: FwgpSolver, variance_penalty: float) -> None:
+        self.learner = learner
+        self.solver = solver
         self.beta = variance_penalty
-        self.correction = correction
-        self.publish_period = publish_period
-        self.delayed: DelayedModels[Prepared] = DelayedModels(model_delay)
-        self.in_force: Prepared | None = None
-        self.published = -np.inf
+        self.recent_desired: StampedHistory[FloatArray] = StampedHistory()  # as the IK node
         self.state_stamp = -np.inf
-        self.rejected_updates = 0
         self.last_evals = 0
-        self._publish(-1.0)  # the untrained model, as the learner publishes at start
+        self._publish(UNTRAINED_STAMP)  # the untrained model, as the learner publishes at start
 
     def _publish(self, stamp: float) -> None:
-        self.delayed.add(stamp, (self.gp.size, *inverted_model(self.gp, self.beta)))
+        self.solver.add_model(stamp, prepared(self.learner.gp, self.beta), by_stamp=True)
 
     def observe(self, t: float, q: FloatArray, qd: FloatArray, x: FloatArray) -> None:
         self.state_stamp = t
-        point_plausible = plausible_point(x)
-        if self.correction.enabled and point_plausible:  # as the IK node takes it
-            self.correction.measured(t, x)
-        try:
-            if not (plausible_joints(q) and point_plausible):  # as the learner node refuses
-                raise ValueError("joints outside their limits or point out of reach")
-            if not self.gate.learn(self.gp, q, x):
-                return
-        except ValueError:
-            self.rejected_updates += 1
-            return
-        if elapsed(t, self.published, self.publish_period):
+        if self.solver.correction.enabled and plausible_point(x):  # as the IK node takes it
+            self.solver.correction.measured(t, x, self.recent_desired.at(t))
+        if self.learner.learn(t, q, x) is Learnt.SNAPSHOT_DUE:
             self._publish(t)
-            self.published = t
 
     def hold(self, q: FloatArray) -> FloatArray:
-        return self.ik.hold(q)
+        return self.solver.hold(q)
 
     def step(self, x_desired: FloatArray, q: FloatArray, t: float) -> FloatArray:
-        if self.correction.enabled:
-            self.correction.desired(t, x_desired)
-            x_desired = self.correction.corrected(x_desired)
-        taken = self.delayed.take(self.state_stamp)
-        if taken is not None:
-            self.in_force = taken
-        if self.in_force is None or self.in_force[0] == 0:
-            self.last_evals = 0
-            return self.ik.hold(q)
-        _, forward, penalties = self.in_force
-        result = self.ik.step(forward, x_desired, q, penalties)
-        self.last_evals = result.n_evals
-        return self.ik.hold(q)
+        if self.solver.correction.enabled:
+            self.recent_desired.add(t, x_desired)
+        self.solver.take_model(self.state_stamp)
+        self.last_evals = 0
+        if not self.solver.can_act():
+            return self.solver.hold(q)
+        try:
+            self.last_evals = self.solver.solve(x_desired, q).n_evals
+        except ValueError:
+            pass  # the model is not finite here: held until the next, as the IK node does
+        return self.solver.hold(q)
 
     def velocity(self) -> None:
         return None  # the controller's estimate: the model's own rate was worse (algorithms.md)
 
     def figures(self) -> dict[str, float]:
-        size = 0 if self.in_force is None else self.in_force[0]
-        return {"basis_size": self.gp.size, "basis_in_force": size,
-                "basis_added": self.gp.n_added, "ik_evals": self.last_evals,
-                "excited_steps": self.ik.excited_steps, "rejected_updates": self.rejected_updates,
-                "outliers_refused": self.gate.refused,
-                **(self.correction.figures() if self.correction.enabled else {})}
+        gp, correction = self.learner.gp, self.solver.correction
+        return {"basis_size": gp.size, "basis_in_force": self.solver.basis_size,
+                "basis_added": gp.n_added, "ik_evals": self.last_evals,
+                "excited_steps": self.solver.ik.excited_steps,
+                "rejected_updates": self.learner.rejected,
+                "outliers_refused": self.learner.gate.refused,
+                **(correction.figures() if correction.enabled else {})}

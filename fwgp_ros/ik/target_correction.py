@@ -13,24 +13,19 @@ arm not yet on the path, a swing) teaches nothing, and c stays within ``limit`` 
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 from numpy.typing import NDArray
 
-from fwgp_ros.timing import STAMP_TOLERANCE
-
 FloatArray = NDArray[np.float64]
-RECENT_DESIRED = 64  # desired points kept to pair a measured point with (by stamp)
 MAX_CELLS = 10_000  # a path covers hundreds; more are not learnt (hostile desired points)
 
 Cell = tuple[int, int, int]
 
 
 class TargetCorrection:
-    """The correction per cell, learnt from measured points paired by stamp with the desired
-    points given; stamps that go back (a restarted source) start a new timeline for pairing,
-    and the offsets learnt stay (they belong to the path, not to a time)."""
+    """The correction per cell, learnt from measured points, each given with the desired
+    point in force at its stamp; measured stamps that go back (a restarted source) drop the
+    visit in progress, and the offsets learnt stay (they belong to the path, not to a time)."""
 
     def __init__(self, gain: float, cell: float, gate: float, limit: float) -> None:
         if not (gain >= 0 and cell > 0 and gate > 0 and limit > 0):
@@ -38,7 +33,6 @@ class TargetCorrection:
                              f"{limit} > 0")
         self.gain, self.cell, self.gate, self.limit = gain, cell, gate, limit
         self.offsets: dict[Cell, FloatArray] = {}
-        self.recent: deque[tuple[float, FloatArray]] = deque(maxlen=RECENT_DESIRED)
         self.visit: Cell | None = None
         self.visit_sum = np.zeros(3)
         self.visit_n = 0
@@ -55,22 +49,17 @@ class TargetCorrection:
         i, j, k = np.floor(x / self.cell).astype(int)
         return int(i), int(j), int(k)
 
-    def desired(self, stamp: float, x: FloatArray) -> None:
-        """A desired point the IK was given (in stamp order)."""
-        if self.recent and stamp <= self.recent[-1][0]:
-            self.recent.clear()
-        self.recent.append((stamp, x))
-
-    def measured(self, stamp: float, x: FloatArray) -> None:
-        """The tracked point measured at ``stamp``: its error against the desired point for
-        that time (the newest stamped at or before it) joins the current visit."""
+    def measured(self, stamp: float, x: FloatArray,
+                 desired: tuple[float, FloatArray] | None) -> None:
+        """The tracked point measured at ``stamp`` and the (stamp, point) desired for that time
+        (:meth:`fwgp_ros.timing.StampedHistory.at`; None if none is): its error joins the
+        current visit."""
         if stamp <= self.measured_stamp:  # a new timeline: the visit in progress is not one
             self.visit, self.visit_sum, self.visit_n = None, np.zeros(3), 0
         self.measured_stamp = stamp
-        paired = next((d for s, d in reversed(self.recent) if s <= stamp + STAMP_TOLERANCE),
-                      None)
-        if paired is None:
+        if desired is None:
             return
+        paired = desired[1]
         key = self.key(paired)
         if key != self.visit:
             self._end_visit()

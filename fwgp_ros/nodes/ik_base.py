@@ -40,10 +40,9 @@ from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, joint_state, to_stamp
 from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.periodic import PeriodicNode
-from fwgp_ros.timing import STAMP_TOLERANCE, restarted
+from fwgp_ros.timing import STAMP_TOLERANCE, StampedHistory, restarted
 
 FloatArray = NDArray[np.float64]
-RECENT_DESIRED = 64  # lockstep: desired points kept to pick the one for a state from
 MAX_QUEUED_STATES = 50  # lockstep: states waiting to be solved (more: a stalled IK skips)
 
 
@@ -71,7 +70,8 @@ class IkNode(PeriodicNode):
         self.desired_stamp = -np.inf
         self.desired_received = -np.inf
         self.lead = p["lockstep_desired_lead"]
-        self.recent_desired: deque[tuple[float, FloatArray]] = deque(maxlen=RECENT_DESIRED)
+        # to pick the desired point for a state (lockstep) or a measured point (correction)
+        self.recent_desired: StampedHistory[FloatArray] = StampedHistory()
         self.queued_states: deque[tuple[JointState, float, FloatArray]] = deque()
         self.solved_stamp = -np.inf
         self.solved_desired = -np.inf  # stamp of the newest desired point solved for
@@ -179,7 +179,7 @@ class IkNode(PeriodicNode):
         if stamp <= self.desired_stamp:
             return
         self.desired, self.desired_stamp = x, stamp
-        self.recent_desired.append((stamp, x))
+        self.recent_desired.add(stamp, x)
         self.desired_received = self.now()
         self.wait_for_desired = True
         self.maybe_trigger()
@@ -217,11 +217,8 @@ class IkNode(PeriodicNode):
         the states the old timeline's points are all later)."""
         if not self.lockstep:
             return self.desired, self.desired_stamp
-        due = self.state_stamp + self.lead + STAMP_TOLERANCE
-        for stamp, x in reversed(self.recent_desired):
-            if stamp <= due:
-                return x, stamp
-        return None, -np.inf
+        found = self.recent_desired.at(self.state_stamp + self.lead)
+        return (None, -np.inf) if found is None else (found[1], found[0])
 
     # loop -------------------------------------------------------------------------------
     def desired_stale(self) -> bool:

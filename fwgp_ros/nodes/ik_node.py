@@ -21,11 +21,8 @@ from geometry_msgs.msg import PointStamped
 from std_msgs.msg import Float64MultiArray
 
 from fwgp_ros import builders
-from fwgp_ros.ik.cg_inverse import ForwardModel
-from fwgp_ros.ik.delayed_model import DelayedModels
-from fwgp_ros.ik.variance_penalty import inverted_model
+from fwgp_ros.ik.fwgp_solver import prepared
 from fwgp_ros.kinematics.wam_dh import plausible_point
-from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.nodes.ik_base import FloatArray, IkNode
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.array_blocks import LayoutError
@@ -43,14 +40,10 @@ class IkOptimizerNode(IkNode):
     def __init__(self) -> None:
         super().__init__("ik_optimizer", PARAMS)
         p = self.p
-        self.ik = builders.rate_limited_ik(p, self.period, self.lower, self.upper)
-        self.model: SparseOnlineGP | None = None
+        self.solver = builders.fwgp_solver(p, self.period, self.lower, self.upper)
+        self.correction = self.solver.correction
         self.beta = p["variance_penalty"]
-        self.penalties = 0
-        self.forward: ForwardModel | None = None
         self.model_received = -np.inf
-        self.delayed: DelayedModels[tuple[SparseOnlineGP, ForwardModel, int]] = DelayedModels(
-            p["lockstep_model_delay"])
         self.wait_for_models = True  # lockstep; off after a wait timed out, until a model comes
         self.evals: list[int] = []
         self.residual = float("nan")
@@ -59,7 +52,6 @@ class IkOptimizerNode(IkNode):
                            models_superseded=0)
         self.subscribe(Float64MultiArray, "fwgp/model", self.on_model,
                        qos.model_qos(self.lockstep))
-        self.correction = builders.target_correction(p)
         self.measured_stamp = -np.inf
         self.pending_measured: deque[tuple[float, FloatArray]] = deque(
             maxlen=MAX_PENDING_MEASURED)
@@ -68,12 +60,6 @@ class IkOptimizerNode(IkNode):
             self.counts.update(bad_points=0, measured_waits_expired=0)
             self.subscribe(PointStamped, "task_space/measured", self.on_measured,
                            qos.input_sub(self.lockstep))
-
-    def on_desired(self, msg: PointStamped) -> None:
-        newest = self.desired_stamp
-        super().on_desired(msg)
-        if self.correction.enabled and self.desired_stamp != newest and self.desired is not None:
-            self.correction.desired(self.desired_stamp, self.desired)
 
     def on_measured(self, msg: PointStamped) -> None:
         x = np.array([msg.point.x, msg.point.y, msg.point.z])
@@ -110,7 +96,8 @@ class IkOptimizerNode(IkNode):
             msg, self.newest_model = self.newest_model, None
             self.prepare(msg)
         while self.pending_measured and self.pending_measured[0][0] <= self.state_stamp:
-            self.correction.measured(*self.pending_measured.popleft())
+            stamp, x = self.pending_measured.popleft()
+            self.correction.measured(stamp, x, self.recent_desired.at(stamp))
         super().tick()
 
     def prepare(self, msg: Float64MultiArray) -> None:
@@ -118,26 +105,21 @@ class IkOptimizerNode(IkNode):
             model, stamp = msg_to_model(msg, 7, 3, self.p["max_model_size"], MAX_MODEL_MEAN)
             if self.from_the_future("fwgp/model", stamp):
                 return  # dropped before its O(m³) preparation
-            prepared = (model, *inverted_model(model, self.beta))
+            model_in_force = prepared(model, self.beta)
         except (LayoutError, MemoryError) as exc:
             self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")
             return
         self.model_received = self.now()
+        self.solver.add_model(stamp, model_in_force, by_stamp=self.lockstep)
         if self.lockstep:
-            self.delayed.add(stamp, prepared)
             self.wait_for_models = True
             self.maybe_trigger()
-        else:
-            self.use(prepared)
-
-    def use(self, prepared: tuple[SparseOnlineGP, ForwardModel, int]) -> None:
-        self.model, self.forward, self.penalties = prepared
 
     def inputs_ready(self) -> bool:
         return self.model_ready() and self.measured_ready()
 
     def model_ready(self) -> bool:
-        return not self.wait_for_models or self.delayed.known(self.state_stamp)
+        return not self.wait_for_models or self.solver.model_known(self.state_stamp)
 
     def measured_ready(self) -> bool:
         return not self.wait_for_measured or self.measured_stamp >= self.state_stamp
@@ -157,46 +139,40 @@ class IkOptimizerNode(IkNode):
                 "with the last one until the learner publishes again")
 
     def on_lockstep_step(self) -> None:
-        prepared = self.delayed.take(self.state_stamp)
-        if prepared is not None:
-            self.use(prepared)
+        self.solver.take_model(self.state_stamp)
 
     def can_act(self) -> bool:
-        return self.forward is not None and self.model is not None and self.model.size > 0
+        return self.solver.can_act()
 
     def hold(self, q: FloatArray) -> FloatArray:
-        return self.ik.hold(q)
+        return self.solver.hold(q)
 
     def target_velocity(self) -> None:
         return None  # the controller's estimate: the model's own rate was worse (algorithms.md)
 
     def solve(self, x_desired: FloatArray, stamp: float, q: FloatArray) -> FloatArray:
-        assert self.forward is not None
-        if self.correction.enabled:
-            x_desired = self.correction.corrected(x_desired)
         try:
-            result = self.ik.step(self.forward, x_desired, q, self.penalties)
+            result = self.solver.solve(x_desired, q)
         except ValueError as exc:  # the model is not finite here: hold until a new one comes
-            self.forward = None
             self.reject("bad_models", "fwgp/model", f"{exc}; holding until the next model")
-            return self.ik.hold(q)
+            return self.solver.hold(q)
         self.evals.append(result.n_evals)
         self.counts["not_converged"] += int(not result.converged)
         self.residual = result.residual
-        return self.ik.hold(q)
+        return self.solver.hold(q)
 
     def method_diagnostics(self) -> tuple[dict[str, float | int | str], list[str]]:
         evals = np.array(self.evals or [0])
         self.evals = []
         model_age = self.now() - self.model_received
-        problems = ["no model yet: holding"] if self.model is None else []
+        problems = ["no model yet: holding"] if self.solver.in_force is None else []
         figures: dict[str, float | int | str] = {
             "evals_p50": float(np.percentile(evals, 50)),
             "evals_max": int(evals.max()),
             "residual_m": self.residual,
-            "basis_size": 0 if self.model is None else self.model.size,
+            "basis_size": self.solver.basis_size,
             "model_age_s": model_age if np.isfinite(model_age) else -1.0,
-            "excited_steps": self.ik.excited_steps,
+            "excited_steps": self.solver.ik.excited_steps,
             **(self.correction.figures() if self.correction.enabled else {}),
         }
         return figures, problems

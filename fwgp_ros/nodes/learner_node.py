@@ -27,6 +27,7 @@ from fwgp_ros.models.model_io import (
     load_model,
     save_model,
 )
+from fwgp_ros.models.online_learner import Learnt
 from fwgp_ros.pairing import StampPairer
 from fwgp_ros.parameters import ParameterError
 from fwgp_ros.ros import qos
@@ -36,7 +37,7 @@ from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
 from fwgp_ros.schemas.forward_model_learner import PARAMS
-from fwgp_ros.timing import elapsed, stamp_seconds
+from fwgp_ros.timing import stamp_seconds
 
 # Every sample matters to the learner: reliable, with room for a 100 ms stall at 500 Hz.
 SAMPLES = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -48,30 +49,28 @@ class ForwardModelLearnerNode(PeriodicNode):
         p = declare(self, PARAMS, self.on_parameter)
         self.p = p
         try:
-            self.gp = builders.sparse_gp(p)
+            gp = builders.sparse_gp(p)
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         if p["initial_model"]:
             try:
-                self.gp = load_model(p["initial_model"], 7, 3, p["max_basis_size"])
+                gp = load_model(p["initial_model"], 7, 3, p["max_basis_size"])
             except ModelFileError as exc:
                 raise ParameterError(f"parameter 'initial_model': {exc}") from exc
-            self.get_logger().info(f"starting from {p['initial_model']} ({self.gp.size} bases)")
+            self.get_logger().info(f"starting from {p['initial_model']} ({gp.size} bases)")
+        self.learner = builders.online_learner(p, gp)
+        if p["initial_model"]:
             self.warn_if_differing()
         self.model_file = Path(p["model_file"])
         if p["autosave_period"] > 0 and not self.model_file.resolve().parent.is_dir():
             raise ParameterError(f"parameter 'model_file': no folder {self.model_file.parent} "
                                  "to autosave into")
-        self.gate = builders.outlier_gate(p)
         self.decoder = JointStateDecoder(JOINT_NAMES)
         self.pairer = StampPairer(p["pair_buffer"])
         self.pending: list[tuple[float, np.ndarray, np.ndarray]] = []
-        self.published_stamp = -np.inf
-        self.sample_stamp = -1.0  # of the newest sample learned
         self.saved_at = time.monotonic()
         self.update_times: list[float] = []
-        self.counts = {"updates": 0, "bad_states": 0, "bad_points": 0, "rejected_updates": 0,
-                       "failed_saves": 0}
+        self.counts = {"bad_states": 0, "bad_points": 0, "failed_saves": 0}
         self.pub = self.create_publisher(Float64MultiArray, "fwgp/model",
                                          qos.model_qos(self.lockstep))
         self.subscribe(JointState, "joint_states", self.on_state, SAMPLES)
@@ -119,24 +118,18 @@ class ForwardModelLearnerNode(PeriodicNode):
     def tick(self) -> None:
         for stamp, theta, x in self.pending:
             started = time.perf_counter()
-            try:
-                learned = self.gate.learn(self.gp, theta, x)
-            except ValueError as exc:
-                self.counts["rejected_updates"] += 1
-                self.throttled("error", f"update rejected: {exc}", key="rejected_updates")
-                continue
-            if not learned:
+            learnt = self.learner.learn(stamp, theta, x)
+            if learnt is Learnt.REJECTED:
+                self.throttled("error", f"update rejected: {self.learner.last_error}",
+                               key="rejected_updates")
+            elif learnt is Learnt.REFUSED:
                 self.throttled("warning", "samples refused as outliers against the model "
-                               f"({self.gate.refused} so far)", period=5.0, key="outliers")
-                continue
-            self.update_times.append(time.perf_counter() - started)
-            self.counts["updates"] += 1
-            self.sample_stamp = stamp
-            # (a stamp before the last published one: the source restarted, its time anew)
-            if (elapsed(stamp, self.published_stamp, self.p["model_publish_period"])
-                    or stamp < self.published_stamp):
-                self.publish_model()
-                self.published_stamp = stamp
+                               f"({self.learner.gate.refused} so far)", period=5.0,
+                               key="outliers")
+            else:
+                self.update_times.append(time.perf_counter() - started)
+                if learnt is Learnt.SNAPSHOT_DUE:
+                    self.publish_model()
         self.pending.clear()
         period = self.p["autosave_period"]
         if period > 0 and time.monotonic() - self.saved_at >= period:
@@ -149,12 +142,13 @@ class ForwardModelLearnerNode(PeriodicNode):
                                period=10.0, key="failed_saves")
 
     def publish_model(self) -> None:
-        self.pub.publish(model_to_msg(self.gp, self.sample_stamp))
+        self.pub.publish(model_to_msg(self.learner.gp, self.learner.sample_stamp))
 
     def save(self) -> str:
-        save_model(self.gp, self.model_file)
+        gp = self.learner.gp
+        save_model(gp, self.model_file)
         self.saved_at = time.monotonic()
-        return f"saved {self.gp.size} bases, {self.gp.n_seen} samples to {self.model_file}"
+        return f"saved {gp.size} bases, {gp.n_seen} samples to {self.model_file}"
 
     def on_save(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         try:
@@ -167,28 +161,29 @@ class ForwardModelLearnerNode(PeriodicNode):
 
     def on_load(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         try:
-            self.gp = load_model(self.model_file, 7, 3, self.p["max_basis_size"])
+            self.learner.gp = load_model(self.model_file, 7, 3, self.p["max_basis_size"])
         except ModelFileError as exc:
             res.success, res.message = False, f"kept the current model: {exc}"
             self.throttled("error", res.message, key="load_model")
             return res
         self.publish_model()
         self.warn_if_differing()
-        res.success, res.message = True, f"loaded {self.gp.size} bases from {self.model_file}"
+        res.success, res.message = (
+            True, f"loaded {self.learner.gp.size} bases from {self.model_file}")
         self.throttled("info", res.message, key="load_model")
         return res
 
     def warn_if_differing(self) -> None:
         """A loaded model learns with the hyper-parameters its arrays were computed with: say
         where they are not the node's (a user tuning them would otherwise see no effect)."""
-        differing = differing_hyperparameters(self.gp, builders.sparse_gp(self.p))
+        differing = differing_hyperparameters(self.learner.gp, builders.sparse_gp(self.p))
         if differing:
             self.throttled("warning", "the loaded model learns with its own file's values, not "
                            f"this node's parameters: {', '.join(differing)} (file (parameter))",
                            key="differing_hyperparameters")
 
     def on_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        self.gp = builders.sparse_gp(self.p)
+        self.learner.gp = builders.sparse_gp(self.p)
         self.publish_model()
         res.success, res.message = True, "model reset to untrained"
         self.throttled("info", res.message, key="reset")
@@ -199,16 +194,17 @@ class ForwardModelLearnerNode(PeriodicNode):
     ) -> tuple[dict[str, float | int | str], list[str]]:
         times = np.array(self.update_times or [0.0]) * 1e6
         self.update_times = []
+        gp, gate = self.learner.gp, self.learner.gate
         figures: dict[str, float | int | str] = {
-            "basis_size": self.gp.size, "basis_added": self.gp.n_added,
-            "samples_seen": self.gp.n_seen,
+            "basis_size": gp.size, "basis_added": gp.n_added, "samples_seen": gp.n_seen,
+            "updates": self.learner.updates, "rejected_updates": self.learner.rejected,
             "update_p50_us": float(np.percentile(times, 50)),
             "update_p99_us": float(np.percentile(times, 99)),
             **self.counts, **{f"pairs_dropped_{k}": v for k, v in self.pairer.dropped.items()},
-            "stamp_restarts": self.pairer.restarts, "outliers_refused": self.gate.refused,
-            "outlier_gate_reopened": self.gate.reopened,
+            "stamp_restarts": self.pairer.restarts, "outliers_refused": gate.refused,
+            "outlier_gate_reopened": gate.reopened,
         }
-        problems = [] if self.gp.n_seen else ["no samples yet"]
+        problems = [] if gp.n_seen else ["no samples yet"]
         return figures, problems
 
 
