@@ -10,6 +10,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fwgp_ros.control.computed_torque import ComputedTorque
+from fwgp_ros.control.joint_tracker import JointTracker
+from fwgp_ros.control.reference import JointReference
+from fwgp_ros.control.speed_guard import SpeedGuard
 from fwgp_ros.ik.analytic import AnalyticIK
 from fwgp_ros.ik.cg_inverse import CGInverse
 from fwgp_ros.ik.fwgp_solver import FwgpSolver
@@ -22,6 +26,7 @@ from fwgp_ros.models.outlier_gate import OutlierGate
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.trajectories.commander import ShapeDefaults
 from fwgp_ros.warm_up import warm_up
+from sim_bridge.wam import model_path
 
 FloatArray = NDArray[np.float64]
 Params = dict[str, Any]
@@ -73,6 +78,18 @@ def fwgp_solver(p: Params, period: float, lower: FloatArray, upper: FloatArray) 
     """``ik_optimizer``'s rule per period: the model in force, the correction, the inversion."""
     return FwgpSolver(rate_limited_ik(p, period, lower, upper), target_correction(p),
                       p["lockstep_model_delay"])
+
+
+def joint_tracker(p: Params, period: float, mass_errors: FloatArray | None = None) -> JointTracker:
+    """``torque_controller``'s rule per state; ``mass_errors`` scale its model's link masses
+    further (the headless realistic world's, which the node gets in ``mass_scale``)."""
+    scale = np.array(p["mass_scale"]) * (np.ones(7) if mass_errors is None else mass_errors)
+    law = ComputedTorque(model_path("end_effector"), np.array(p["kp"]), np.array(p["kd"]),
+                         np.array(p["torque_limits"]), scale, p["disturbance_time_constant"],
+                         period)
+    reference = JointReference(p["velocity_filter_tau"], p["accel_filter_tau"],
+                               p["max_extrapolation"], max_gap=p["command_timeout"])
+    return JointTracker(law, reference, SpeedGuard(period))
 
 
 def analytic_ik(p: Params, lower: FloatArray, upper: FloatArray) -> AnalyticIK:

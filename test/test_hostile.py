@@ -164,11 +164,10 @@ def test_joint_commands_beyond_the_stops_keep_the_arm_within_its_stops_and_speed
         experiment: str, per_period: int, stamp_step: float) -> None:
     """Before, joint_command at 1 kHz beyond the limits took J5 0.27 rad past its stop at 9.5x
     its speed limit, and stamps 0.9 s apart got 17.8x past the step limit. The controller's
-    own cores (speed guard, reference, computed torque) against the simulator: targets 1 rad
-    beyond every stop, sides flipped every 0.1 s, with velocities of 10 rad/s. What the
-    controller commands stays within the speed limits; the arm, whose computed torque
+    own core (JointTracker: speed guard, reference, computed torque) against the simulator:
+    targets 1 rad beyond every stop, sides flipped every 0.1 s, with velocities of 10 rad/s.
+    What the controller commands stays within the speed limits; the arm, whose computed torque
     saturates as the reference reverses at full speed, within the drives' (docs/security.md)."""
-    from fwgp_ros.control.speed_guard import add_guarded, within_limits
     from fwgp_ros.experiments.experiment import build_loop, build_method, load_experiment
     from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED
     from fwgp_ros.share import experiments_dir
@@ -188,12 +187,10 @@ def test_joint_commands_beyond_the_stops_keep_the_arm_within_its_stops_and_speed
         target = np.where(upward, JOINT_UPPER + 1.0, JOINT_LOWER - 1.0)
         for _ in range(per_period):
             stamp += stamp_step
-            add_guarded(loop.guard, loop.reference, t, q, stamp, target,
-                        np.where(upward, 10.0, -10.0))
-        q_des, qd_des, qdd_des = loop.reference.at(t)
-        within_limits(q_des, qd_des)
+            loop.tracker.add_target(t, q, stamp, target, np.where(upward, 10.0, -10.0))
+        q_des, qd_des, qdd_des = loop.tracker.desired(t, q, hold=False)
         commanded = max(commanded, float((np.abs(qd_des) / MAX_JOINT_SPEED).max()))
-        loop.sim.step(loop.law.torque(q, qd, q_des, qd_des, qdd_des, t)[0])
+        loop.sim.step(loop.tracker.law.torque(q, qd, q_des, qd_des, qdd_des, t)[0])
         q = loop.sim.positions
         past_stop = max(past_stop, float(np.maximum(q - JOINT_UPPER, JOINT_LOWER - q).max()))
         speed = max(speed, float((np.abs(loop.sim.velocities) / loop.sim.speed_limits).max()))

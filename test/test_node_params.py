@@ -73,19 +73,19 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
             done = node.set_parameters([Parameter("kp", value=[400.0] * 7),
                                         Parameter("torque_limits", value=[1.0] * 7)])
             assert all(r.successful for r in done), done
-            np.testing.assert_array_equal(node.law.kp, [400.0] * 7)
-            np.testing.assert_array_equal(node.law.torque_limits, [1.0] * 7)
+            np.testing.assert_array_equal(node.tracker.law.kp, [400.0] * 7)
+            np.testing.assert_array_equal(node.tracker.law.torque_limits, [1.0] * 7)
             assert node.p["kp"] == [400.0] * 7
 
             short = node.set_parameters([Parameter("kd", value=[1.0] * 6)])[0]
             assert not short.successful and "must have 7 elements, has 6" in short.reason
             negative = node.set_parameters([Parameter("kd", value=[-1.0] * 7)])[0]
             assert not negative.successful and "every element must be >= 0" in negative.reason
-            np.testing.assert_array_equal(node.law.kd, [60.0] * 7)  # unchanged
+            np.testing.assert_array_equal(node.tracker.law.kd, [60.0] * 7)  # unchanged
             over = node.set_parameters([Parameter("torque_limits",
                                                   value=[1.0] * 6 + [TORQUE_LIMITS[6] + 0.1])])[0]
             assert not over.successful and "above their bounds" in over.reason
-            np.testing.assert_array_equal(node.law.torque_limits, [1.0] * 7)  # unchanged
+            np.testing.assert_array_equal(node.tracker.law.torque_limits, [1.0] * 7)  # unchanged
             assert list(node.get_parameter("kd").value) == [60.0] * 7
 
             for name, value in (("mass_scale", [2.0] * 7), ("rate_hz", 100.0)):

@@ -19,9 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fwgp_ros.control.computed_torque import ComputedTorque
-from fwgp_ros.control.reference import JointReference
-from fwgp_ros.control.speed_guard import SpeedGuard, add_guarded, within_limits
+from fwgp_ros.control.joint_tracker import JointTracker
 from fwgp_ros.ik.base import IKMethod
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
 from fwgp_ros.timing import as_stamped
@@ -75,8 +73,7 @@ class ClosedLoop:
         self,
         method: IKMethod,
         sim: WamSim,
-        law: ComputedTorque,
-        reference: JointReference,
+        tracker: JointTracker,
         commander: TrajectoryCommander,
         tracked: str = "end_effector",
         measurement_noise_std: float = 0.0,
@@ -84,14 +81,13 @@ class ClosedLoop:
         lookahead: float = 0.002,
         pipelined: bool = False,
     ) -> None:
-        self.method, self.sim, self.law = method, sim, law
-        self.reference, self.commander = reference, commander
+        self.method, self.sim, self.tracker = method, sim, tracker
+        self.commander = commander
         self.tracked = tracked
         self.noise_std = measurement_noise_std
         self.rng = np.random.default_rng(seed)
         self.lookahead = lookahead
         self.pipelined = pipelined
-        self.guard = SpeedGuard(sim.control_period)  # the controller node's, on sim time
 
     def tracked_point(self) -> FloatArray:
         return self.sim.ball_position() if self.tracked == "ball" else self.sim.tool_position()
@@ -127,16 +123,12 @@ class ClosedLoop:
             target = self.method.step(x_d, q, t_d)
             velocity = self.method.velocity()
             rows["ik_seconds"][k] = time.perf_counter() - tic
+            # the guard on sim time, the controller node's clock in lockstep
             if not self.pipelined:
-                add_guarded(self.guard, self.reference, t, q, t_d, target, velocity)
-            if self.reference.stamp is None:  # pipelined: the first target is for the next state
-                q_des, qd_des, qdd_des = q, np.zeros(7), np.zeros(7)
-            else:
-                q_des, qd_des, qdd_des = self.reference.at(t)
-                within_limits(q_des, qd_des)
-            tau, _ = self.law.torque(q, qd, q_des, qd_des, qdd_des, t)
-            if self.pipelined:
-                add_guarded(self.guard, self.reference, t, q, t_d, target, velocity)
+                self.tracker.add_target(t, q, t_d, target, velocity)
+            tau, _ = self.tracker.torque(t, q, qd, hold=False)
+            if self.pipelined:  # the first target is for the next state
+                self.tracker.add_target(t, q, t_d, target, velocity)
             for key, value in (("t", t), ("desired", x_d), ("actual", actual),
                                ("end_effector", actual if self.tracked == "end_effector"
                                 else self.sim.tool_position()),

@@ -22,8 +22,6 @@ import yaml
 
 from fwgp_ros import builders
 from fwgp_ros.bag.reader import BagReader
-from fwgp_ros.control.computed_torque import ComputedTorque
-from fwgp_ros.control.reference import JointReference
 from fwgp_ros.experiments import outcomes
 from fwgp_ros.experiments.cases import Case, ExperimentError, load_cases
 from fwgp_ros.experiments.closed_loop import ClosedLoop, Trace, World
@@ -278,13 +276,8 @@ def build_loop(exp: Experiment, method: IKMethod, world: World) -> ClosedLoop:
                  np.array(world.joint_damping), np.array(world.joint_friction),
                  sim_p["string_damping"])
     sim.reset(np.array(sim_p["initial_positions"]))
-    law = ComputedTorque(model_path("end_effector"), np.array(ctl["kp"]), np.array(ctl["kd"]),
-                         np.array(ctl["torque_limits"]),
-                         np.array(ctl["mass_scale"]) * np.array(world.mass_scale),
-                         ctl["disturbance_time_constant"], sim.control_period)
-    reference = JointReference(ctl["velocity_filter_tau"], ctl["accel_filter_tau"],
-                               ctl["max_extrapolation"], max_gap=ctl["command_timeout"])
-    loop = ClosedLoop(method, sim, law, reference, TrajectoryCommander(
+    tracker = builders.joint_tracker(ctl, sim.control_period, np.array(world.mass_scale))
+    loop = ClosedLoop(method, sim, tracker, TrajectoryCommander(
         np.zeros(3), builders.shape_defaults(exp.params["trajectory_commander"])),
         exp.tracked, world.measurement_noise_std, exp.seed,
         exp.params["trajectory_commander"]["lookahead"], ctl["lockstep_pipelined"])

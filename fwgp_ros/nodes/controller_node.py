@@ -20,9 +20,7 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from fwgp_ros.control.computed_torque import ComputedTorque
-from fwgp_ros.control.reference import JointReference
-from fwgp_ros.control.speed_guard import SpeedGuard, add_guarded, within_limits
+from fwgp_ros import builders
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
 from fwgp_ros.parameters import ParameterError
 from fwgp_ros.ros import qos
@@ -32,7 +30,6 @@ from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
 from fwgp_ros.schemas.torque_controller import PARAMS
 from fwgp_ros.timing import RESTART_JUMP, STAMP_TOLERANCE, restarted
-from sim_bridge.wam import model_path
 
 
 class TorqueControllerNode(PeriodicNode):
@@ -44,20 +41,13 @@ class TorqueControllerNode(PeriodicNode):
             raise ParameterError(f"parameter 'max_state_age' = {p['max_state_age']}: below "
                                  f"state_timeout ({p['state_timeout']}), it would drop live states")
         self.trigger_timeout = p["lockstep_timeout"]
-        self.law = ComputedTorque(model_path("end_effector"), np.array(p["kp"]),
-                                  np.array(p["kd"]), np.array(p["torque_limits"]),
-                                  np.array(p["mass_scale"]), p["disturbance_time_constant"],
-                                  self.period)
-        self.reference = JointReference(p["velocity_filter_tau"], p["accel_filter_tau"],
-                                        p["max_extrapolation"], max_gap=p["command_timeout"])
-        self.speed_guard = SpeedGuard(self.period)
+        self.tracker = builders.joint_tracker(p, self.period)
         self.decoder = JointStateDecoder(JOINT_NAMES)
         self.q = self.qd = np.zeros(7)
         self.state_stamp: float | None = None
         self.state_received = -np.inf
         self.command_received = -np.inf
         self.commanded_stamp: float | None = None
-        self.hold_posture: np.ndarray | None = None
         self.last_torque: Float64MultiArray | None = None
         # lockstep: (stamp, target, velocity) for a later state
         self.early: list[tuple[float, np.ndarray, np.ndarray | None]] = []
@@ -86,7 +76,7 @@ class TorqueControllerNode(PeriodicNode):
             self.stamps_restarted("joint_states", stamp, self.state_stamp)
             self.state_stamp = self.commanded_stamp = None
             self.early = []
-            self.law.reset()
+            self.tracker.law.reset()
         if self.state_stamp is not None and stamp <= self.state_stamp:
             return  # an old or repeated state carries nothing new
         self.q, self.qd, self.state_stamp = q, qd, stamp
@@ -144,9 +134,8 @@ class TorqueControllerNode(PeriodicNode):
         a user sends, at any rate and with any stamps, no torque spike and no joint faster
         than its limit. False if it was not newer."""
         clock = self.state_stamp if self.lockstep and self.state_stamp is not None else self.now()
-        added, limited = add_guarded(self.speed_guard, self.reference, clock,
-                                     None if self.state_stamp is None else self.q, stamp,
-                                     target, velocity)
+        added, limited = self.tracker.add_target(
+            clock, None if self.state_stamp is None else self.q, stamp, target, velocity)
         if limited:
             self.counts["limited_commands"] += 1
             self.throttled("warning", "joint_command beyond the joint limits or speed limits: "
@@ -161,11 +150,12 @@ class TorqueControllerNode(PeriodicNode):
         later); else one stamped after it, which only the IK's solve from this state makes —
         the target solved from the state before is stamped at it, and a torque computed from
         it would depend on which message came first."""
-        if self.state_stamp is None or self.reference.stamp is None:
+        reference = self.tracker.reference.stamp
+        if self.state_stamp is None or reference is None:
             return False
         if self.p["lockstep_pipelined"]:
-            return self.reference.stamp >= self.state_stamp - STAMP_TOLERANCE
-        return self.reference.stamp > self.state_stamp + STAMP_TOLERANCE
+            return reference >= self.state_stamp - STAMP_TOLERANCE
+        return reference > self.state_stamp + STAMP_TOLERANCE
 
     def command_stale(self, now: float) -> bool:
         return now - self.command_received > self.p["command_timeout"]
@@ -176,32 +166,20 @@ class TorqueControllerNode(PeriodicNode):
             if self.state_stamp is not None:
                 self.counts["state_stale_periods"] += 1
                 self.throttled("warning", "joint_states stale: not commanding")
-                self.law.reset()
+                self.tracker.law.reset()
             return
         if self.lockstep and self.commanded_stamp == self.state_stamp:
             return  # one command per state, or the simulator would step on a stale one
         if self.lockstep and not np.isfinite(self.command_received):
             self.throttled("info", "lockstep: waiting for the first joint_command", period=5.0)
             return  # the simulator's time starts only when the whole loop is up
-        if self.lockstep and self.reference.stamp is None and not self.command_stale(now):
-            zero = np.zeros(7)  # lockstep start: the first target is for the next state
-            q_des, qd_des, qdd_des = self.q, zero, zero
-        elif self.command_stale(now):
-            if self.hold_posture is None:
-                self.hold_posture = self.q.copy()
-                self.counts["holds"] += 1
-                if np.isfinite(self.command_received):
-                    self.throttled("warning", "joint_command stale: holding the current "
-                                   "posture (holds counted in diagnostics)")
-                self.reference.reset()
-            zero = np.zeros(7)
-            q_des, qd_des, qdd_des = self.hold_posture, zero, zero
-        else:
-            self.hold_posture = None
-            q_des, qd_des, qdd_des = self.reference.at(self.state_stamp)
-            within_limits(q_des, qd_des)  # extrapolation stays inside
-        tau, saturated = self.law.torque(self.q, self.qd, q_des, qd_des, qdd_des,
-                                         self.state_stamp)
+        hold = self.command_stale(now)
+        if hold and self.tracker.hold_posture is None:
+            self.counts["holds"] += 1
+            if np.isfinite(self.command_received):
+                self.throttled("warning", "joint_command stale: holding the current "
+                               "posture (holds counted in diagnostics)")
+        tau, saturated = self.tracker.torque(self.state_stamp, self.q, self.qd, hold)
         if saturated:
             self.counts["saturated_periods"] += 1
         self.last_torque = Float64MultiArray(data=tau.tolist())
@@ -212,7 +190,7 @@ class TorqueControllerNode(PeriodicNode):
 
     def on_parameter_set(self, name: str, value: list[float]) -> None:
         """A live gain or limit (``ros2 param set``): the next torque uses it."""
-        setattr(self.law, name, np.array(value, dtype=float))  # kp, kd, torque_limits
+        setattr(self.tracker.law, name, np.array(value, dtype=float))  # kp, kd, torque_limits
         self.get_logger().info(f"{name} set to {value}")
 
     def send_torque(self, torque: Float64MultiArray) -> None:
@@ -228,7 +206,7 @@ class TorqueControllerNode(PeriodicNode):
         problems = []
         if not state_age <= self.p["state_timeout"]:
             problems.append("joint_states stale: not commanding")
-        elif self.hold_posture is not None:
+        elif self.tracker.hold_posture is not None:
             problems.append("joint_command stale: holding")
         latency = 1e3 * np.array(self.latencies or [np.nan])
         self.latencies = []
