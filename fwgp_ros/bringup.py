@@ -133,8 +133,8 @@ def load_pipeline(
     if params is not None and not params.is_file():
         raise BringupError(f"parameter file {params} does not exist")
     ros_args = ["--ros-args"]
-    if namespace:
-        ros_args += ["-r", f"__ns:={namespace}"]
+    if namespace.strip("/"):  # rcl takes only an absolute namespace ("robot1" is refused)
+        ros_args += ["-r", f"__ns:=/{namespace.strip('/')}"]
     if params is not None:
         ros_args += ["--params-file", str(params)]
     settings = {node: [*([lockstep_override(node)] if lockstep else []),

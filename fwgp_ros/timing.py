@@ -168,6 +168,10 @@ class StampedHistory(Generic[T]):
                 return stamp, value
         return None
 
+    def value_at(self, t: float) -> T | None:
+        found = self.at(t)
+        return None if found is None else found[1]
+
     def clear(self) -> None:
         self._items.clear()
 

@@ -25,7 +25,7 @@ from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import from_stamp, joint_state, point_stamped, reporting_node
 
-RUN_SIM_S = 11.0  # s of simulated motion recorded (the report needs > 8 s)
+RUN_SIM_S = 11.0  # s of the desired stream recorded (the report needs > 8 s)
 PIPELINE_WALL_S = 120.0  # s: bound on the whole run
 BEST_EFFORT = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 CONFIG = Path(__file__).resolve().parent.parent / "config" / "figure_eight.yaml"
@@ -100,6 +100,17 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
                                    lambda m: stamps and models.append(stamps[-1]),
                                    BEST_EFFORT)  # a model's time: the newest state's stamp
     reports: dict[str, int] = {}  # diagnostics per node: a niced node may report late
+    # The report's time runs from the bag's first desired point: the run is judged by the
+    # desired stream from when the recorder is seen subscribed to it, since on a loaded machine
+    # the commander (or the recorder's discovery) comes up seconds after the simulator.
+    recorded: list[float] = []
+
+    def on_desired(msg: PointStamped) -> None:
+        if recorded or any(i.node_name == "mcap_recorder" for i in
+                           probe.node.get_subscriptions_info_by_topic("task_space/desired")):
+            recorded.append(from_stamp(msg.header.stamp))
+
+    probe.node.create_subscription(PointStamped, "task_space/desired", on_desired, BEST_EFFORT)
 
     def count(msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -108,12 +119,12 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
 
     probe.node.create_subscription(DiagnosticArray, "/diagnostics", count, 100)
     with open(tmp_path / "pipeline.log", "w") as log, Pipeline(specs, env=ros_env, out=log) as p:
-        # Judged by the simulator's stamps, not by wall time: a loaded machine with cold
-        # compile caches takes many seconds to bring the pipeline up.
+        # Judged by stamps, not by wall time: a loaded machine with cold compile caches takes
+        # many seconds to bring the pipeline up.
         def ran() -> float:
-            return stamps[-1] - stamps[0] if stamps else 0.0
+            return recorded[-1] - recorded[0] if recorded else 0.0
 
-        def learned() -> bool:  # 5 s of sim with the learner's models, 11 s in all, and
+        def learned() -> bool:  # 5 s of sim with the learner's models, 11 s recorded, and
             # three reports of every node (the recorder, starved on a loaded machine, may match
             # a publisher later than the probe: the later ones are in the bag)
             return (bool(models) and stamps[-1] - models[0] >= 5.0 and ran() >= RUN_SIM_S
@@ -121,7 +132,7 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
 
         probe.spin_until(lambda: p.dead() is not None or learned(), PIPELINE_WALL_S)
         assert p.dead() is None, (tmp_path / "pipeline.log").read_text()[-3000:]
-        assert learned(), (f"in {PIPELINE_WALL_S:g} s: {ran():.1f} s simulated, "
+        assert learned(), (f"in {PIPELINE_WALL_S:g} s: {ran():.1f} s recorded, "
                            f"{len(models)} models, reports {reports}")
     out = tmp_path / "report"
     done = run_cli("fwgp_ros.experiments.report", str(bag), str(bag), "-o", str(out),

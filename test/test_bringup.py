@@ -79,6 +79,14 @@ def test_lockstep_sets_the_sim_mode_and_sim_time() -> None:
     assert "use_sim_time:=true" in specs["ik_optimizer"].arguments
 
 
+def test_a_namespace_is_given_to_the_nodes_absolute() -> None:
+    """rcl refuses ``-r __ns:=robot1``; the launch file's and README's ``robot1`` must work."""
+    for given in ("robot1", "/robot1", "/robot1/"):
+        args = load_pipeline("figure_eight", namespace=given)[0].arguments
+        assert args[args.index("-r") + 1] == "__ns:=/robot1", given
+    assert "-r" not in load_pipeline("figure_eight", namespace="/")[0].arguments
+
+
 def test_composed_puts_the_loop_nodes_in_one_process_with_each_nodes_own_parameters() -> None:
     specs = load_pipeline("ball_slow", lockstep=True, composed=True, namespace="/r2",
                           overrides={"torque_controller": ["kp:=[1.0]"]})

@@ -31,7 +31,7 @@ class Fed:
         return reached
 
     def measured(self, t: float, x: np.ndarray) -> None:
-        self.correction.measured(t, x, self.desired.at(t))
+        self.correction.measured(t, x, self.desired.value_at(t))
 
 
 def run(correction: TargetCorrection, plant, turns: int) -> float:
@@ -72,7 +72,7 @@ def test_a_flood_of_desired_points_cannot_grow_the_correction_without_bound():
     correction = TargetCorrection(0.1, 0.01, 0.1, 0.1)
     rng = np.random.default_rng(0)
     for k, x in enumerate(rng.uniform(-0.8, 0.8, (3 * MAX_CELLS, 3))):
-        correction.measured(k, x + 0.01, (k, x))
+        correction.measured(k, x + 0.01, x)
     assert correction.figures()["correction_cells"] == MAX_CELLS
 
 

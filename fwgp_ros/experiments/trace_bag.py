@@ -22,11 +22,14 @@ from fwgp_ros.bag.writer import BagWriter
 from fwgp_ros.experiments.closed_loop import Trace
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
 from fwgp_ros.ros.cdr import serialize
-from fwgp_ros.ros.history import WRITER_HISTORY
+from fwgp_ros.ros.history import MODEL_QUEUE, WRITER_HISTORY
 from fwgp_ros.ros.messages import diagnostic_status, joint_state, point_stamped, to_stamp
 
-RELIABLE = [offer("reliable", "volatile", "keep_last", WRITER_HISTORY)]  # as the nodes offer
-LATCHED = [offer("reliable", "transient_local", "keep_last", 1)]
+# What the nodes offer in lockstep, which the runner's loop is
+RELIABLE = [offer("reliable", "volatile", "keep_last", WRITER_HISTORY)]  # the 500 Hz streams
+DIAGNOSTICS = [offer("reliable", "volatile", "keep_last", 10)]
+LATCHED = [offer("reliable", "transient_local", "keep_last", 1)]  # trajectory/status
+MODELS = [offer("reliable", "transient_local", "keep_last", MODEL_QUEUE)]
 POINTS = ("desired", "end_effector", "measured")
 
 
@@ -40,17 +43,18 @@ def write_trace_bag(folder: Path, trace: Trace, node: str,
         types = {**{f"task_space/{p}": "geometry_msgs/msg/PointStamped" for p in POINTS},
                  "joint_states": "sensor_msgs/msg/JointState",
                  "joint_command": "sensor_msgs/msg/JointState",
-                 "effort_controller/commands": "std_msgs/msg/Float64MultiArray",
-                 "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+                 "effort_controller/commands": "std_msgs/msg/Float64MultiArray"}
         if ball is not None:
             types["task_space/ball"] = "geometry_msgs/msg/PointStamped"
         for name, type_name in types.items():
             ch[name] = bag.add_topic(_absolute(name), type_name, RELIABLE)
+        ch["/diagnostics"] = bag.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
+                                           DIAGNOSTICS)
         ch["trajectory/status"] = bag.add_topic("/trajectory/status", "std_msgs/msg/String",
                                                 LATCHED)
         if models:
             ch["fwgp/model"] = bag.add_topic("/fwgp/model", "std_msgs/msg/Float64MultiArray",
-                                             LATCHED)
+                                             MODELS)
 
         def write(name: str, t: float, msg: Any) -> None:
             ns = round(t * 1e9)

@@ -30,6 +30,7 @@ class FwgpIK:
         self.recent_desired: StampedHistory[FloatArray] = StampedHistory()  # as the IK node
         self.state_stamp = -np.inf
         self.last_evals = 0
+        self.bad_models = 0  # not finite where the arm was: held until the next, as the node
         self._publish(UNTRAINED_STAMP)  # the untrained model, as the learner publishes at start
 
     def _publish(self, stamp: float) -> None:
@@ -38,7 +39,7 @@ class FwgpIK:
     def observe(self, t: float, q: FloatArray, qd: FloatArray, x: FloatArray) -> None:
         self.state_stamp = t
         if self.solver.correction.enabled and plausible_point(x):  # as the IK node takes it
-            self.solver.correction.measured(t, x, self.recent_desired.at(t))
+            self.solver.correction.measured(t, x, self.recent_desired.value_at(t))
         if self.learner.learn(t, q, x) is Learnt.SNAPSHOT_DUE:
             self._publish(t)
 
@@ -55,7 +56,7 @@ class FwgpIK:
         try:
             self.last_evals = self.solver.solve(x_desired, q).n_evals
         except ValueError:
-            pass  # the model is not finite here: held until the next, as the IK node does
+            self.bad_models += 1
         return self.solver.hold(q)
 
     def velocity(self) -> None:
@@ -66,6 +67,6 @@ class FwgpIK:
         return {"basis_size": gp.size, "basis_in_force": self.solver.basis_size,
                 "basis_added": gp.n_added, "ik_evals": self.last_evals,
                 "excited_steps": self.solver.ik.excited_steps,
-                "rejected_updates": self.learner.rejected,
+                "rejected_updates": self.learner.rejected, "bad_models": self.bad_models,
                 "outliers_refused": self.learner.gate.refused,
                 **(correction.figures() if correction.enabled else {})}

@@ -49,17 +49,15 @@ class TargetCorrection:
         i, j, k = np.floor(x / self.cell).astype(int)
         return int(i), int(j), int(k)
 
-    def measured(self, stamp: float, x: FloatArray,
-                 desired: tuple[float, FloatArray] | None) -> None:
-        """The tracked point measured at ``stamp`` and the (stamp, point) desired for that time
-        (:meth:`fwgp_ros.timing.StampedHistory.at`; None if none is): its error joins the
-        current visit."""
+    def measured(self, stamp: float, x: FloatArray, paired: FloatArray | None) -> None:
+        """The tracked point measured at ``stamp`` and the point desired for that time
+        (:meth:`fwgp_ros.timing.StampedHistory.value_at`; None if none is): its error joins
+        the current visit."""
         if stamp <= self.measured_stamp:  # a new timeline: the visit in progress is not one
             self.visit, self.visit_sum, self.visit_n = None, np.zeros(3), 0
         self.measured_stamp = stamp
-        if desired is None:
+        if paired is None:
             return
-        paired = desired[1]
         key = self.key(paired)
         if key != self.visit:
             self._end_visit()

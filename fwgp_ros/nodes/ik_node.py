@@ -97,7 +97,7 @@ class IkOptimizerNode(IkNode):
             self.prepare(msg)
         while self.pending_measured and self.pending_measured[0][0] <= self.state_stamp:
             stamp, x = self.pending_measured.popleft()
-            self.correction.measured(stamp, x, self.recent_desired.at(stamp))
+            self.correction.measured(stamp, x, self.recent_desired.value_at(stamp))
         super().tick()
 
     def prepare(self, msg: Float64MultiArray) -> None:
@@ -105,12 +105,12 @@ class IkOptimizerNode(IkNode):
             model, stamp = msg_to_model(msg, 7, 3, self.p["max_model_size"], MAX_MODEL_MEAN)
             if self.from_the_future("fwgp/model", stamp):
                 return  # dropped before its O(m³) preparation
-            model_in_force = prepared(model, self.beta)
+            inverted = prepared(model, self.beta)
         except (LayoutError, MemoryError) as exc:
             self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")
             return
         self.model_received = self.now()
-        self.solver.add_model(stamp, model_in_force, by_stamp=self.lockstep)
+        self.solver.add_model(stamp, inverted, by_stamp=self.lockstep)
         if self.lockstep:
             self.wait_for_models = True
             self.maybe_trigger()

@@ -2,9 +2,9 @@
 declare the same QoS as the nodes offer without importing rclpy.
 
 A reliable keep-last writer drops a sample its reader has not acknowledged once its history
-moves on: a stalled recorder or learner lost ~45 messages per topic per 0.4 s stall at depth
-10. The writers keep 2 s of 500 Hz, as the recorder's queues do (``queue_depth``), so that a
-reader stalled less than that misses nothing. Best-effort readers never wait for it.
+moves on: at depth 10 each 0.5 s stall of the recorder lost ~170 messages a topic at 500 Hz.
+The writers keep 2 s of 500 Hz, as the recorder's queues do (``queue_depth``), so that a
+recorder stalled less than that misses nothing. Best-effort readers never wait for it.
 """
 
 WRITER_HISTORY = 1000
