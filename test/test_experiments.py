@@ -201,10 +201,10 @@ def test_what_only_a_node_checks_is_refused_before_the_first_run(tmp_path: Path,
     assert not (tmp_path / "out").exists()
 
 
-# Experiment B, slow circle, 4 min, last turn: seeds 0-3 in both worlds measured 4.2-12.2 mm
-# (ideal seed 0, the one run here: 4.2 mm; docs/ball.md); with the plain removal score one run
+# Experiment B, slow circle, 4 min, last turn: ideal seed 0, the one run here, 11.0 mm (seeds
+# 0-7 in both worlds: median 11.6 / 10.0 mm, docs/ball.md); with the plain removal score one run
 # ended at 49.4 mm, and before the catch-up limit and lambda = 3e-4 every run at 255-354 mm.
-BALL_SLOW_BOUND = 0.020  # m: the target, 1.6 times the worst measured seed
+BALL_SLOW_BOUND = 0.020  # m: the target
 STRING_LENGTH_TOLERANCE = 0.02  # m: the flange above the ball by the string's length
 
 
