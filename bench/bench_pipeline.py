@@ -20,6 +20,7 @@ import dataclasses
 import json
 import os
 import subprocess
+import sys
 import tempfile
 import time
 from collections import defaultdict
@@ -220,6 +221,15 @@ def checkout(rev: str, into: Path) -> Path:
     return into
 
 
+def compile_kernels(tree: Path) -> Path:
+    """Fill the compile cache for ``tree``'s kernels (keyed by their files' paths): else each
+    node of the first run compiles them at once, ~30 s of both cores, and that run measures
+    the compiler (1.98 cores, the IK silent), not the pipeline."""
+    subprocess.run([sys.executable, "-P", "-c", "from fwgp_ros.warm_up import warm_up; warm_up()"],
+                   check=True, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)})
+    return tree
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0)
@@ -234,7 +244,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         if args.against:
             variants: tuple[Variant, ...] = (
-                Variant(args.against, tree=checkout(args.against, Path(tmp))), Variant("this"))
+                Variant(args.against, tree=compile_kernels(checkout(args.against, Path(tmp)))),
+                Variant("this"))
         elif args.compare:
             variants = COMPARISONS[args.compare]
         else:
