@@ -26,6 +26,7 @@ from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
 from fwgp_ros.schemas.wam_sim import PARAMS
+from sim_bridge.measurement_noise import MeasurementNoise
 from sim_bridge.viewer import PassiveView, display_problem
 from sim_bridge.wam import WamSim
 
@@ -55,8 +56,7 @@ class WamSimNode(PeriodicNode):
         self.hold_damping = np.array(p["hold_damping"])
         self.hold_stiffness = np.array(p["hold_stiffness"])
         self.hold_posture: np.ndarray | None = None
-        self.rng = np.random.default_rng(p["noise_seed"])
-        self.noise, self.noise_time, self.noise_std = np.zeros(3), float("nan"), 0.0
+        self.noise = MeasurementNoise(p["noise_seed"])
 
         self.command = np.zeros(7)
         self.command_time = -np.inf  # sim time of the last valid command
@@ -145,20 +145,11 @@ class WamSimNode(PeriodicNode):
         measured = ball if self.p["tracked_point"] == "ball" else tool
         noise = self.p["measurement_noise_std"]
         if noise > 0:
-            measured = measured + self.noise_of_this_state(noise)
+            measured = measured + self.noise.of_state(self.sim.time, noise)
         self.pub_measured.publish(point_stamped(stamp, frame, measured))
         if self.pub_clock is not None and self.sim.time >= self.clock_due - 1e-9:
             self.pub_clock.publish(Clock(clock=stamp))
             self.clock_due = self.sim.time + self.p["clock_period"]
-
-    def noise_of_this_state(self, std: float) -> np.ndarray:
-        """One draw per simulated state, however often it is published: a state republished
-        while lockstep waits for its first command keeps its noise, so a run's noise stream does
-        not depend on how long its processes took to start (and is the headless runner's)."""
-        if self.noise_time != self.sim.time or self.noise_std != std:
-            self.noise = self.rng.normal(0.0, std, 3)
-            self.noise_time, self.noise_std = self.sim.time, std
-        return self.noise
 
     def on_start(self) -> None:
         if not self.lockstep:

@@ -185,24 +185,15 @@ def test_viewer_on_a_display_draws_the_arm_and_the_loop_keeps_its_rate(
         xvfb.wait(timeout=10)
 
 
-def test_a_republished_state_keeps_its_measurement_noise(ros_domain_id: int) -> None:
+def test_a_republished_state_keeps_its_measurement_noise() -> None:
     """Lockstep republishes the first state until the loop closes, as often as its processes
     take to start: a draw per publication made a noisy run depend on that; one per state
-    makes it repeatable."""
-    import rclpy
+    makes it repeatable. The simulator node and the headless runner draw from this one core."""
+    from sim_bridge.measurement_noise import MeasurementNoise
 
-    from sim_bridge.sim_node import WamSimNode
-
-    rclpy.init(domain_id=ros_domain_id)
-    try:
-        node = WamSimNode()
-        try:
-            first = node.noise_of_this_state(0.001).copy()
-            np.testing.assert_array_equal(node.noise_of_this_state(0.001), first)
-            assert 0.0 < np.abs(first).max() < 0.01
-            node.sim.step(np.zeros(7))
-            assert not np.array_equal(node.noise_of_this_state(0.001), first)
-        finally:
-            node.destroy_node()
-    finally:
-        rclpy.shutdown()
+    noise = MeasurementNoise(seed=0)
+    first = noise.of_state(0.0, 0.001).copy()
+    np.testing.assert_array_equal(noise.of_state(0.0, 0.001), first)
+    assert 0.0 < np.abs(first).max() < 0.01
+    assert not np.array_equal(noise.of_state(0.002, 0.001), first)
+    np.testing.assert_array_equal(MeasurementNoise(seed=0).of_state(7.0, 0.001), first)

@@ -25,6 +25,7 @@ from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
 from fwgp_ros.timing import as_stamped
 from fwgp_ros.trajectories.commander import TrajectoryCommander
 from fwgp_ros.vector_checks import all_finite, all_within, any_abs_above
+from sim_bridge.measurement_noise import MeasurementNoise
 from sim_bridge.wam import WamSim
 
 FloatArray = NDArray[np.float64]
@@ -85,7 +86,7 @@ class ClosedLoop:
         self.commander = commander
         self.tracked = tracked
         self.noise_std = measurement_noise_std
-        self.rng = np.random.default_rng(seed)
+        self.noise = MeasurementNoise(seed)  # the simulator node's, with its noise_seed
         self.lookahead = lookahead
         self.pipelined = pipelined
 
@@ -115,7 +116,7 @@ class ClosedLoop:
             actual = self.tracked_point()
             measured = actual
             if self.noise_std > 0:
-                measured = actual + self.rng.normal(0.0, self.noise_std, 3)
+                measured = actual + self.noise.of_state(self.sim.time, self.noise_std)
             self.method.observe(t, q, qd, measured)
             x_d = self.commander.position(t + self.lookahead)
             t_d = as_stamped(t + self.lookahead)  # the desired point's and the target's stamp
