@@ -22,11 +22,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-import yaml
-
 from fwgp_ros.executables import COMPOSABLE, EXECUTABLES
 from fwgp_ros.share import DataNotFoundError, config_dir
 from fwgp_ros.signals import stop_on_signals
+from fwgp_ros.yaml_mapping import read_mapping
 
 PR_SET_PDEATHSIG = 1
 # Started first, each waited for until it prints its first line: a bag holds the run from its
@@ -79,19 +78,9 @@ def default_pipelines() -> Path:
         raise BringupError(str(exc)) from exc
 
 
-def _read_pipelines(config: Path) -> dict[str, Any]:
-    try:
-        pipelines = yaml.safe_load(config.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise BringupError(f"cannot read pipelines from {config}: {exc}") from exc
-    if not isinstance(pipelines, dict):
-        raise BringupError(f"{config}: expected a mapping of pipeline names to pipelines")
-    return pipelines
-
-
 def pipeline_names(config: Path | None = None) -> list[str]:
     """The pipelines ``config`` (default: the package's pipelines.yaml) defines."""
-    return sorted(_read_pipelines(config or default_pipelines()))
+    return sorted(read_mapping(config or default_pipelines(), "a pipelines file", BringupError))
 
 
 def load_pipeline(
@@ -108,7 +97,7 @@ def load_pipeline(
     its composable nodes (simulator, commander, IK, controller) run as one ``fwgp_loop``
     process, the others (learner, recorder) as their own."""
     config = config or default_pipelines()
-    pipelines = _read_pipelines(config)
+    pipelines = read_mapping(config, "a pipelines file", BringupError)
     if name not in pipelines:
         raise BringupError(f"unknown pipeline {name!r} in {config}; known: {sorted(pipelines)}")
     entry = pipelines[name]

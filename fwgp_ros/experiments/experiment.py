@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from fwgp_ros import builders
 from fwgp_ros.bag.reader import BagReader
@@ -40,6 +39,7 @@ from fwgp_ros.schemas import params_of
 from fwgp_ros.schemas.loop import LOOP_PARAMS
 from fwgp_ros.share import DataNotFoundError, experiments_dir
 from fwgp_ros.trajectories.commander import CommandError, TrajectoryCommander
+from fwgp_ros.yaml_mapping import read_mapping
 from sim_bridge.wam import WamSim, model_path
 
 METHODS = {"fwgp": "ik_optimizer", "lwpr": "lwpr_ik", "analytic": "analytic_ik"}
@@ -73,20 +73,9 @@ class Experiment:
         return replace(self, params=self.world_params.get(world.name, self.params))
 
 
-def _mapping(path: Path, what: str) -> dict[str, Any]:
-    """The YAML mapping in ``path``; ExperimentError naming ``what`` it should have been."""
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ExperimentError(f"cannot read {what} {path}: {exc}") from exc
-    if not isinstance(raw, dict):
-        raise ExperimentError(f"{path}: not a mapping, so not {what}")
-    return raw
-
-
 def node_parameters(path: Path) -> dict[str, dict[str, Any]]:
     """The ``ros__parameters`` of every node section of a parameter file, by node name."""
-    raw = _mapping(path, "a ROS 2 parameter file")
+    raw = read_mapping(path, "a ROS 2 parameter file", ExperimentError)
     return {key.split("/")[-1]: (section or {}).get("ros__parameters", {})
             for key, section in raw.items() if isinstance(section, dict)}
 
@@ -96,7 +85,7 @@ WORLD_VECTORS = {"joint_damping": 0.0, "joint_friction": 0.0, "mass_scale": 1.0}
 
 def load_worlds(path: Path) -> dict[str, tuple[World, dict[str, dict[str, Any]]]]:
     """Each world, with the node parameters a user of that robot would set differently."""
-    raw = _mapping(path, "a worlds file")
+    raw = read_mapping(path, "a worlds file", ExperimentError)
     worlds = {}
     for name, w in raw.items():
         where = f"{path}: world {name!r}"
@@ -136,7 +125,7 @@ def _node_params(files: dict[str, dict[str, Any]], name: str) -> dict[str, Any]:
 
 def load_experiment(path: Path) -> Experiment:
     """The experiment in ``path``, checked; ExperimentError says what is wrong."""
-    raw = _mapping(path, "an experiment")
+    raw = read_mapping(path, "an experiment", ExperimentError)
     known = {"params", "worlds_file", "duration", "commands", "methods", "worlds", "model",
              "tracked", "seed", "window", "rmse_at", "switch", "description", "cases", "seeds",
              "node_parameters"}
