@@ -7,6 +7,7 @@ ends its current period, the node releases what it holds and the process exits w
 
 from __future__ import annotations
 
+import faulthandler
 import sys
 from collections.abc import Callable, Sequence
 from typing import Protocol
@@ -59,6 +60,9 @@ def _refuse_clock_switch(changed: list[Parameter]) -> SetParametersResult:
     return SetParametersResult(successful=True)
 
 
+SLOW_SHUTDOWN_S = 3.0  # s: a teardown this slow is a hang
+
+
 def run_node(
     factory: Callable[[], Loop], name: str, args: Sequence[str] | None = None
 ) -> int:
@@ -83,10 +87,14 @@ def run_node(
         loop.run(executor, stop)
         return 0
     finally:
+        # A bring-up SIGKILLs a node still there 5 s after its SIGTERM: should the middleware's
+        # teardown hang, say where first (every thread's stack, on stderr).
+        faulthandler.dump_traceback_later(SLOW_SHUTDOWN_S)
         executor.shutdown(timeout_sec=0.5)
         for node in loop.loop_nodes() if loop is not None else ():
             node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
 
 
 def spin_until(executor: SingleThreadedExecutor, remaining: Callable[[], float]) -> None:
