@@ -116,6 +116,11 @@ class Watch:
     def sim_time(self) -> float:
         return self.state_t[-1] if self.state_t else 0.0
 
+    def seen_until(self) -> float:
+        """Sim time up to which both the state and the end-effector stream have arrived: the
+        two topics reach the probe each at its own pace, under load 0.25 s (sim) apart."""
+        return min(self.sim_time(), self.actual[-1][0] if self.actual else 0.0)
+
     def run_until(self, pipeline: Pipeline, sim_time: float, killed: tuple[str, ...] = (),
                   extra: tuple[subprocess.Popen[str], ...] = (),
                   done: Callable[[], bool] | None = None) -> None:
@@ -131,12 +136,12 @@ class Watch:
 
         def check() -> bool:
             reached[0] = reached[0] or (done() if done is not None
-                                        else self.sim_time() >= sim_time)
+                                        else self.seen_until() >= sim_time)
             return reached[0] or bool(died())
 
         self.probe.spin_until(check, WALL_LIMIT)
         assert not died(), f"nodes died: {died()}"
-        assert reached[0], f"reached only {self.sim_time():.3f} s of {sim_time:.3f} s"
+        assert reached[0], f"reached only {self.seen_until():.3f} s of {sim_time:.3f} s"
 
     def spin_until(self, done: Callable[[], bool], what: str) -> None:
         assert self.probe.spin_until(done, WALL_LIMIT), f"timed out waiting for {what}"
@@ -213,6 +218,7 @@ class Watch:
         """Largest end-effector displacement [m] from its position at ``start``."""
         a = np.array(self.actual)
         window = a[(a[:, 0] >= start) & (a[:, 0] < end), 1:]
+        assert len(window), f"no end-effector samples from {start:.3f} s to {end:.3f} s"
         return float(np.linalg.norm(window - window[0], axis=1).max())
 
 
