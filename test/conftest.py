@@ -33,18 +33,30 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     warm_up()
 
 
-@pytest.fixture
-def ros_domain_id() -> int:
+def _fresh_domain_id() -> int:
     """A domain in 100..199 that no other test of this run (or a parallel run) uses."""
     return 100 + (os.getpid() * 7 + next(_ids)) % 100
+
+
+def _env_in(domain_id: int) -> dict[str, str]:
+    return {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
+
+
+@pytest.fixture
+def ros_domain_id() -> int:
+    return _fresh_domain_id()
 
 
 @pytest.fixture
 def ros_env(ros_domain_id: int) -> dict[str, str]:
     """Environment for child processes that should join the test's domain."""
-    env = os.environ.copy()
-    env["ROS_DOMAIN_ID"] = str(ros_domain_id)
-    return env
+    return _env_in(ros_domain_id)
+
+
+@pytest.fixture(scope="module")
+def module_ros_env() -> dict[str, str]:
+    """A domain of its own for the processes a module's tests share (started all at once)."""
+    return _env_in(_fresh_domain_id())
 
 
 class Probe:

@@ -8,12 +8,11 @@ import os
 import re
 import shutil
 import stat
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_runs import run_python
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from mcap.records import Chunk, Message
@@ -307,11 +306,6 @@ def test_replay_schedule_rate_offset_loop_selection_and_remap() -> None:
         parse_remaps(["/a=/b"])
 
 
-def run_cli(*argv: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", *argv], capture_output=True, text=True,
-                          timeout=60)
-
-
 def test_command_line_tools_give_one_line_errors_on_bad_bags(tmp_path) -> None:
     (tmp_path / "no_meta").mkdir()
     (tmp_path / "no_meta" / "x.mcap").write_bytes(b"")
@@ -342,16 +336,16 @@ def test_command_line_tools_give_one_line_errors_on_bad_bags(tmp_path) -> None:
         ("fwgp_ros.experiments.report", str(tmp_path / "other"), "-o", str(tmp_path / "r")),
         ("fwgp_ros.experiments.report", str(tmp_path / "missing"), "-o", str(tmp_path / "r")),
     ]
-    for argv in cases:
-        done = run_cli(*argv)
+    # and a report asked for windows of no length
+    cases.append(("fwgp_ros.experiments.report", str(tmp_path / "missing"), "-o", "x",
+                  "--window", "0"))
+    runs = run_python([("-m", *argv) for argv in cases], timeout=60)
+    for argv, done in zip(cases, runs):
         assert done.returncode != 0, argv
         assert "Traceback" not in done.stderr, done.stderr
         assert len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert (tmp_path / "exists.npz").read_bytes() == b"keep me"
-    # A bag without the pipeline's topics: one line naming what is missing.
-    done = run_cli("fwgp_ros.experiments.report", str(tmp_path / "missing"), "-o", "x",
-                   "--window", "0")
-    assert done.returncode == 2 and "window" in done.stderr
+    assert runs[-1].returncode == 2 and "window" in runs[-1].stderr
 
 
 def test_a_flipped_bit_in_a_finished_bag_is_found_and_the_original_kept(tmp_path, capsys) -> None:

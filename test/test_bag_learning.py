@@ -4,13 +4,12 @@ pairs, the model file starts the learner, and the report is made from a real pip
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from cli_runs import run_python
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -31,11 +30,6 @@ BEST_EFFORT = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 CONFIG = Path(__file__).resolve().parent.parent / "config" / "figure_eight.yaml"
 NODES = {"wam_sim", "ik_optimizer", "torque_controller", "forward_model_learner",
          "trajectory_commander", "mcap_recorder"}
-
-
-def run_cli(*argv: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", *argv], capture_output=True, text=True,
-                          timeout=120)
 
 
 def test_offline_learning_from_a_bag_equals_online_learning(probe, spawn, tmp_path) -> None:
@@ -70,8 +64,8 @@ def test_offline_learning_from_a_bag_equals_online_learning(probe, spawn, tmp_pa
     assert stop(proc) == 0, proc.log.read_text()
 
     model = tmp_path / "offline.npz"
-    done = run_cli("fwgp_ros.experiments.learn_offline", str(folder), "-o", str(model),
-                   "--params-file", str(CONFIG))
+    (done,) = run_python([("-m", "fwgp_ros.experiments.learn_offline", str(folder), "-o",
+                           str(model), "--params-file", str(CONFIG))])
     assert done.returncode == 0, done.stderr
     assert "unmatched" in done.stdout
     with np.load(model) as saved:
@@ -135,8 +129,8 @@ def test_report_of_a_real_pipeline_bag(probe, ros_env, tmp_path) -> None:
         assert learned(), (f"in {PIPELINE_WALL_S:g} s: {ran():.1f} s recorded, "
                            f"{len(models)} models, reports {reports}")
     out = tmp_path / "report"
-    done = run_cli("fwgp_ros.experiments.report", str(bag), str(bag), "-o", str(out),
-                   "--labels", "GP,GP again", "--window", "2")
+    (done,) = run_python([("-m", "fwgp_ros.experiments.report", str(bag), str(bag), "-o",
+                           str(out), "--labels", "GP,GP again", "--window", "2")])
     assert done.returncode == 0, done.stderr
     report = json.loads((out / "report.json").read_text())
     gp = report["runs"]["GP"]

@@ -81,20 +81,6 @@ def test_ik_node_publishes_finite_targets_and_stops_on_sigterm(probe, spawn,
     assert "Traceback" not in proc.log.read_text()
 
 
-@pytest.mark.parametrize(("executable", "override", "name"), [
-    ("analytic_ik", "gain:=-1.0", "gain"),
-    ("analytic_ik", "limit_margin:=2.0", "limit_margin"),
-    ("lwpr_ik", "init_lambda:=1.5", "init_lambda"),
-    ("lwpr_ik", "max_reg:=11", "max_reg"),
-])
-def test_bad_parameter_stops_the_node_naming_it(spawn, executable: str, override: str,
-                                                 name: str) -> None:
-    proc = spawn("-m", EXECUTABLES[executable], "--ros-args", "-p", override)
-    assert proc.wait(timeout=20) == 2
-    out = proc.log.read_text()
-    assert f"parameter '{name}'" in out and "Traceback" not in out
-
-
 def test_ik_optimizer_inverts_a_model_and_keeps_it_when_a_bad_one_arrives(probe, spawn) -> None:
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import DurabilityPolicy

@@ -7,6 +7,7 @@ import sys
 import time
 
 import pytest
+from cli_runs import run_python
 
 from fwgp_ros.executables import EXECUTABLES
 
@@ -14,6 +15,7 @@ CASES = [
     ("wam_sim", "rate_hz:=-1.0", "rate_hz"),
     ("wam_sim", "noise_seed:=-1", "noise_seed"),
     ("wam_sim", "model:=octopus", "model"),
+    ("wam_sim", "hold_damping:=[1.0, 2.0]", "hold_damping"),
     ("wam_sim", "initial_positions:=[0.0, 0.5, 0.0, 9.0, 0.0, 0.0, 0.0]", "initial_positions"),
     ("forward_model_learner", "kernel_width:=[0.7, 0.7]", "kernel_width"),
     ("forward_model_learner", "initial_model:=/nonexistent/model.npz", "initial_model"),
@@ -33,15 +35,25 @@ CASES = [
     ("trajectory_commander", "workspace_floor:=-5.0", "workspace_floor"),
     ("lwpr_ik", "init_lambda:=1.5", "init_lambda"),
     ("lwpr_ik", "max_reg:=0", "max_reg"),
+    ("lwpr_ik", "max_reg:=11", "max_reg"),
+    ("analytic_ik", "gain:=-1.0", "gain"),
+    ("analytic_ik", "limit_margin:=2.0", "limit_margin"),
 ]
 
 
+@pytest.fixture(scope="module")
+def bad_parameter_runs(module_ros_env: dict[str, str]) -> dict[tuple[str, str], tuple[int, str]]:
+    """Every case's (exit code, output), the nodes started side by side."""
+    done = run_python([("-m", EXECUTABLES[e], "--ros-args", "-p", o) for e, o, _ in CASES],
+                      module_ros_env, timeout=60)
+    return {(e, o): (d.returncode, d.stdout + d.stderr) for (e, o, _), d in zip(CASES, done)}
+
+
 @pytest.mark.parametrize(("executable", "override", "name"), CASES)
-def test_bad_parameter_stops_the_node_naming_it(spawn, executable: str, override: str,
-                                                 name: str) -> None:
-    proc = spawn("-m", EXECUTABLES[executable], "--ros-args", "-p", override)
-    assert proc.wait(timeout=20) == 2
-    out = proc.log.read_text()
+def test_bad_parameter_stops_the_node_naming_it(bad_parameter_runs, executable: str,
+                                                 override: str, name: str) -> None:
+    code, out = bad_parameter_runs[executable, override]
+    assert code == 2, out
     assert f"parameter '{name}'" in out
     assert "Traceback" not in out
 

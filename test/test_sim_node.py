@@ -129,14 +129,6 @@ def test_sim_holds_without_commands_and_resets(probe, spawn) -> None:
     assert np.all(np.diff(stamps) > 0), "stamps ran backwards on reset"
 
 
-def test_bad_parameter_is_a_clear_startup_error(spawn) -> None:
-    proc = spawn("-m", "sim_bridge.sim_node", "--ros-args", "-p", "hold_damping:=[1.0, 2.0]")
-    assert proc.wait(timeout=10) == 2
-    out = proc.log.read_text()
-    assert "parameter 'hold_damping'" in out
-    assert "Traceback" not in out
-
-
 def test_viewer_without_a_display_says_so_in_one_line_and_the_sim_runs_on(
     probe, spawn, ros_env
 ) -> None:
