@@ -37,7 +37,8 @@ REST_NODES = ("fwgp_ros.nodes.learner_node", "fwgp_ros.nodes.ik_node",
               "fwgp_ros.nodes.controller_node", "fwgp_ros.nodes.commander_node")
 OUTAGE = 1.0  # s the link is down
 SETTLE = 10.0  # s of closed loop before the outage: the blend onto the eight, then learning
-AFTER = 15.0  # s of closed loop after the link is back (back onto the eight took 0.1–12 s)
+AFTER = 15.0  # s of closed loop after the link is back at most (back onto the eight took
+# 0.1–12 s): the test goes on as soon as tracking is
 STARTUP = 25.0  # s at most for the loop to close over the link (rclpy imports, discovery)
 QUIET_FROM = 0.5  # s after the link goes down from which the controller's own count of
 # torques sent may not grow (its state_timeout is 0.05 s; the rest is its backlog of states on a
@@ -275,6 +276,19 @@ def max_beyond(states: list[dict[str, Any]]) -> float:
     return float(np.maximum(JOINT_LOWER - q, q - JOINT_UPPER).max(initial=-np.inf))
 
 
+def recovery_start(t: np.ndarray, err: np.ndarray, since: float, bound: float) -> float:
+    """The first stamp from ``since`` on from which the error stays within ``bound`` for
+    TRACKED s (the realtime loop, learning on, may wobble out of it later; that is not the
+    outage); inf if there is none yet."""
+    post_t, post = t[t >= since], err[t >= since]
+    within = post < bound
+    for i in np.flatnonzero(within & ~np.r_[False, within[:-1]]):  # each start of a good run
+        end = i + int(np.argmin(within[i:])) if not within[i:].all() else post.size
+        if post_t[end - 1] - post_t[i] >= TRACKED:
+            return float(post_t[i])
+    return np.inf
+
+
 def wait_for(hosts: Hosts, stream: Stream, done: Callable[[], bool], timeout: float,
              what: str) -> None:
     """Poll the observer until ``done()``; fail, with the nodes' logs, if a process dies or
@@ -324,8 +338,22 @@ def test_loop_closes_across_a_veth_link_and_rides_out_a_1_s_outage(
     up = hosts.set_link(up=True)
     wait_for(hosts, remote, lambda: remote.first_after("torque", up) is not None, 15.0,
              "a torque after the link came back")
-    wait_for(hosts, remote, lambda: time.monotonic() > up + AFTER, AFTER + 5.0,
-             "tracking after the outage")
+    # Tracking, by stamp: over the 2 s before the outage, and from the first state after it.
+    t, err = remote.errors()
+    last_s = remote.last_before("actual", down)["s"]
+    pre = float(err[(t > last_s - 2.0) & (t <= last_s)].max())
+    bound = max(RECOVERED, pre)
+    checked = [0.0]
+
+    def tracking_again() -> bool:  # the error check, not cheap, twice a second
+        if time.monotonic() < checked[0] + 0.5 or remote.first_after("actual", up) is None:
+            return False
+        checked[0] = time.monotonic()
+        t, err = remote.errors()
+        return np.isfinite(recovery_start(t, err, remote.first_after("actual", up)["s"], bound))
+
+    wait_for(hosts, remote, lambda: time.monotonic() > up + AFTER or tracking_again(),
+             AFTER + 5.0, "tracking after the outage")
     local.read()
     logged = controller_log.read_text()[logged_before:]
 
@@ -357,21 +385,9 @@ def test_loop_closes_across_a_veth_link_and_rides_out_a_1_s_outage(
     assert held.size, "the sim's side saw no states at the end of the outage"
     still = float(np.linalg.norm(np.diff(held, axis=0), axis=1).sum()) / 0.2  # m/s
     outage = [r for r in local.rows["state"] if down <= r["t"] <= up]
-    # Tracking, by stamp: over the 2 s before the outage, and from the first state after it.
     t, err = remote.errors()
-    last_s = remote.last_before("actual", down)["s"]
-    pre = float(err[(t > last_s - 2.0) & (t <= last_s)].max())
-    bound = max(RECOVERED, pre)
-    post_t, post = t[t >= back["s"]], err[t >= back["s"]]
-    # Recovered: the first moment from which the error stays within the bound for TRACKED s
-    # (the realtime loop, learning on, may wobble out of it later; that is not the outage).
-    within = post < bound
-    recovered_at = np.inf
-    for i in np.flatnonzero(within & ~np.r_[False, within[:-1]]):  # each start of a good run
-        end = i + int(np.argmin(within[i:])) if not within[i:].all() else post.size
-        if post_t[end - 1] - post_t[i] >= TRACKED:
-            recovered_at = post_t[i]
-            break
+    post = err[t >= back["s"]]
+    recovered_at = recovery_start(t, err, back["s"], bound)
     print(f"\nloop closed over the link {closed - wall:.1f} s after the start; link down "
           f"{up - down:.2f} s: last torque taken {last_torque:.3f} s after, {during} sent "
           f"between its {len(reports)} reports from {QUIET_FROM} s after; controller logged "
