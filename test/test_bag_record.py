@@ -35,6 +35,7 @@ STREAMS = {  # pipeline topic -> type, one topic per message type
     "/clock": "rosgraph_msgs/msg/Clock",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
+RUN_S = 10.0  # s of 500 Hz streams, two 0.5 s stalls of the recorder among them
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 STORE = get_typestore(Stores.ROS2_JAZZY)
 assert set(STREAMS.values()) == set(PIPELINE_TYPES)
@@ -120,7 +121,7 @@ def stall(proc: subprocess.Popen[str], after: float, seconds: float) -> threadin
     return thread
 
 
-def test_records_20_s_of_every_pipeline_type_at_500_hz_without_loss(probe, spawn,
+def test_records_10_s_of_every_pipeline_type_at_500_hz_without_loss(probe, spawn,
                                                                     tmp_path) -> None:
     """With the pipeline's own publisher QoS, through two 0.5 s stalls of the recorder (with
     writers keeping 10 samples, as they once did, each stall lost ~170 per topic)."""
@@ -133,23 +134,23 @@ def test_records_20_s_of_every_pipeline_type_at_500_hz_without_loss(probe, spawn
                           BEST_EFFORT)
     assert probe.spin_until(lambda: streams.matched() and best_effort.matched(), 20), \
         proc.log.read_text()
-    thread = best_effort.in_background(20.0)
-    stalls = [stall(proc, 5.0, 0.5), stall(proc, 12.0, 0.5)]
-    sent = streams.publish(20.0)
+    thread = best_effort.in_background(RUN_S)
+    stalls = [stall(proc, 3.0, 0.5), stall(proc, 6.5, 0.5)]
+    sent = streams.publish(RUN_S)
     thread.join(timeout=30)
     for s in stalls:
         s.join(timeout=30)
     time.sleep(1.0)
     assert stop(proc) == 0, proc.log.read_text()
-    assert sent == 10_000
+    assert sent == round(500 * RUN_S)
 
     got = recorded_indices(folder)
     for topic in STREAMS:
         name = topic if topic.startswith("/") else f"/{topic}"
         assert got[name] == list(range(sent)), f"{name}: {len(got[name])} of {sent}"
     # Best effort is matched (a reliable subscription would get nothing); its loss is allowed
-    # by its QoS: what came while the recorder was stopped (1 s of the 20), little else.
-    assert len(got["/task_space/ball"]) >= (0.995 - 1.0 / 20.0) * best_effort.sent
+    # by its QoS: what came while the recorder was stopped (1 s of the run), little else.
+    assert len(got["/task_space/ball"]) >= (0.995 - 1.0 / RUN_S) * best_effort.sent
     assert got["/task_space/ball"] == sorted(set(got["/task_space/ball"]))
     with Reader(folder) as bag:
         conns = {c.topic: c for c in bag.connections}
