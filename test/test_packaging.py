@@ -32,7 +32,7 @@ PACKAGE = "fwgp_ros"
 BUILD_TIMEOUT_S = 180.0
 STARTUP_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 2.0
-WARM_UP_TIMEOUT_S = 200.0  # numba compiles the installed copy's kernels: ~40 s on 2 busy cores
+WARM_UP_TIMEOUT_S = 200.0  # should numba not take the seeded cache: ~40 s to compile
 BRINGUP_WALL_LIMIT_S = 120.0  # bound on the lockstep pipeline's run (usually ~12 s)
 RUN_TIMEOUT_S = 60.0
 MIN_SIM_STEPS = 500  # joint_states in the bag: at least 1 s of sim at 500 Hz
@@ -193,10 +193,32 @@ def _run(argv: list[str], cwd: Path, env: Mapping[str, str], log: Path,
     return code, log.read_text(errors="replace")
 
 
+def _seed_numba_cache(workspace: Path) -> None:
+    """Start the installed copy's numba cache from the source tree's: numba files a module's
+    kernels under a folder named for the module's directory and takes them again if the source
+    file's size and mtime match, which the copy and the install keep. A cache it does not
+    take it compiles afresh (~30 s), so a mismatch costs time, never correctness."""
+    from numba.core.caching import _CacheLocator
+
+    def folder_of(directory: Path) -> str:
+        return _CacheLocator.get_suitable_cache_subpath(str(directory / "module.py"))
+
+    source_cache = Path(os.environ["NUMBA_CACHE_DIR"])  # the suite's warm-up filled it
+    site = _site_packages(workspace / "install" / PACKAGE)
+    for top in ("fwgp_ros", "sim_bridge"):
+        for directory in (REPO / top, *(d for d in (REPO / top).rglob("*") if d.is_dir())):
+            cached = source_cache / folder_of(directory)
+            if cached.is_dir():
+                target = workspace / "numba_cache" / folder_of(site / directory.relative_to(REPO))
+                shutil.copytree(cached, target, dirs_exist_ok=True)
+
+
 @pytest.fixture(scope="module")
 def installed(workspace: Path) -> Path:
-    """The install prefix, with the installed copy's numba kernels compiled once, so that the
-    nodes started next load them in ~0.5 s instead of each compiling them at once for ~40 s."""
+    """The install prefix, with the installed copy's numba kernels loaded once (from a cache
+    seeded with the source tree's), so that the nodes started next load them in ~0.5 s instead
+    of each compiling them at once for ~40 s."""
+    _seed_numba_cache(workspace)
     code, output = _run([sys.executable, "-c", "from fwgp_ros.warm_up import warm_up; warm_up()"],
                         workspace, _installed_env(workspace, os.environ),
                         workspace / "warm_up.log", WARM_UP_TIMEOUT_S)
