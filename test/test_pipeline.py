@@ -183,17 +183,24 @@ def test_realtime_pipeline_runs_every_node_until_each_reports_three_times(
 
     probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
     names = {s.executable for s in specs}
+    fed = ("wam_sim", "forward_model_learner", "ik_optimizer", "torque_controller")
+
+    def aged(name: str) -> bool:  # a report of a window in which the node took inputs
+        return any("input_age_p50_ms" in r for r in seen.get(name, []))
+
     with open("/dev/null", "w") as sink, Pipeline(specs, env=ros_env, out=sink) as running:
-        # Judged by counts, not a fixed 10 s: a loaded machine starts the nodes slowly.
-        probe.spin_until(lambda: running.dead() is not None or all(
-            len(seen.get(n, [])) >= 3 for n in names), PIPELINE_WALL_S)
+        # Judged by counts, not a fixed 10 s: a loaded machine starts the nodes slowly (and a
+        # node's first windows may pass before its source runs).
+        probe.spin_until(lambda: running.dead() is not None or (all(
+            len(seen.get(n, [])) >= 3 for n in names) and all(map(aged, fed))),
+            PIPELINE_WALL_S)
         assert running.dead() is None, f"a node died: {running.dead()}"
     assert set(seen) >= names
     for name in names:
         assert len(seen[name]) >= 3, f"{name} published {len(seen[name])} diagnostics"
         assert float(seen[name][-1].get("ticks", seen[name][-1].get("messages", 0))) > 0
-    for name in ("wam_sim", "forward_model_learner", "ik_optimizer", "torque_controller"):
-        assert "input_age_p50_ms" in seen[name][-1], f"{name} does not report its input's age"
+    for name in fed:
+        assert aged(name), f"{name} does not report its input's age"
 
 
 def test_the_ball_pipeline_tracks_the_ball_on_its_string_in_lockstep(probe, ros_env,
