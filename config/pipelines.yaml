@@ -18,7 +18,8 @@ ball_slow:
   parameters:
     wam_sim: {model: ball, tracked_point: ball}
     trajectory_commander: {initial_command: "{shape: circle, period: 24.0}"}
-    forward_model_learner: {max_basis_size: 25}  # the paper's 20-25 (docs/ball.md)
+    # the paper's 20-25 bases; the mean of each swing period (0.9 s) learnt (docs/ball.md)
+    forward_model_learner: {max_basis_size: 25, sample_average: 0.9}
 ball_fast:
   params: figure_eight.yaml
   nodes: [wam_sim, forward_model_learner, ik_optimizer, torque_controller, trajectory_commander,

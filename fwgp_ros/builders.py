@@ -23,6 +23,7 @@ from fwgp_ros.ik.target_correction import TargetCorrection
 from fwgp_ros.models.kernels import SquaredExponential
 from fwgp_ros.models.online_learner import OnlineLearner
 from fwgp_ros.models.outlier_gate import OutlierGate
+from fwgp_ros.models.sample_average import SampleAverage
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.trajectories.commander import ShapeDefaults
 from fwgp_ros.warm_up import warm_up
@@ -39,7 +40,8 @@ def outlier_gate(p: Params) -> OutlierGate:
 
 def online_learner(p: Params, gp: SparseOnlineGP) -> OnlineLearner:
     """The learner's per-sample rule over ``gp`` (built by :func:`sparse_gp` or loaded)."""
-    return OnlineLearner(gp, outlier_gate(p), p["model_publish_period"])
+    return OnlineLearner(gp, outlier_gate(p), p["model_publish_period"],
+                         SampleAverage(p["sample_average"]))
 
 
 def sparse_gp(p: Params) -> SparseOnlineGP:

@@ -5,10 +5,12 @@ params: ../figure_eight.yaml
 # The ball is a payload the controller does not know. The realistic world's disturbance
 # observer would answer its pull on the flange; over seeds 0-3 it made the slow circle's last
 # turn worse (median 25 against 14 mm; docs/ball.md), so the ball's arm goes without it.
-# Its basis stays within the paper's 20-25 points (docs/ball.md, "The basis budget").
+# Its basis stays within the paper's 20-25 points (docs/ball.md, "The basis budget"), and
+# it learns the mean of each 0.9 s, the ball's swing period: a model that learns the swing
+# makes the arm feed it (docs/ball.md, "What kept the ball swinging").
 node_parameters:
   torque_controller: {disturbance_time_constant: 0.0}
-  forward_model_learner: {max_basis_size: 25}
+  forward_model_learner: {max_basis_size: 25, sample_average: 0.9}
 model: ball
 tracked: ball
 duration: 240.0

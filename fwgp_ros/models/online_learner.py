@@ -1,9 +1,10 @@
 """The learner's rule per sample, ROS-free: one implementation for ``forward_model_learner``
 and the headless runner.
 
-A sample passes the outlier gate into the sparse online GP; a snapshot of the model is due
-every ``publish_period`` of sample time, and at once when the samples' stamps go back (their
-source restarted: its time starts anew).
+A plausible sample goes into the mean over a window of sample time (:class:`SampleAverage`;
+a window of 0 passes it on), which passes the outlier gate into the sparse online GP; a
+snapshot of the model is due every ``publish_period`` of sample time, and at once when the
+samples' stamps go back (their source restarted: its time starts anew).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from numpy.typing import NDArray
 
 from fwgp_ros.kinematics.wam_dh import plausible_joints, plausible_point
 from fwgp_ros.models.outlier_gate import OutlierGate
+from fwgp_ros.models.sample_average import SampleAverage
 from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.timing import elapsed
 
@@ -25,14 +27,17 @@ UNTRAINED_STAMP = -1.0  # the stamp of the model published before any sample
 class Learnt(Enum):
     REJECTED = "rejected"  # not a sample of the arm, or the update refused it (numerically)
     REFUSED = "refused"  # an outlier against the model
+    AVERAGING = "averaging"  # into the mean, whose window is not full yet: nothing learnt
     LEARNT = "learnt"
     SNAPSHOT_DUE = "snapshot due"  # learnt, and the model is to be published
 
 
 class OnlineLearner:
-    def __init__(self, gp: SparseOnlineGP, gate: OutlierGate, publish_period: float) -> None:
+    def __init__(self, gp: SparseOnlineGP, gate: OutlierGate, publish_period: float,
+                 average: SampleAverage | None = None) -> None:
         self.gp = gp
         self.gate = gate
+        self.average = average or SampleAverage(0.0)
         self.publish_period = publish_period
         self.published = -np.inf  # sample stamp of the last snapshot due
         self.sample_stamp = UNTRAINED_STAMP  # of the newest sample learnt: the model's stamp
@@ -44,7 +49,10 @@ class OnlineLearner:
         try:
             if not (plausible_joints(theta) and plausible_point(x)):
                 raise ValueError("joints outside their limits or point out of reach")
-            if not self.gate.learn(self.gp, theta, x):
+            mean = self.average.add(stamp, theta, x)
+            if mean is None:
+                return Learnt.AVERAGING
+            if not self.gate.learn(self.gp, *mean):
                 return Learnt.REFUSED
         except ValueError as exc:
             self.rejected += 1

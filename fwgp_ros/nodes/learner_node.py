@@ -126,7 +126,7 @@ class ForwardModelLearnerNode(PeriodicNode):
                 self.throttled("warning", "samples refused as outliers against the model "
                                f"({self.learner.gate.refused} so far)", period=5.0,
                                key="outliers")
-            else:
+            elif learnt is not Learnt.AVERAGING:
                 self.update_times.append(time.perf_counter() - started)
                 if learnt is Learnt.SNAPSHOT_DUE:
                     self.publish_model()

@@ -3,8 +3,9 @@ docs read them without rclpy."""
 
 from __future__ import annotations
 
+from fwgp_ros.models.sample_average import MAX_WINDOW
 from fwgp_ros.models.sogp import REFINEMENTS_MAX
-from fwgp_ros.parameters import Param, all_positive, non_negative, npz_path, positive
+from fwgp_ros.parameters import Param, all_positive, between, non_negative, npz_path, positive
 
 PARAMS = (
     Param("kernel_amplitude", 1.0, "C of the SE kernel [m^2]", (positive,)),
@@ -22,6 +23,9 @@ PARAMS = (
     Param("novelty_refine_after", 5000, "samples in a row without a new basis point, while "
           f"the basis has room, after which ε_tol halves (at most {REFINEMENTS_MAX} times; "
           "docs/algorithms.md); 0: never, as in the paper", (non_negative,)),
+    Param("sample_average", 0.0, "s: learn the mean of (θ, x) over this much sample time "
+          "instead of each sample (0: each, as the paper); a swinging payload's swing period "
+          "averages its swing away (docs/ball.md)", (between(0.0, MAX_WINDOW),)),
     Param("model_publish_period", 0.02, "s of sample time between fwgp/model messages "
           "(0: after every update)", (non_negative,)),
     Param("initial_model", "", "model file to start from ('' = untrained)"),

@@ -1,0 +1,68 @@
+"""The mean of the learner's (θ, x) samples over a window of sample time.
+
+A payload that swings, the ball on its string, moves the tracked point about where the joints
+put it at the pendulum's frequency. A model that learns each sample follows that swing, the IK
+moves the flange to undo what the model now predicts, and, since the model learns it a little
+later, the flange's motion then feeds the swing instead of damping it (docs/ball.md, "What
+kept the ball swinging"). The mean over one swing period has no swing in it: a window of
+length T averages away every motion of period T (and T/2, T/3, ...), and leaves slow motion,
+what the model is for, nearly as it is. θ and x are averaged alike, so a pair still belongs to
+one posture. A window of 0 passes each sample on, as the paper learns them.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+MAX_WINDOW = 10.0  # s: 5000 samples at 500 Hz, kept in memory
+
+
+class SampleAverage:
+    """Stamped samples in, their mean over the last ``window`` s out, once the window is
+    full; stamps that go back (a restarted source) or a gap longer than the window start it
+    afresh. Stamps are compared in whole nanoseconds, as they are sent: in seconds, t − window
+    rounds either side of an earlier stamp, and the window would hold one sample more or
+    less from one period to the next."""
+
+    def __init__(self, window: float) -> None:
+        if not 0 <= window <= MAX_WINDOW:
+            raise ValueError(f"window {window} s must be in [0, {MAX_WINDOW}]")
+        self.window = window
+        self.window_ns = round(window * 1e9)
+        self.samples: deque[tuple[int, FloatArray, FloatArray]] = deque()
+        self.theta_sum = np.zeros(0)
+        self.x_sum = np.zeros(0)
+        self.full = False
+        self.restarts = 0
+
+    def add(self, stamp: float, theta: FloatArray,
+            x: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+        """The mean (θ, x) over (stamp − window, stamp], or None while the window fills."""
+        if self.window == 0:
+            return theta, x
+        now = round(stamp * 1e9)
+        if self.samples and not self.samples[-1][0] < now <= self.samples[-1][0] + self.window_ns:
+            self.restart()
+        if not self.samples:
+            self.theta_sum, self.x_sum = np.zeros_like(theta), np.zeros_like(x)
+        self.samples.append((now, theta.copy(), x.copy()))
+        self.theta_sum += theta
+        self.x_sum += x
+        while self.samples[0][0] <= now - self.window_ns:
+            _, old_theta, old_x = self.samples.popleft()
+            self.theta_sum -= old_theta
+            self.x_sum -= old_x
+            self.full = True
+        if not self.full:
+            return None
+        n = len(self.samples)
+        return self.theta_sum / n, self.x_sum / n
+
+    def restart(self) -> None:
+        self.samples.clear()
+        self.full = False
+        self.restarts += 1

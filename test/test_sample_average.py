@@ -1,0 +1,72 @@
+"""The learner's mean over a window of sample time (``SampleAverage``): what it removes, what it
+keeps, and how it starts afresh."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_outlier_gate import small_model
+
+from fwgp_ros.kinematics.wam_dh import THETA_REST, forward_kinematics
+from fwgp_ros.models.online_learner import Learnt, OnlineLearner
+from fwgp_ros.models.outlier_gate import OutlierGate
+from fwgp_ros.models.sample_average import SampleAverage
+
+PERIOD = 0.002  # s between samples, the pipeline's
+SWING_PERIOD = 0.9  # s: the window, 450 samples
+
+
+def means(average: SampleAverage, t: np.ndarray, theta: np.ndarray,
+          x: np.ndarray) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+    out = [(s, average.add(s, a, b)) for s, a, b in zip(t, theta, x)]
+    return (np.array([s for s, m in out if m is not None]),
+            [m for _, m in out if m is not None])
+
+
+def test_a_window_of_zero_passes_every_sample_on() -> None:
+    average = SampleAverage(0.0)
+    theta, x = THETA_REST, forward_kinematics(THETA_REST)
+    assert average.add(0.0, theta, x) == (theta, x)
+
+
+def test_the_mean_over_one_swing_period_holds_no_swing_and_keeps_slow_motion() -> None:
+    t = np.round(np.arange(0.0, 5.0, PERIOD), 9)
+    slow = 0.05 * t  # a ramp, what the model is for
+    swing = 0.03 * np.sin(2 * np.pi * t / SWING_PERIOD + 0.4)
+    theta = np.tile(THETA_REST, (t.size, 1)) + slow[:, None]
+    x = np.column_stack([slow + swing, 2 * slow - swing, np.zeros_like(t)])
+    stamps, out = means(SampleAverage(SWING_PERIOD), t, theta, x)
+    # the first mean once the window spans 0.9 s; its samples are centred 0.449 s back
+    assert stamps[0] == pytest.approx(SWING_PERIOD)
+    lag = (SWING_PERIOD - PERIOD) / 2
+    x_mean = np.array([m[1] for m in out])
+    np.testing.assert_allclose(x_mean[:, 0], 0.05 * (stamps - lag), atol=1e-12)
+    np.testing.assert_allclose(x_mean[:, 1], 0.1 * (stamps - lag), atol=1e-12)
+    theta_mean = np.array([m[0] for m in out])
+    np.testing.assert_allclose(theta_mean - THETA_REST,
+                               np.tile(0.05 * (stamps - lag), (7, 1)).T, atol=1e-12)
+
+
+def test_stamps_that_go_back_or_a_gap_longer_than_the_window_start_it_afresh() -> None:
+    average = SampleAverage(0.01)  # five samples
+    theta, x = THETA_REST, forward_kinematics(THETA_REST)
+    assert [average.add(k * PERIOD, theta, x) is None for k in range(7)] == [
+        True] * 5 + [False] * 2
+    assert average.add(0.004, theta, x) is None and average.restarts == 1  # went back
+    assert average.add(1.0, theta, x) is None and average.restarts == 2  # a 1 s gap
+    with pytest.raises(ValueError, match="window"):
+        SampleAverage(-1.0)
+
+
+def test_the_learner_learns_nothing_until_the_window_is_full_then_the_means() -> None:
+    learner = OnlineLearner(small_model(), OutlierGate(400.0, 5), publish_period=0.02,
+                            average=SampleAverage(0.01))
+    seen = learner.gp.n_seen
+    x = forward_kinematics(THETA_REST)
+    results = [learner.learn(k * PERIOD, THETA_REST, x) for k in range(8)]
+    assert results[:5] == [Learnt.AVERAGING] * 5
+    assert Learnt.AVERAGING not in results[5:]
+    assert learner.updates == 3 and learner.gp.n_seen == seen + 3
+    # a sample no arm gives is rejected before it can enter the mean
+    assert learner.learn(8 * PERIOD, THETA_REST, np.full(3, np.nan)) is Learnt.REJECTED
+    assert len(learner.average.samples) == 5
