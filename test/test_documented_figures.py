@@ -92,3 +92,28 @@ def test_the_generalisation_tables_are_the_published_suite_output() -> None:
                     and r["method"] == "lwpr" and r["world"] == world]
             cells += [f"{statistics.median(fwgp):.2f} / {fwgp[-1]:.2f}", f"{lwpr[0]:.1f}"]
         assert rows[case] == cells, case
+
+
+def test_the_slow_ball_table_is_the_published_suite_output() -> None:
+    """docs/ball.md's per-seed table of the slow circle (and its column learning each sample)
+    must say what the committed summaries of the two suites say."""
+    results = REPO / "docs" / "results"
+
+    def runs(name: str) -> dict[str, dict]:  # type: ignore[type-arg]
+        return {f"{r['world']} {r['seed']}": r
+                for r in json.loads((results / name).read_text())["runs"]}
+
+    now, each_sample = runs("ball_slow_seeds.json"), runs("ball_slow_seeds_each_sample.json")
+    text = (REPO / "docs" / "ball.md").read_text()
+    section = text[text.index("## Results: the slow circle"):text.index("## The basis budget")]
+    rows = {cells[0]: cells[1:] for line in section.splitlines()
+            for cells in [[c.strip().strip("*") for c in line.strip("|").split("|")]]
+            if cells[0] in now}
+    assert sorted(rows) == sorted(now)
+    for name, r in now.items():
+        e = r["end_effector"]
+        assert rows[name] == [
+            f"{r['rmse_at_mm']['24']:.1f}", f"{r['rmse_at_mm']['240']:.1f}",
+            str(r["basis_final"]), f"{e['flange_height_m'] - e['ball_height_m']:.3f}",
+            f"{e['flange_radius_m']:.3f} / {e['ball_radius_m']:.3f}",
+            f"{each_sample[name]['rmse_at_mm']['240']:.1f}"], name
