@@ -59,14 +59,17 @@ def test_stamps_that_go_back_or_a_gap_longer_than_the_window_start_it_afresh() -
 
 
 def test_the_learner_learns_nothing_until_the_window_is_full_then_the_means() -> None:
-    learner = OnlineLearner(small_model(), OutlierGate(400.0, 5), publish_period=0.02,
+    learner = OnlineLearner(small_model(), OutlierGate(400.0, 5), publish_period=0.006,
                             average=SampleAverage(0.01))
     seen = learner.gp.n_seen
     x = forward_kinematics(THETA_REST)
     results = [learner.learn(k * PERIOD, THETA_REST, x) for k in range(8)]
-    assert results[:5] == [Learnt.AVERAGING] * 5
-    assert Learnt.AVERAGING not in results[5:]
+    # its snapshots stay on their schedule of sample time while the mean fills (a lockstep
+    # IK waits for each)
+    due, averaging, learnt = Learnt.SNAPSHOT_DUE, Learnt.AVERAGING, Learnt.LEARNT
+    assert results == [due, averaging, averaging, due, averaging, learnt, due, learnt]
     assert learner.updates == 3 and learner.gp.n_seen == seen + 3
+    assert learner.sample_stamp == 7 * PERIOD
     # a sample no arm gives is rejected before it can enter the mean
     assert learner.learn(8 * PERIOD, THETA_REST, np.full(3, np.nan)) is Learnt.REJECTED
     assert len(learner.average.samples) == 5

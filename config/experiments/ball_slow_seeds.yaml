@@ -3,8 +3,8 @@ description: >
   horizontal circle of 0.2 m radius, 24 s per turn, for 4 minutes, seeds 0-7, both worlds.
 params: ../figure_eight.yaml
 # The ball is a payload the controller does not know. The realistic world's disturbance
-# observer would answer its pull on the flange; over seeds 0-3 it made the slow circle's last
-# turn worse (median 25 against 14 mm; docs/ball.md), so the ball's arm goes without it.
+# observer would answer its pull on the flange; it does not help the slow circle (seeds 0-3,
+# docs/ball.md), so the ball's arm goes without it.
 # Its basis stays within the paper's 20-25 points (docs/ball.md, "The basis budget"), and
 # it learns the mean of each 0.9 s, the ball's swing period: a model that learns the swing
 # makes the arm feed it (docs/ball.md, "What kept the ball swinging").

@@ -40,7 +40,7 @@ class OnlineLearner:
         self.average = average or SampleAverage(0.0)
         self.publish_period = publish_period
         self.published = -np.inf  # sample stamp of the last snapshot due
-        self.sample_stamp = UNTRAINED_STAMP  # of the newest sample learnt: the model's stamp
+        self.sample_stamp = UNTRAINED_STAMP  # of the newest sample taken: the model's stamp
         self.updates = 0
         self.rejected = 0
         self.last_error = ""
@@ -50,17 +50,17 @@ class OnlineLearner:
             if not (plausible_joints(theta) and plausible_point(x)):
                 raise ValueError("joints outside their limits or point out of reach")
             mean = self.average.add(stamp, theta, x)
-            if mean is None:
-                return Learnt.AVERAGING
-            if not self.gate.learn(self.gp, *mean):
+            if mean is not None and not self.gate.learn(self.gp, *mean):
                 return Learnt.REFUSED
         except ValueError as exc:
             self.rejected += 1
             self.last_error = str(exc)
             return Learnt.REJECTED
-        self.updates += 1
+        self.updates += mean is not None
+        # the model as of this sample, also while the mean fills: a lockstep IK waits for
+        # the snapshot of every publish_period of sample time
         self.sample_stamp = stamp
         if elapsed(stamp, self.published, self.publish_period) or stamp < self.published:
             self.published = stamp
             return Learnt.SNAPSHOT_DUE
-        return Learnt.LEARNT
+        return Learnt.LEARNT if mean is not None else Learnt.AVERAGING
