@@ -36,16 +36,20 @@ CORRECTED = {"target_correction_gain": 0.2, "target_correction_gate": 1.0}
 LOOP = ("wam_sim", "ik_optimizer", "torque_controller", "trajectory_commander")
 
 
-# Four runs cover each path once (CI's budget): the separate processes, pipelined with the
-# correction on, and composed, with the analytic IK's velocities and the commander outside.
-@pytest.mark.parametrize("method, pipelined, composed, ik", [
-    ("fwgp", False, (), {}), ("fwgp", True, (), CORRECTED), ("fwgp", False, LOOP, {}),
-    ("analytic", False, ("wam_sim", "analytic_ik", "torque_controller"), {})],
+# Five runs cover each path once (CI's budget): the separate processes, pipelined with the
+# correction on, and composed, with the analytic IK's velocities and the commander outside;
+# and the ball, whose learner learns the mean of each swing period (its snapshots must keep
+# their schedule while the mean fills, or the lockstep IK waits).
+@pytest.mark.parametrize("method, pipelined, composed, ik, experiment", [
+    ("fwgp", False, (), {}, "figure_eight"), ("fwgp", True, (), CORRECTED, "figure_eight"),
+    ("fwgp", False, LOOP, {}, "figure_eight"),
+    ("analytic", False, ("wam_sim", "analytic_ik", "torque_controller"), {}, "figure_eight"),
+    ("fwgp", False, (), {}, "ball_slow")],
     ids=["fwgp", "fwgp_pipelined_corrected", "fwgp_composed",
-         "analytic_composed_commander_outside"])
+         "analytic_composed_commander_outside", "fwgp_ball"])
 def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for_bit(
     probe, ros_env, tmp_path: Path, method: str, pipelined: bool, composed: tuple[str, ...],
-    ik: dict[str, float],
+    ik: dict[str, float], experiment: str,
 ) -> None:
     """FWGP from an untrained model (its first models, the excitation, the target's jumps), and
     the analytic IK, whose targets carry their velocity; FWGP with the controller pipelined too
@@ -57,9 +61,14 @@ def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for
     params = str(config_dir() / "figure_eight.yaml")
     inside = [n for n in METHODS[method] if n in composed]
     pipelines = tmp_path / "pipelines.yaml"
+    # the bring-up's own node parameters for the experiment (the ball's model, tracked point,
+    # circle and learner settings)
+    shipped = yaml.safe_load((config_dir() / "pipelines.yaml").read_text())
+    given = shipped[experiment].get("parameters", {})
     pipelines.write_text(yaml.safe_dump({
-        "loop": {"params": params, "nodes": inside or METHODS[method]},
-        "outside": {"params": params, "nodes": [n for n in METHODS[method] if n not in inside]},
+        "loop": {"params": params, "nodes": inside or METHODS[method], "parameters": given},
+        "outside": {"params": params, "nodes": [n for n in METHODS[method] if n not in inside],
+                    "parameters": given},
     }))
     overrides = {**PATIENT, "torque_controller": [*PATIENT["torque_controller"],
                                                   f"lockstep_pipelined:={str(pipelined).lower()}"],
@@ -97,15 +106,16 @@ def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for
             assert not (running.exited() or commanding.exited())
             assert reached, f"lockstep reached {max(states):.3f} s of {RUN_S} s"
 
-    exp = load_experiment(experiments_dir() / "figure_eight.yaml")
+    exp = load_experiment(experiments_dir() / f"{experiment}.yaml")
     world = exp.worlds[0]  # the pipeline's parameter file is the ideal world
-    e = replace(exp.in_world(world), duration=RUN_S, commands=[(0.0, "{shape: figure_eight}")])
+    e = replace(exp.in_world(world), duration=RUN_S, commands=exp.commands[:1])
     e = replace(e, params={**e.params, "torque_controller": {
         **e.params["torque_controller"], "lockstep_pipelined": pipelined},
         "ik_optimizer": {**e.params["ik_optimizer"], **ik}})
     trace = build_loop(e, build_method(e, method), world).run(e.duration, e.commands)
     if method == "fwgp":
-        assert trace.figures[-1][1]["basis_size"] > 5 and trace.figures[-1][1]["excited_steps"]
+        grown = 5 if experiment == "figure_eight" else 1  # the slow circle moves little in 4 s
+        assert trace.figures[-1][1]["basis_size"] > grown and trace.figures[-1][1]["excited_steps"]
     if ik:
         assert trace.figures[-1][1]["correction_visits"] > 50, trace.figures[-1][1]
     for k, t in enumerate(trace.t):  # the stamps are the same floats: the nodes' reading
