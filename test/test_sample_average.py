@@ -10,7 +10,7 @@ from test_outlier_gate import small_model
 from fwgp_ros.kinematics.wam_dh import THETA_REST, forward_kinematics
 from fwgp_ros.models.online_learner import Learnt, OnlineLearner
 from fwgp_ros.models.outlier_gate import OutlierGate
-from fwgp_ros.models.sample_average import SampleAverage
+from fwgp_ros.models.sample_average import MAX_SAMPLES, MAX_WINDOW, SampleAverage
 
 PERIOD = 0.002  # s between samples, the pipeline's
 SWING_PERIOD = 0.9  # s: the window, 450 samples
@@ -58,6 +58,22 @@ def test_stamps_that_go_back_or_a_gap_longer_than_the_window_start_it_afresh() -
         SampleAverage(-1.0)
 
 
+def test_a_window_shorter_than_the_samples_spacing_is_each_sample_and_memory_is_bounded() -> None:
+    theta, x = THETA_REST, forward_kinematics(THETA_REST)
+    short = SampleAverage(0.001)
+    assert short.add(0.0, theta, x) is None
+    mean = short.add(PERIOD, theta + 0.1, x)
+    assert mean is not None  # the newest alone
+    np.testing.assert_allclose(mean[0], theta + 0.1, atol=1e-15)
+    flood = SampleAverage(MAX_WINDOW)  # a publisher at 1 MHz: the newest MAX_SAMPLES kept
+    for k in range(3 * MAX_SAMPLES):
+        flood.add(k * 1e-6, theta, x)
+    assert len(flood.samples) == MAX_SAMPLES
+    with pytest.raises(ValueError):  # a θ of another length never enters the mean
+        flood.add(1.0, theta[:6], x)
+    assert len(flood.samples) == MAX_SAMPLES and flood.theta_sum.shape == (7,)
+
+
 def test_the_learner_learns_nothing_until_the_window_is_full_then_the_means() -> None:
     learner = OnlineLearner(small_model(), OutlierGate(400.0, 5), publish_period=0.006,
                             average=SampleAverage(0.01))
@@ -73,3 +89,15 @@ def test_the_learner_learns_nothing_until_the_window_is_full_then_the_means() ->
     # a sample no arm gives is rejected before it can enter the mean
     assert learner.learn(8 * PERIOD, THETA_REST, np.full(3, np.nan)) is Learnt.REJECTED
     assert len(learner.average.samples) == 5
+
+
+def test_learning_a_bag_offline_counts_only_the_means_learnt() -> None:
+    from fwgp_ros.experiments.learn_offline import Counts, learn
+
+    learner = OnlineLearner(small_model(), OutlierGate(400.0, 5), publish_period=0.006,
+                            average=SampleAverage(0.01))
+    x = forward_kinematics(THETA_REST)
+    pairs = [((0, k * 2_000_000), THETA_REST, x) for k in range(8)]  # (sec, nanosec) stamps
+    counts = Counts()
+    learn(learner, iter(pairs), counts)
+    assert counts.updates == learner.updates == 3

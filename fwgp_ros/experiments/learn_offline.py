@@ -117,7 +117,7 @@ def learn(learner: OnlineLearner, pairs: Iterator[Pair], counts: Counts) -> None
         learnt = learner.learn(stamp_seconds(*stamp), theta, x)
         counts.rejected_updates += learnt is Learnt.REJECTED
         counts.outliers += learnt is Learnt.REFUSED
-        counts.updates += learnt in (Learnt.LEARNT, Learnt.SNAPSHOT_DUE)
+    counts.updates = learner.updates  # a pair that only entered the mean is not one
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -151,9 +151,13 @@ def main(argv: list[str] | None = None) -> int:
         pairs = pairs_from_bag(reader, f"{ns}/joint_states", f"{ns}/task_space/measured",
                                StampPairer(p["pair_buffer"]), counts)
         learn(builders.online_learner(p, gp), pairs, counts)
-        if counts.updates == 0:
+        if counts.pairs == 0:
             raise BagError(f"{args.bag}: no joint_states / task_space/measured pairs with "
                            f"equal stamps to learn from")
+        if counts.updates == 0:
+            raise BagError(f"{args.bag}: none of its {counts.pairs} pairs was learnt (refused,"
+                           f" rejected, or fewer than sample_average {p['sample_average']:g} s"
+                           " fill)")
         save_model(gp, args.output, replace_any=args.force)
     except (BagError, LearnError, ModelFileError, OSError) as exc:
         print(f"fwgp_learn_offline: {exc}", file=sys.stderr)

@@ -18,21 +18,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
-MAX_WINDOW = 10.0  # s: 5000 samples at 500 Hz, kept in memory
+MAX_WINDOW = 10.0  # s
+MAX_SAMPLES = 5000  # kept at most (10 s at 500 Hz), whatever the rate they come at
+RESTART_GAP = 0.1  # s without samples (or the window, if longer) after which a mean starts anew
 
 
 class SampleAverage:
-    """Stamped samples in, their mean over the last ``window`` s out, once the window is
-    full; stamps that go back (a restarted source) or a gap longer than the window start it
-    afresh. Stamps are compared in whole nanoseconds, as they are sent: in seconds, t − window
-    rounds either side of an earlier stamp, and the window would hold one sample more or
-    less from one period to the next."""
+    """Stamped samples in, their mean over the last ``window`` s out (of the newest
+    MAX_SAMPLES at most), once the window is full; stamps that go back (a restarted source)
+    or a gap longer than the window and RESTART_GAP start it afresh. Stamps are compared in
+    whole nanoseconds: in seconds, t − window rounds either side of an earlier stamp, and the
+    window would hold one sample more or less from one period to the next (exact for sim
+    time, to a fraction of a microsecond for wall-clock stamps)."""
 
     def __init__(self, window: float) -> None:
         if not 0 <= window <= MAX_WINDOW:
             raise ValueError(f"window {window} s must be in [0, {MAX_WINDOW}]")
         self.window = window
         self.window_ns = round(window * 1e9)
+        self.gap_ns = max(self.window_ns, round(RESTART_GAP * 1e9))
         self.samples: deque[tuple[int, FloatArray, FloatArray]] = deque()
         self.theta_sum = np.zeros(0)
         self.x_sum = np.zeros(0)
@@ -45,14 +49,13 @@ class SampleAverage:
         if self.window == 0:
             return theta, x
         now = round(stamp * 1e9)
-        if self.samples and not self.samples[-1][0] < now <= self.samples[-1][0] + self.window_ns:
+        if self.samples and not self.samples[-1][0] < now <= self.samples[-1][0] + self.gap_ns:
             self.restart()
         if not self.samples:
             self.theta_sum, self.x_sum = np.zeros_like(theta), np.zeros_like(x)
+        self.theta_sum, self.x_sum = self.theta_sum + theta, self.x_sum + x  # shapes checked
         self.samples.append((now, theta.copy(), x.copy()))
-        self.theta_sum += theta
-        self.x_sum += x
-        while self.samples[0][0] <= now - self.window_ns:
+        while self.samples[0][0] <= now - self.window_ns or len(self.samples) > MAX_SAMPLES:
             _, old_theta, old_x = self.samples.popleft()
             self.theta_sum -= old_theta
             self.x_sum -= old_x

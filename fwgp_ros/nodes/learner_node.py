@@ -117,7 +117,7 @@ class ForwardModelLearnerNode(PeriodicNode):
 
     def tick(self) -> None:
         for stamp, theta, x in self.pending:
-            started = time.perf_counter()
+            started, updates = time.perf_counter(), self.learner.updates
             learnt = self.learner.learn(stamp, theta, x)
             if learnt is Learnt.REJECTED:
                 self.throttled("error", f"update rejected: {self.learner.last_error}",
@@ -126,8 +126,9 @@ class ForwardModelLearnerNode(PeriodicNode):
                 self.throttled("warning", "samples refused as outliers against the model "
                                f"({self.learner.gate.refused} so far)", period=5.0,
                                key="outliers")
-            elif learnt is not Learnt.AVERAGING:
-                self.update_times.append(time.perf_counter() - started)
+            else:
+                if self.learner.updates > updates:  # not a sample that only entered the mean
+                    self.update_times.append(time.perf_counter() - started)
                 if learnt is Learnt.SNAPSHOT_DUE:
                     self.publish_model()
         self.pending.clear()
@@ -166,6 +167,7 @@ class ForwardModelLearnerNode(PeriodicNode):
             res.success, res.message = False, f"kept the current model: {exc}"
             self.throttled("error", res.message, key="load_model")
             return res
+        self.learner.average.restart()  # the samples taken so far belong to the model replaced
         self.publish_model()
         self.warn_if_differing()
         res.success, res.message = (
@@ -184,6 +186,7 @@ class ForwardModelLearnerNode(PeriodicNode):
 
     def on_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         self.learner.gp = builders.sparse_gp(self.p)
+        self.learner.average.restart()
         self.publish_model()
         res.success, res.message = True, "model reset to untrained"
         self.throttled("info", res.message, key="reset")
@@ -203,6 +206,7 @@ class ForwardModelLearnerNode(PeriodicNode):
             **self.counts, **{f"pairs_dropped_{k}": v for k, v in self.pairer.dropped.items()},
             "stamp_restarts": self.pairer.restarts, "outliers_refused": gate.refused,
             "outlier_gate_reopened": gate.reopened,
+            "mean_restarts": self.learner.average.restarts,
         }
         problems = [] if gp.n_seen else ["no samples yet"]
         return figures, problems
