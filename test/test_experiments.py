@@ -201,10 +201,11 @@ def test_what_only_a_node_checks_is_refused_before_the_first_run(tmp_path: Path,
     assert not (tmp_path / "out").exists()
 
 
-# Experiment B, slow circle, 4 min, last turn: ideal seed 0, the one run here, 11.0 mm (seeds
-# 0-7 in both worlds: median 11.6 / 10.0 mm, docs/ball.md); with the plain removal score one run
-# ended at 49.4 mm, and before the catch-up limit and lambda = 3e-4 every run at 255-354 mm.
-BALL_SLOW_BOUND = 0.020  # m: the target
+# Experiment B, slow circle, 4 min, last turn: ideal seed 0, the one run here, 5.8 mm (seeds
+# 0-7 in both worlds: 3.6-7.6 mm, docs/ball.md); learning each sample instead of the mean over
+# the swing period it ended at 11.0 mm (seeds 0-7: 5.6-31.2 mm), and before the catch-up limit
+# and lambda = 3e-4 every run at 255-354 mm.
+BALL_SLOW_BOUND = 0.010  # m: half the target, so that a run learning the swing fails
 STRING_LENGTH_TOLERANCE = 0.02  # m: the flange above the ball by the string's length
 
 
