@@ -354,13 +354,16 @@ def test_loop_closes_across_a_veth_link_and_rides_out_a_1_s_outage(
 
     wait_for(hosts, remote, lambda: time.monotonic() > up + AFTER or tracking_again(),
              AFTER + 5.0, "tracking after the outage")
-    local.read()
+    # the sim's side, whose observer may take its messages late: up to the link coming back
+    to_wall = time.time() - time.monotonic()
+    wait_for(hosts, local, lambda: local.first_after("torque", up) is not None and bool(
+        local.rows["actual"]) and local.rows["actual"][-1]["s"] >= up + to_wall, 15.0,
+        "the sim's side to see the link come back")
     logged = controller_log.read_text()[logged_before:]
 
     # The controller, in its namespace: silent from shortly after the link went down, by its
     # own count in its reports stamped then (system clock), not by when an observer that may
     # be starved takes the torques.
-    to_wall = time.time() - time.monotonic()
     reports = [r for r in remote.rows["diag"]
                if down + QUIET_FROM + to_wall <= r["s"] < up + to_wall]
     assert len(reports) >= 2, f"{len(reports)} controller reports in the outage"

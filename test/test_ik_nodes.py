@@ -1,8 +1,8 @@
 """The IK nodes as processes, fed by a kinematic arm in the probe: each publishes finite
 ``joint_command`` targets in ``wam_j1``…``wam_j7`` order within the joint limits, and a
 SIGTERM ends it with exit code 0. Each runs with its section of config/figure_eight.yaml;
-``ik_optimizer`` (no model yet, so holding) checks the shared base. A bad parameter stops a
-baseline at startup, naming it."""
+``ik_optimizer`` (no model yet, so holding) checks the shared base. Bad parameters:
+test_node_params.py."""
 
 from __future__ import annotations
 

@@ -195,9 +195,10 @@ def _run(argv: list[str], cwd: Path, env: Mapping[str, str], log: Path,
 
 def _seed_numba_cache(workspace: Path) -> None:
     """Start the installed copy's numba cache from the source tree's: numba files a module's
-    kernels under a folder named for the module's directory and takes them again if the source
-    file's size and mtime match, which the copy and the install keep. A cache it does not
-    take it compiles afresh (~30 s), so a mismatch costs time, never correctness."""
+    kernels under a folder named for the module's directory and takes them again if a hash of
+    the source file (with its size and mtime, which the copy and the install keep) and of each
+    function's bytecode match. A cache it does not take it compiles afresh (~40 s), so a
+    mismatch costs time, never correctness."""
     from numba.core.caching import _CacheLocator
 
     def folder_of(directory: Path) -> str:

@@ -185,8 +185,8 @@ def test_realtime_pipeline_runs_every_node_until_each_reports_three_times(
     names = {s.executable for s in specs}
     fed = ("wam_sim", "forward_model_learner", "ik_optimizer", "torque_controller")
 
-    def aged(name: str) -> bool:  # a report of a window in which the node took inputs
-        return any("input_age_p50_ms" in r for r in seen.get(name, []))
+    def aged(name: str) -> bool:  # its latest report is of a window in which it took inputs
+        return bool(seen.get(name)) and "input_age_p50_ms" in seen[name][-1]
 
     with open("/dev/null", "w") as sink, Pipeline(specs, env=ros_env, out=sink) as running:
         # Judged by counts, not a fixed 10 s: a loaded machine starts the nodes slowly (and a
