@@ -28,7 +28,8 @@ ball_fast:
   parameters:
     wam_sim: {model: ball, tracked_point: ball}
     trajectory_commander: {initial_command: "{shape: circle, period: 0.62}"}
-    forward_model_learner: {max_basis_size: 25}  # the paper's 20-25 (docs/ball.md)
+    # the paper's 20-25 bases; the mean of each sample and the one half a swing period before
+    forward_model_learner: {max_basis_size: 25, sample_average: 0.9, sample_average_pair: true}
 sim_only:
   params: figure_eight.yaml
   nodes: [wam_sim]

@@ -41,7 +41,7 @@ def outlier_gate(p: Params) -> OutlierGate:
 def online_learner(p: Params, gp: SparseOnlineGP) -> OnlineLearner:
     """The learner's per-sample rule over ``gp`` (built by :func:`sparse_gp` or loaded)."""
     return OnlineLearner(gp, outlier_gate(p), p["model_publish_period"],
-                         SampleAverage(p["sample_average"]))
+                         SampleAverage(p["sample_average"], p["sample_average_pair"]))
 
 
 def sparse_gp(p: Params) -> SparseOnlineGP:

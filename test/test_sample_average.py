@@ -101,3 +101,19 @@ def test_learning_a_bag_offline_counts_only_the_means_learnt() -> None:
     counts = Counts()
     learn(learner, iter(pairs), counts)
     assert counts.updates == learner.updates == 3
+
+
+def test_a_pair_half_a_swing_period_apart_holds_no_swing_and_more_of_a_faster_motion() -> None:
+    t = np.round(np.arange(0.0, 5.0, PERIOD), 9)
+    swing = 0.03 * np.sin(2 * np.pi * t / SWING_PERIOD + 0.4)
+    orbit = 0.2 * np.sin(2 * np.pi * t / 0.62)  # the fast circle, 1.61 Hz
+    theta = np.tile(THETA_REST, (t.size, 1))
+    x = np.column_stack([swing, orbit, np.zeros_like(t)])
+    stamps, out = means(SampleAverage(SWING_PERIOD, pair=True), t, theta, x)
+    assert stamps[0] == pytest.approx(SWING_PERIOD / 2)  # full once half the window passed
+    x_mean = np.array([m[1] for m in out])
+    np.testing.assert_allclose(x_mean[:, 0], 0.0, atol=1e-12)
+    kept = abs(np.cos(np.pi * SWING_PERIOD / 2 / 0.62))  # 0.65 of the orbit
+    assert np.abs(x_mean[:, 1]).max() == pytest.approx(0.2 * kept, rel=1e-3)
+    _, boxcar = means(SampleAverage(SWING_PERIOD), t, theta, x)
+    assert np.abs(np.array([m[1] for m in boxcar])[:, 1]).max() < 0.25 * 0.2  # the mean: 22 %

@@ -5,10 +5,12 @@ params: ../figure_eight.yaml
 # The ball is a payload the controller does not know. The realistic world's disturbance
 # observer would answer its pull on the flange; it does not help the slow circle (seeds 0-3,
 # docs/ball.md), so the ball's arm goes without it.
-# Its basis stays within the paper's 20-25 points (docs/ball.md, "The basis budget").
+# Its basis stays within the paper's 20-25 points (docs/ball.md, "The basis budget"), and it
+# learns the mean of each sample and the one half a swing period (0.45 s) before it: no swing
+# in it, and 65 % of the 1.6 Hz orbit the model must learn (docs/ball.md).
 node_parameters:
   torque_controller: {disturbance_time_constant: 0.0}
-  forward_model_learner: {max_basis_size: 25}
+  forward_model_learner: {max_basis_size: 25, sample_average: 0.9, sample_average_pair: true}
 model: ball
 tracked: ball
 duration: 1200.0

@@ -8,6 +8,12 @@ kept the ball swinging"). The mean over one swing period has no swing in it: a w
 length T averages away every motion of period T (and T/2, T/3, ...), and leaves slow motion,
 what the model is for, nearly as it is. θ and x are averaged alike, so a pair still belongs to
 one posture. A window of 0 passes each sample on, as the paper learns them.
+
+The mean of all samples in the window also takes out much of any motion faster than the
+window: of the fast ball circle's 1.6 Hz orbit, which the model must learn, a 0.9 s mean keeps
+22 %. With ``pair``, only the newest sample and the one half a window before it are averaged:
+a motion of period T (the window) is still taken out, and the orbit keeps 65 %
+(|cos(π f T / 2)|).
 """
 
 from __future__ import annotations
@@ -31,11 +37,13 @@ class SampleAverage:
     window would hold one sample more or less from one period to the next (exact for sim
     time, to a fraction of a microsecond for wall-clock stamps)."""
 
-    def __init__(self, window: float) -> None:
+    def __init__(self, window: float, pair: bool = False) -> None:
         if not 0 <= window <= MAX_WINDOW:
             raise ValueError(f"window {window} s must be in [0, {MAX_WINDOW}]")
         self.window = window
-        self.window_ns = round(window * 1e9)
+        self.pair = pair
+        self.window_ns = round((window / 2 if pair else window) * 1e9)  # the samples kept
+        self.aged: tuple[FloatArray, FloatArray] | None = None  # newest to leave them
         self.gap_ns = max(self.window_ns, round(RESTART_GAP * 1e9))
         self.samples: deque[tuple[int, FloatArray, FloatArray]] = deque()
         self.theta_sum = np.zeros(0)
@@ -45,7 +53,8 @@ class SampleAverage:
 
     def add(self, stamp: float, theta: FloatArray,
             x: FloatArray) -> tuple[FloatArray, FloatArray] | None:
-        """The mean (θ, x) over (stamp − window, stamp], or None while the window fills."""
+        """The mean (θ, x) over (stamp − window, stamp] (with ``pair``: of this sample and the
+        newest at or before stamp − window / 2), or None while the window fills."""
         if self.window == 0:
             return theta, x
         now = round(stamp * 1e9)
@@ -59,13 +68,17 @@ class SampleAverage:
             _, old_theta, old_x = self.samples.popleft()
             self.theta_sum -= old_theta
             self.x_sum -= old_x
+            self.aged = old_theta, old_x
             self.full = True
         if not self.full:
             return None
+        if self.pair and self.aged is not None:
+            return (theta + self.aged[0]) / 2, (x + self.aged[1]) / 2
         n = len(self.samples)
         return self.theta_sum / n, self.x_sum / n
 
     def restart(self) -> None:
         self.samples.clear()
+        self.aged = None
         self.full = False
         self.restarts += 1

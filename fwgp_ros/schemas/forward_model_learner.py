@@ -26,6 +26,9 @@ PARAMS = (
     Param("sample_average", 0.0, "s: learn the mean of (θ, x) over this much sample time "
           "instead of each sample (0: each, as the paper); a swinging payload's swing period "
           "averages its swing away (docs/ball.md)", (between(0.0, MAX_WINDOW),)),
+    Param("sample_average_pair", False, "average only each sample and the one half "
+          "sample_average before it: still no motion of period sample_average, and more of "
+          "faster motion kept (the fast ball circle, docs/ball.md)"),
     Param("model_publish_period", 0.02, "s of sample time between fwgp/model messages "
           "(0: after every update)", (non_negative,)),
     Param("initial_model", "", "model file to start from ('' = untrained)"),
