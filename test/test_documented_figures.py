@@ -117,3 +117,24 @@ def test_the_slow_ball_table_is_the_published_suite_output() -> None:
             str(r["basis_final"]), f"{e['flange_height_m'] - e['ball_height_m']:.3f}",
             f"{e['flange_radius_m']:.3f} / {e['ball_radius_m']:.3f}",
             f"{each_sample[name]['rmse_at_mm']['240']:.1f}"], name
+
+
+def test_the_fast_ball_table_is_the_published_runs_output() -> None:
+    """docs/ball.md's per-seed table of the fast circle must say what the committed summaries
+    of its four runs say."""
+    seeds = json.loads((REPO / "docs" / "results" / "ball_fast_seeds.json").read_text())
+    text = (REPO / "docs" / "ball.md").read_text()
+    section = text[text.index("## Results: the fast circle"):text.index("In the last turn of")]
+    rows = {cells[0]: cells[1:] for line in section.splitlines()
+            for cells in [[c.strip().strip("*") for c in line.strip("|").split("|")]]}
+    for seed, summary in seeds.items():
+        for run, r in summary["runs"].items():
+            world = run.split("/")[1]
+            cells = rows[f"{world} {seed}"]
+            got = [c.replace(" (lost)", "").strip("*") for c in cells[:3]]
+            assert got == [f"{r['rmse_at_mm'][t]:.1f}" for t in ("20", "240", "1200")], (
+                world, seed)
+            assert cells[3] == str(r["basis_final"])
+            e = r["end_effector"]
+            assert cells[4].replace("−", "-") == (
+                f"{e['flange_height_m']:+.3f}, {e['flange_radius_m']:.3f}")
