@@ -29,7 +29,7 @@ class Learnt(Enum):
     REFUSED = "refused"  # an outlier against the model
     AVERAGING = "averaging"  # into the mean, whose window is not full yet: nothing learnt
     LEARNT = "learnt"
-    SNAPSHOT_DUE = "snapshot due"  # learnt, and the model is to be published
+    SNAPSHOT_DUE = "snapshot due"  # the model is to be published (learnt, or the mean filling)
 
 
 class OnlineLearner:
