@@ -12,8 +12,9 @@ PARAMS = (
     Param("loop", False, "start over at the end, until stopped"),
     Param("publish_clock", False, "publish the bag's time on /clock"),
     Param("clock_rate_hz", 100.0, "/clock messages per wall second", (positive,)),
-    Param("queue_depth", 1000, "keep-last depth of the publishers (2 s at 500 Hz: a reliable "
-          "reader, a recorder, stalled less than that misses nothing)", (positive,)),
+    Param("queue_depth", 2500, "keep-last depth of the publishers (5 s at 500 Hz, as the "
+          "pipeline's writers: a reliable reader, a recorder, stalled up to 2 s misses nothing)",
+          (positive,)),
     Param("wait_for_subscribers", 0.0,
           "s to wait at most for a subscriber on every played topic (0: don't wait)",
           (non_negative,)),

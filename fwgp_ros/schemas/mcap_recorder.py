@@ -14,8 +14,8 @@ PARAMS = (
     Param("compression", "zstd", "chunk compression", (one_of(*COMPRESSION),)),
     Param("chunk_size", DEFAULT_CHUNK_SIZE,
           "bytes per chunk: what a SIGKILL can lose (64 KiB ≈ 60 ms of the pipeline)", (positive,)),
-    Param("queue_depth", 1000, "messages queued per topic: >= rate x worst stall "
-          "(500 Hz x a 2 s stall of the recorder)", (positive,)),
+    Param("queue_depth", 2500, "messages queued per topic: >= rate x (worst stall + 3 s, "
+          "Fast DDS's heartbeat, for a repair that comes late): 5 s at 500 Hz", (positive,)),
     Param("rate_hz", 100.0, "how often the queues are emptied into the bag [Hz]", (positive,)),
     Param("discovery_period", 0.5, "s between looks for new topics and publishers", (positive,)),
     Param("diagnostics_period", 1.0, "s between /diagnostics messages", (positive,)),
