@@ -8,7 +8,6 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import lsq_linear
 
 from fwgp_ros.jit import njit
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, MAX_JOINT_SPEED, THETA_REST
@@ -124,6 +123,11 @@ class WamSim:
             raise ValueError("the arm's joints must be the model's first seven dofs")
         self._dtau = np.zeros((1, self.model.nv))
         self._dqacc = np.zeros((1, self.model.nv))
+        # The envelope's solver, imported by the simulator, not with the module: every node
+        # imports this one for its model path, and scipy.optimize is a tenth of a start-up.
+        from scipy.optimize import lsq_linear
+
+        self._lsq_linear = lsq_linear
         self._qacc, self._qvel = self.data.qacc, self.data.qvel  # views, valid for the model
         self._guard = SPEED_GUARD * self.speed_limits
         _within(self._qvel, self._qacc, self._dqacc[0], control_period, self._guard)  # compile now
@@ -205,9 +209,9 @@ class WamSim:
             # were within their limits may give way (weight 1 %).
             weight = (np.where(missed, 1.0, 0.01) * h / v)[:, None]
             response = np.linalg.inv(inertia)  # arm accelerations per arm torque
-            fit = lsq_linear(weight * response, weight[:, 0] * (wanted - qacc),
-                             bounds=(-self.torque_limits - self.applied_torque,
-                                     self.torque_limits - self.applied_torque))
+            fit = self._lsq_linear(weight * response, weight[:, 0] * (wanted - qacc),
+                                   bounds=(-self.torque_limits - self.applied_torque,
+                                           self.torque_limits - self.applied_torque))
             d.ctrl[:] = np.clip(self.applied_torque + fit.x, -self.torque_limits,
                                 self.torque_limits)
         return True

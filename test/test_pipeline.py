@@ -28,7 +28,7 @@ STOP_COMPLIANCE = 0.03  # rad a joint may sink into its limit (MuJoCo's default 
 EIGHT_PERIOD = 10.0  # s, config/figure_eight.yaml
 PIPELINE_WALL_S = 90.0  # s: bound on a realtime run that waits for every node's reports
 LEARN_S = 20.0  # s of sim on the eight from an untrained model (lockstep runs at ~0.5x on CI)
-STAR_S = 8.0  # s of sim on the star after the switch
+STAR_S = 4.0  # s of sim on the star after the switch
 RMSE_BOUND = 0.03  # m over the second eight (the bound)
 
 

@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
 FloatArray = NDArray[np.float64]
 
@@ -41,6 +40,10 @@ class Waypoints:
     hold."""
 
     def __init__(self, points: FloatArray, times: FloatArray, t0: float) -> None:
+        # imported here, not with the module: scipy.interpolate is a fifth of every node's
+        # start-up, and only a path of waypoints needs it
+        from scipy.interpolate import CubicSpline
+
         self.t0, self.duration = t0, float(times[-1])
         self.last = np.array(points[-1], dtype=float)
         self.spline = CubicSpline(times, points, bc_type="clamped") if len(times) > 1 else None
