@@ -121,8 +121,9 @@ def test_the_slow_ball_table_is_the_published_suite_output() -> None:
 
 def test_the_fast_ball_table_is_the_published_runs_output() -> None:
     """docs/ball.md's per-seed table of the fast circle must say what the committed summaries
-    of its four runs say."""
+    of its four runs say, and its last turns what the reports of their bags say."""
     seeds = json.loads((REPO / "docs" / "results" / "ball_fast_seeds.json").read_text())
+    last = json.loads((REPO / "docs" / "results" / "ball_fast_seeds_last_turn.json").read_text())
     text = (REPO / "docs" / "ball.md").read_text()
     section = text[text.index("## Results: the fast circle"):text.index("In the last turn of")]
     rows = {cells[0]: cells[1:] for line in section.splitlines()
@@ -134,7 +135,8 @@ def test_the_fast_ball_table_is_the_published_runs_output() -> None:
             got = [c.replace(" (lost)", "").strip("*") for c in cells[:3]]
             assert got == [f"{r['rmse_at_mm'][t]:.1f}" for t in ("20", "240", "1200")], (
                 world, seed)
-            assert cells[3] == str(r["basis_final"])
+            assert cells[3] == f"{last['runs'][f'{world}/{seed}']['rmse_mm']:.1f}"
+            assert cells[4] == str(r["basis_final"])
             e = r["end_effector"]
-            assert cells[4].replace("−", "-") == (
+            assert cells[5].replace("−", "-") == (
                 f"{e['flange_height_m']:+.3f}, {e['flange_radius_m']:.3f}")
