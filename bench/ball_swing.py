@@ -20,6 +20,7 @@ import numpy as np
 
 from fwgp_ros.experiments.closed_loop import Trace
 from fwgp_ros.experiments.experiment import build_loop, build_method, load_experiment
+from fwgp_ros.metrics import rmse, window_rmse
 from fwgp_ros.share import experiments_dir
 
 WINDOW = 4.0  # s
@@ -43,14 +44,14 @@ def run(seed: int, world_name: str, until: float, then: float, average: float | 
 
 def windows(trace: Trace) -> list[tuple[float, float, float]]:
     """(start [s], ball RMSE [m], swing [m]) per window."""
+    error = np.linalg.norm(trace.desired - trace.actual, axis=1)  # one stamp per row
     out = []
     for start in np.arange(trace.t[0], trace.t[-1] - 1e-9, WINDOW):
         m = (trace.t >= start) & (trace.t < start + WINDOW)
-        error = trace.desired[m] - trace.actual[m]
         offset = (trace.actual[m] - trace.end_effector[m])[:, :2]
-        swing = offset - offset.mean(axis=0)
-        out.append((float(start), float(np.sqrt((error**2).sum(axis=1).mean())),
-                    float(np.sqrt((swing**2).sum(axis=1).mean()))))
+        swing = np.linalg.norm(offset - offset.mean(axis=0), axis=1)
+        out.append((float(start), window_rmse(trace.t, error, start, start + WINDOW),
+                    rmse(swing)))
     return out
 
 
