@@ -1,7 +1,8 @@
 """The published experiment A figures are the committed code's: the short seed-0 case (the
 RMSE of the eight's cycle ending at 20 s, FWGP and the analytic baseline, both worlds) is run
 again and compared with the table in docs/experiments.md; the tables of the longer runs
-(experiment A's 300 s, the generalisation suite) must say what their committed summaries say."""
+(experiment A's 300 s, the generalisation suite, the ball's tables in docs/ball.md and the
+README) must say what their committed summaries say."""
 
 from __future__ import annotations
 
@@ -140,3 +141,23 @@ def test_the_fast_ball_table_is_the_published_runs_output() -> None:
             e = r["end_effector"]
             assert cells[5].replace("−", "-") == (
                 f"{e['flange_height_m']:+.3f}, {e['flange_radius_m']:.3f}")
+
+
+def test_the_readme_ball_table_is_the_published_output() -> None:
+    """The README's experiment B table: the slow circle's seed 0 and its range over the seeds
+    from the suite's summary, the fast circle's last turns from the reports of its bags."""
+    results = REPO / "docs" / "results"
+    slow = json.loads((results / "ball_slow_seeds.json").read_text())["runs"]
+    last = json.loads((results / "ball_fast_seeds_last_turn.json").read_text())["runs"]
+    text = (REPO / "README.md").read_text()
+    rows = {cells[0]: cells[1:3] for line in text[text.index("Experiment B"):].splitlines()
+            if line.startswith("| ")
+            for cells in [[c.strip() for c in line.strip("|").split("|")]]}
+    for column, world in enumerate(("ideal", "realistic")):
+        figures = {r["seed"]: r["rmse_at_mm"]["240"] for r in slow if r["world"] == world}
+        assert rows["slow circle (24 s a turn), 4 min, seed 0"][column] == f"{figures[0]:.1f}"
+        assert rows["slow circle, seeds 0–7"][column] == (
+            f"{min(figures.values()):.1f}–{max(figures.values()):.1f}")
+        fast = [f"{last[f'{world}/{s}']['rmse_mm']:.1f}" for s in range(4)]
+        documented = rows["fast circle (0.62 s a turn), 20 min, seeds 0–3"][column]
+        assert documented.replace(" (lost)", "").split(", ") == fast, world
