@@ -45,7 +45,7 @@
     output: ""  # bag folder; "" = fwgp_bag_<date>-<time> in the working directory
     compression: zstd
     chunk_size: 65536  # bytes; a SIGKILL loses at most the chunk being filled (~60 ms here)
-    queue_depth: 1000  # per topic: 500 Hz x 2 s of stall
+    queue_depth: 2500  # per topic: 500 Hz x (2 s of stall + 3 s until a late DDS repair)
     rate_hz: 100.0
 # Baselines, drop-ins for ik_optimizer (bring up one IK node per pipeline).
 /**/analytic_ik:
