@@ -9,35 +9,25 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from geometry_msgs.msg import PointStamped
-from rclpy.serialization import deserialize_message
 
 from fwgp_ros.bag.reader import BagReader
+from fwgp_ros.experiments.run_data import RunData, load_run
 from fwgp_ros.metrics import rmse
-from fwgp_ros.ros.messages import from_stamp
 
-TOPICS = ("/task_space/desired", "/task_space/ball", "/task_space/end_effector")
 SHIFT_MAX = 0.15  # s: a quarter of a turn either way
 
 
-def points(folder: str) -> dict[str, np.ndarray]:
-    """Each topic's rows of (stamp [s], x, y, z)."""
-    rows: dict[str, list[tuple[float, ...]]] = {t: [] for t in TOPICS}
-    for m in BagReader(folder).messages(TOPICS):
-        p = deserialize_message(m.data, PointStamped)
-        rows[m.topic].append((from_stamp(p.header.stamp), p.point.x, p.point.y, p.point.z))
-    return {t: np.array(r) for t, r in rows.items()}
+def at(stream: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """A stream of rows (t [s], x, y, z) interpolated at the times ``t``."""
+    return np.stack([np.interp(t, stream[:, 0], stream[:, k]) for k in (1, 2, 3)], axis=1)
 
 
-def split(streams: dict[str, np.ndarray], span: float) -> dict[str, float]:
+def split(run: RunData, span: float) -> dict[str, float]:
     """The last ``span`` s: the error's radial, tangential and height RMS [m], the radii [m]."""
-    desired, ball, flange = (streams[t] for t in TOPICS)
-    t = ball[:, 0]
+    t = run.actual[:, 0]
     keep = t >= t[-1] - span
-    t = t[keep]
-    d = np.stack([np.interp(t, desired[:, 0], desired[:, k]) for k in (1, 2, 3)], axis=1)
-    b = ball[keep, 1:]
-    f = np.stack([np.interp(t, flange[:, 0], flange[:, k]) for k in (1, 2, 3)], axis=1)
+    t, b = t[keep], run.actual[keep, 1:]
+    d, f = at(run.desired, t), at(run.flange, t)
     centre = d.mean(axis=0)
     radial = (d - centre)[:, :2]
     radial /= np.linalg.norm(radial, axis=1, keepdims=True)
@@ -45,9 +35,7 @@ def split(streams: dict[str, np.ndarray], span: float) -> dict[str, float]:
     error = b - d
     # the desired circle shifted in time: how much of the error is a lag (or lead) of the ball
     shifts = np.arange(-SHIFT_MAX, SHIFT_MAX + 1e-9, 0.001)
-    shifted = [rmse(np.linalg.norm(b - np.stack([np.interp(t - tau, desired[:, 0], desired[:, k])
-                                                  for k in (1, 2, 3)], axis=1), axis=1))
-               for tau in shifts]
+    shifted = [rmse(np.linalg.norm(b - at(run.desired, t - tau), axis=1)) for tau in shifts]
     best = int(np.argmin(shifted))
     return {
         "best_shift": float(shifts[best]),
@@ -69,9 +57,9 @@ def main() -> None:
     print("bag | span | ball RMSE [mm]: total, radial, tangential, height | radius [m]: "
           "flange, ball | best shift of the desired circle [ms]: RMSE there [mm]")
     for folder in args.bags:
-        streams = points(folder)
+        run = load_run(BagReader(folder), folder, tracked="ball")
         for turns in (1, 10):
-            s = split(streams, turns * args.turn)
+            s = split(run, turns * args.turn)
             print(f"{folder} | last {turns} | {1e3 * s['total']:.1f}, {1e3 * s['radial']:.1f}, "
                   f"{1e3 * s['tangential']:.1f}, {1e3 * s['height']:.1f} | "
                   f"{s['flange_radius']:.3f}, {s['ball_radius']:.3f} | "
