@@ -42,6 +42,16 @@ def documented(row: str, doc: Path = DOCS, start: str = "## Experiment A") -> di
     raise AssertionError(f"no row {row!r} in {DOCS}")
 
 
+def table_rows(section: str, unbold: bool = False) -> dict[str, list[str]]:
+    """First cell → the other cells, for each Markdown table row in ``section`` (``unbold``:
+    without the ** of a highlighted figure)."""
+    def cell(text: str) -> str:
+        return text.strip().strip("*") if unbold else text.strip()
+
+    return {cells[0]: cells[1:] for line in section.splitlines() if line.startswith("| ")
+            for cells in [[cell(c) for c in line.strip("|").split("|")]]}
+
+
 @pytest.mark.parametrize("method", ["fwgp", "analytic"])
 @pytest.mark.parametrize("world", ["ideal", "realistic"])
 def test_the_documented_20_s_figure_is_what_the_code_gives(method: str, world: str) -> None:
@@ -81,8 +91,7 @@ def test_the_generalisation_tables_are_the_published_suite_output() -> None:
     runs = json.loads((REPO / "docs" / "results" / "generalisation.json").read_text())["runs"]
     text = (REPO / "docs" / "generalisation.md").read_text()
     section = text[text.index("Per case after 4 min"):]
-    rows = {cells[0]: cells[1:] for line in section.splitlines() if line.startswith("| ")
-            for cells in [[c.strip() for c in line.strip("|").split("|")]]}
+    rows = table_rows(section)
     cases = sorted({r["case"] for r in runs})
     for case in cases:
         cells = []
@@ -107,9 +116,8 @@ def test_the_slow_ball_table_is_the_published_suite_output() -> None:
     now, each_sample = runs("ball_slow_seeds.json"), runs("ball_slow_seeds_each_sample.json")
     text = (REPO / "docs" / "ball.md").read_text()
     section = text[text.index("## Results: the slow circle"):text.index("## The basis budget")]
-    rows = {cells[0]: cells[1:] for line in section.splitlines()
-            for cells in [[c.strip().strip("*") for c in line.strip("|").split("|")]]
-            if cells[0] in now}
+    rows = {name: cells for name, cells in table_rows(section, unbold=True).items()
+            if name in now}
     assert sorted(rows) == sorted(now)
     for name, r in now.items():
         e = r["end_effector"]
@@ -127,8 +135,7 @@ def test_the_fast_ball_table_is_the_published_runs_output() -> None:
     last = json.loads((REPO / "docs" / "results" / "ball_fast_seeds_last_turn.json").read_text())
     text = (REPO / "docs" / "ball.md").read_text()
     section = text[text.index("## Results: the fast circle"):text.index("In the last turn of")]
-    rows = {cells[0]: cells[1:] for line in section.splitlines()
-            for cells in [[c.strip().strip("*") for c in line.strip("|").split("|")]]}
+    rows = table_rows(section, unbold=True)
     for seed, summary in seeds.items():
         for run, r in summary["runs"].items():
             world = run.split("/")[1]
@@ -150,9 +157,7 @@ def test_the_readme_ball_table_is_the_published_output() -> None:
     slow = json.loads((results / "ball_slow_seeds.json").read_text())["runs"]
     last = json.loads((results / "ball_fast_seeds_last_turn.json").read_text())["runs"]
     text = (REPO / "README.md").read_text()
-    rows = {cells[0]: cells[1:3] for line in text[text.index("Experiment B"):].splitlines()
-            if line.startswith("| ")
-            for cells in [[c.strip() for c in line.strip("|").split("|")]]}
+    rows = table_rows(text[text.index("Experiment B"):])
     for column, world in enumerate(("ideal", "realistic")):
         figures = {r["seed"]: r["rmse_at_mm"]["240"] for r in slow if r["world"] == world}
         assert rows["slow circle (24 s a turn), 4 min, seed 0"][column] == f"{figures[0]:.1f}"
