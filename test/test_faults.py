@@ -21,12 +21,14 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from transports import over_udp
 
 from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.bringup import NodeSpec, Pipeline, load_pipeline
@@ -63,6 +65,12 @@ REJOIN = 6.0  # s of sim after a restarted node's first message to be back on th
 # IK's target gains on the desired point at most catch_up_speed (0.1 m/s), from up to ~0.3 m
 CATCH_UP_SPEED = 0.1  # m/s: ik_optimizer's catch_up_speed (config/figure_eight.yaml)
 WALL_LIMIT = 120.0  # s: no phase of a test may take longer than this
+
+
+@pytest.fixture
+def ros_env(ros_env: dict[str, str]) -> dict[str, str]:
+    """Every test here SIGKILLs a node while the rest run on: over UDP (transports.py)."""
+    return over_udp(ros_env)
 
 
 class Watch:

@@ -14,6 +14,7 @@ from geometry_msgs.msg import PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
+from transports import over_udp
 
 from fwgp_ros.bringup import Pipeline, load_pipeline
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
@@ -83,7 +84,9 @@ def _row(msg: PointStamped) -> tuple[float, ...]:
 def pipeline(ros_env: dict[str, str], tmp_path: Path) -> Iterator[Pipeline]:
     bag = f"output:={tmp_path / 'bag'}"
     specs = load_pipeline("figure_eight", lockstep=True, overrides={"mcap_recorder": [bag]})
-    with open("/dev/null", "w") as sink, Pipeline(specs, env=ros_env, out=sink) as running:
+    # over UDP: a test SIGKILLs the IK while the rest run on (transports.py)
+    with open("/dev/null", "w") as sink, Pipeline(specs, env=over_udp(ros_env),
+                                                  out=sink) as running:
         yield running
 
 
