@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import signal
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -80,13 +81,17 @@ def _row(msg: PointStamped) -> tuple[float, ...]:
     return from_stamp(msg.header.stamp), msg.point.x, msg.point.y, msg.point.z
 
 
-@pytest.fixture
-def pipeline(ros_env: dict[str, str], tmp_path: Path) -> Iterator[Pipeline]:
+@contextmanager
+def figure_eight_pipeline(env: dict[str, str], tmp_path: Path) -> Iterator[Pipeline]:
     bag = f"output:={tmp_path / 'bag'}"
     specs = load_pipeline("figure_eight", lockstep=True, overrides={"mcap_recorder": [bag]})
-    # over UDP: a test SIGKILLs the IK while the rest run on (transports.py)
-    with open("/dev/null", "w") as sink, Pipeline(specs, env=over_udp(ros_env),
-                                                  out=sink) as running:
+    with open("/dev/null", "w") as sink, Pipeline(specs, env=env, out=sink) as running:
+        yield running
+
+
+@pytest.fixture
+def pipeline(ros_env: dict[str, str], tmp_path: Path) -> Iterator[Pipeline]:
+    with figure_eight_pipeline(ros_env, tmp_path) as running:
         yield running
 
 
@@ -147,28 +152,31 @@ def test_learns_the_figure_eight_then_switches_to_the_star(probe, pipeline) -> N
     assert np.all(np.abs(np.array(rec.commands)) <= limits)
 
 
-def test_bad_command_is_rejected_and_killing_the_ik_makes_the_arm_hold(probe, pipeline) -> None:
-    rec = Recorder(probe)
-    run_until(probe, rec, pipeline, 3.0)
-    rec.command_pub.publish(String(data="{shape: spiral, turns: 3}"))
-    assert probe.spin_until(lambda: rec.status and rec.status[-1]["state"] == "rejected", 10)
-    assert "unknown shape" in rec.status[-1]["reason"]
-    assert rec.status[-1]["active"]["shape"] == "figure_eight"  # the motion goes on
-    moving_from = rec.sim_time()
-    run_until(probe, rec, pipeline, moving_from + 1.0)
-    d = np.array(rec.desired)
-    assert np.ptp(d[d[:, 0] > moving_from, 1:], axis=0).max() > 0.05
+def test_bad_command_is_rejected_and_killing_the_ik_makes_the_arm_hold(probe, ros_env,
+                                                                      tmp_path) -> None:
+    # over UDP: the IK is SIGKILLed while the rest run on (transports.py)
+    with figure_eight_pipeline(over_udp(ros_env), tmp_path) as pipeline:
+        rec = Recorder(probe)
+        run_until(probe, rec, pipeline, 3.0)
+        rec.command_pub.publish(String(data="{shape: spiral, turns: 3}"))
+        assert probe.spin_until(lambda: rec.status and rec.status[-1]["state"] == "rejected", 10)
+        assert "unknown shape" in rec.status[-1]["reason"]
+        assert rec.status[-1]["active"]["shape"] == "figure_eight"  # the motion goes on
+        moving_from = rec.sim_time()
+        run_until(probe, rec, pipeline, moving_from + 1.0)
+        d = np.array(rec.desired)
+        assert np.ptp(d[d[:, 0] > moving_from, 1:], axis=0).max() > 0.05
 
-    pipeline.procs["ik_optimizer"].send_signal(signal.SIGKILL)
-    killed = rec.sim_time()
-    run_until(probe, rec, pipeline, killed + 1.0, killed=("ik_optimizer",))
-    a = np.array(rec.actual)
-    after = a[a[:, 0] >= killed + 0.5]
-    speed = np.linalg.norm(np.diff(after[:, 1:], axis=0), axis=1) / np.diff(after[:, 0])
-    print(f"end-effector speed 0.5–1 s after killing the IK: max {1e3 * speed.max():.3f} mm/s")
-    assert speed.max() < 1e-3
-    held = np.abs(np.array(rec.effort[-len(after):]))
-    assert np.all(held < 0.9 * np.array(TORQUE_LIMITS)), "the hold saturates a joint"
+        pipeline.procs["ik_optimizer"].send_signal(signal.SIGKILL)
+        killed = rec.sim_time()
+        run_until(probe, rec, pipeline, killed + 1.0, killed=("ik_optimizer",))
+        a = np.array(rec.actual)
+        after = a[a[:, 0] >= killed + 0.5]
+        speed = np.linalg.norm(np.diff(after[:, 1:], axis=0), axis=1) / np.diff(after[:, 0])
+        print(f"end-effector speed 0.5–1 s after killing the IK: max {1e3 * speed.max():.3f} mm/s")
+        assert speed.max() < 1e-3
+        held = np.abs(np.array(rec.effort[-len(after):]))
+        assert np.all(held < 0.9 * np.array(TORQUE_LIMITS)), "the hold saturates a joint"
 
 
 def test_realtime_pipeline_runs_every_node_until_each_reports_three_times(

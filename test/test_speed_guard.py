@@ -79,15 +79,17 @@ def test_a_guarded_target_loses_its_velocity_and_a_restart_steps_from_the_joints
 
     guard, reference = SpeedGuard(PERIOD), fresh()
     v = np.full(7, 0.1)
-    assert add_guarded(guard, reference, 10.0, THETA_REST, 10.0, THETA_REST, v) == (True, False)
+    assert add_guarded(guard, reference, 10.0, THETA_REST, 10.0, THETA_REST, v) == (
+        True, False, False)
     np.testing.assert_array_equal(reference.velocity, v)
-    added, limited = add_guarded(guard, reference, 10 + PERIOD, THETA_REST, 10 + PERIOD, FAR, v)
-    assert added and limited
+    added, limited, late = add_guarded(guard, reference, 10 + PERIOD, THETA_REST, 10 + PERIOD,
+                                       FAR, v)
+    assert added and limited and not late
     raw = (reference.target - THETA_REST) / PERIOD  # estimated from the guarded step
     np.testing.assert_allclose(reference.velocity, v + PERIOD / (0.01 + PERIOD) * (raw - v))
     elsewhere = THETA_REST + 0.4
-    added, limited = add_guarded(guard, reference, 10.004, elsewhere, 5.0, elsewhere, v)
-    assert added and not limited and reference.stamp == 5.0
+    added, limited, late = add_guarded(guard, reference, 10.004, elsewhere, 5.0, elsewhere, v)
+    assert added and not limited and not late and reference.stamp == 5.0
     np.testing.assert_array_equal(reference.target, elsewhere)  # not dragged back
     np.testing.assert_array_equal(guard_velocity(THETA_REST, np.full(7, np.nan),
                                                  MAX_JOINT_SPEED), 0.0)
@@ -110,3 +112,48 @@ def test_a_clock_stepping_back_and_forth_refills_no_bank() -> None:
         q = guard.limit(clock, q, FAR, PERIOD)
     moved = (np.abs(q - THETA_REST) / (MAX_JOINT_SPEED * PERIOD)).max()  # periods of motion
     assert moved <= 1 + BURST_PERIODS + 1e-9  # the first period and the burst, nothing more
+
+
+def test_a_target_not_newer_is_dropped_before_the_guard_counts_it() -> None:
+    """An IK that ticks twice on one state and one desired point sends a second target with the
+    same stamp, a little further along: not taken, it is not a target too fast either, and it
+    spends none of the bank the next one needs."""
+    from fwgp_ros.control.reference import JointReference
+    from fwgp_ros.control.speed_guard import add_guarded
+
+    guard, reference = SpeedGuard(PERIOD), JointReference(0.01, 0.02, 0.02, max_gap=0.1)
+    assert add_guarded(guard, reference, 10.0, THETA_REST, 10.0, THETA_REST, None) == (
+        True, False, False)
+    nudged = THETA_REST + 0.5 * MAX_JOINT_SPEED * PERIOD
+    for stamp in (10.0, 10.0 - PERIOD):  # the same stamp again, and an older one
+        assert add_guarded(guard, reference, 10.001, THETA_REST, stamp, nudged, None) == (
+            False, False, False)
+    np.testing.assert_array_equal(reference.target, THETA_REST)
+    step = THETA_REST + MAX_JOINT_SPEED * PERIOD  # one period's step at the limit: allowed
+    assert add_guarded(guard, reference, 10 + PERIOD, THETA_REST, 10 + PERIOD, step, None) == (
+        True, False, False)
+
+
+def test_a_burst_after_a_stall_is_late_not_too_fast_and_still_limited() -> None:
+    """Targets a period apart in their stamps, within the speed limits over each step, that
+    arrive at once after a stall (20 periods): the reference still moves no faster than the
+    bank allows, but the sender did nothing wrong, so they are late, not limited."""
+    from fwgp_ros.control.reference import JointReference
+    from fwgp_ros.control.speed_guard import add_guarded
+
+    guard, reference = SpeedGuard(PERIOD), JointReference(0.01, 0.02, 0.02, max_gap=0.1)
+    add_guarded(guard, reference, 10.0, THETA_REST, 10.0, THETA_REST, None)
+    step = MAX_JOINT_SPEED * PERIOD  # a full period's motion at the limits, each target
+    verdicts = [add_guarded(guard, reference, 10.04, THETA_REST, 10.0 + k * PERIOD,
+                            THETA_REST + k * step, None) for k in range(1, 21)]
+    assert all(added and not limited for added, limited, _ in verdicts)
+    assert any(late for *_, late in verdicts)
+    moved = (np.abs(reference.target - THETA_REST) / step).max()  # periods of motion
+    assert moved <= BURST_PERIODS + 1e-9
+    # Stamps forged 0.9 s apart, each step within the speed limits over its stamps: they run
+    # ahead of the clock, so they are limited, not late.
+    guard, reference = SpeedGuard(PERIOD), JointReference(0.01, 0.02, 0.02, max_gap=10.0)
+    add_guarded(guard, reference, 10.0, THETA_REST, 10.0, THETA_REST, None)
+    forged = [add_guarded(guard, reference, 10.0 + k * PERIOD, THETA_REST, 10.0 + 0.9 * k,
+                          THETA_REST + 3 * k * step, None) for k in range(1, 21)]
+    assert not any(late for *_, late in forged) and any(limited for _, limited, _ in forged)

@@ -26,8 +26,8 @@ class JointTracker:
         self.hold_posture: FloatArray | None = None
 
     def add_target(self, clock: float, q: FloatArray | None, stamp: float, target: FloatArray,
-                   velocity: FloatArray | None) -> tuple[bool, bool]:
-        """(added: False if not newer, limited by the guard); ``q`` None before any state."""
+                   velocity: FloatArray | None) -> tuple[bool, bool, bool]:
+        """:func:`add_guarded`'s (added, limited, late); ``q`` None before any state."""
         return add_guarded(self.guard, self.reference, clock, q, stamp, target, velocity)
 
     def torque(self, t: float, q: FloatArray, qd: FloatArray,

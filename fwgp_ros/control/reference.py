@@ -43,14 +43,18 @@ class JointReference:
         self.velocity = np.zeros(0)
         self.accel = np.zeros(0)
 
+    def takes(self, stamp: float) -> bool:
+        """Whether :meth:`add` takes a target stamped ``stamp``."""
+        return self.stamp is None or stamp > self.stamp or restarted(stamp, self.stamp)
+
     def add(self, stamp: float, target: FloatArray, velocity: FloatArray | None = None) -> bool:
         """Take a new target, with its velocity if the sender gives one; return False
         (ignored) if it is not newer than the last one (unless far older: its source
         restarted, and the estimate starts over)."""
+        if not self.takes(stamp):
+            return False
         if self.stamp is not None and restarted(stamp, self.stamp):
             self.reset()
-        if self.stamp is not None and stamp <= self.stamp:
-            return False
         if self.stamp is None or stamp - self.stamp > self.max_gap:
             self.velocity = np.zeros_like(target) if velocity is None else np.array(velocity)
             self.accel = np.zeros_like(target)

@@ -15,7 +15,7 @@ import numpy as np
 
 from fwgp_ros.control.reference import JointReference
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, FloatArray
-from fwgp_ros.timing import restarted
+from fwgp_ros.timing import STAMP_TOLERANCE, restarted
 
 BURST_PERIODS = 5  # the bank's size: the IK's jitter, the pipelined start's early targets
 
@@ -26,6 +26,7 @@ class SpeedGuard:
         self.speed = np.asarray(speed, dtype=float)
         self.bank = 0.0  # s of motion at the speed limits not yet used
         self.banked_at: float | None = None
+        self.sent: FloatArray | None = None  # the last target as it came, before the guard
 
     def limit(self, now: float, start: FloatArray, target: FloatArray,
               stamp_step: float | None) -> FloatArray:
@@ -48,6 +49,16 @@ class SpeedGuard:
         step = self.speed * dt
         return start + np.clip(limited - start, -step, step)
 
+    def sent_in_time(self, target: FloatArray, stamp_step: float | None) -> bool:
+        """Whether ``target``, as it came, is within the joint limits and, from the last one
+        that came, within the speed limits over its stamp step: if the guard moved it, it came
+        late (in a burst after a stall), not too fast. Remembers it as the last one."""
+        previous, self.sent = self.sent, target
+        return (previous is not None and stamp_step is not None
+                and bool(np.all((JOINT_LOWER <= target) & (target <= JOINT_UPPER)))
+                and bool(np.all(np.abs(target - previous)
+                                <= self.speed * (stamp_step + STAMP_TOLERANCE))))
+
 
 def guard_velocity(target: FloatArray, velocity: FloatArray, speed: FloatArray) -> FloatArray:
     """A target's velocity scaled down as a whole to the joint speed limits, and not pushing a
@@ -63,25 +74,33 @@ def guard_velocity(target: FloatArray, velocity: FloatArray, speed: FloatArray) 
 
 def add_guarded(guard: SpeedGuard, reference: JointReference, now: float, q: FloatArray | None,
                 stamp: float, target: FloatArray,
-                velocity: FloatArray | None) -> tuple[bool, bool]:
+                velocity: FloatArray | None) -> tuple[bool, bool, bool]:
     """Add a target stamped ``stamp`` and its velocity to ``reference`` through ``guard`` on the
     clock ``now`` (``q``: the latest state's joints, None before the first state), as the
-    controller node and the headless loop both do; (added: False if not newer, limited). A
-    target the guard moved loses its velocity (the reference estimates it from the targets):
-    the velocity was the IK's motion, not the guarded one's. A stamp far behind the reference's
-    (its source restarted) steps from the joints, not from the old timeline's target."""
+    controller node and the headless loop both do; (added: False if not newer; limited: the
+    guard moved it, and it was beyond the joint limits or faster than the speed limits over its
+    own stamp step; late: the guard moved a target within both, one of a burst that came after
+    a stall, faster than the clock). A target the guard moved loses its velocity (the reference
+    estimates it from the targets): the velocity was the IK's motion, not the guarded one's. A
+    stamp far behind the reference's (its source restarted) steps from the joints, not from the
+    old timeline's target. A target the reference would not take (not newer) is dropped before
+    the guard, which would find its stamp step 0 and count it as too fast."""
+    if not reference.takes(stamp):
+        return False, False, False
     if reference.stamp is not None and restarted(stamp, reference.stamp):
         reference.reset()
+    step = None if reference.stamp is None else stamp - reference.stamp
     if reference.stamp is None and q is None:
         limited = np.clip(target, JOINT_LOWER, JOINT_UPPER)  # nothing to step from yet
     else:
         start = reference.target if reference.stamp is not None else q
-        step = None if reference.stamp is None else stamp - reference.stamp
         limited = guard.limit(now, start, target, step)
+    # late, not forged: a burst's stamps lie behind the clock; stamps forged far apart run ahead
+    late = guard.sent_in_time(target, step) and stamp <= now + BURST_PERIODS * guard.period
     moved = not np.array_equal(limited, target)
     if velocity is not None:
         velocity = None if moved else guard_velocity(limited, velocity, guard.speed)
-    return reference.add(stamp, limited, velocity), moved
+    return reference.add(stamp, limited, velocity), moved and not late, moved and late
 
 
 def within_limits(q_des: FloatArray, qd_des: FloatArray) -> None:

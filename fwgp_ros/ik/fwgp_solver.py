@@ -65,15 +65,15 @@ class FwgpSolver:
     def can_act(self) -> bool:
         return self.basis_size > 0 and not self.failed
 
-    def solve(self, x_desired: FloatArray, q: FloatArray) -> IKResult:
-        """One rate-limited inversion; ValueError (and the model dropped) if it is not finite
-        at ``q``. The target is then :meth:`hold`."""
+    def solve(self, x_desired: FloatArray, q: FloatArray, share: float = 1.0) -> IKResult:
+        """One rate-limited inversion (``share``: :meth:`RateLimitedIK.step`'s); ValueError
+        (and the model dropped) if it is not finite at ``q``. The target is then :meth:`hold`."""
         assert self.in_force is not None
         if self.correction.enabled:
             x_desired = self.correction.corrected(x_desired)
         _, forward, penalties = self.in_force
         try:
-            return self.ik.step(forward, x_desired, q, penalties)
+            return self.ik.step(forward, x_desired, q, penalties, share)
         except ValueError:
             self.failed = True
             raise

@@ -93,14 +93,18 @@ class RateLimitedIK:
         return self.target
 
     def step(
-        self, model: ForwardModel, x_desired: FloatArray, q: FloatArray, penalties: int = 0
+        self, model: ForwardModel, x_desired: FloatArray, q: FloatArray, penalties: int = 0,
+        share: float = 1.0,
     ) -> IKResult:
-        """Invert ``model`` at ``x_desired`` from the current joints ``q``; move the target."""
+        """Invert ``model`` at ``x_desired`` from the current joints ``q``; move the target,
+        by at most ``share`` (0–1) of a period's step: the part of a period its stamp is
+        after the last target's."""
+        max_step = self.max_step if share >= 1.0 else self.max_step * max(share, 0.0)
         start = self.hold(q)
         nominal = start - self.applied if self.nominal is None else self.nominal
         result = self.solver.solve(model, x_desired, q - self.applied, penalties,
                                    self.trust_radius)
-        step = _clip(result.theta - nominal, -self.max_step, self.max_step)
+        step = _clip(result.theta - nominal, -max_step, max_step)
         if math.isfinite(self.catch_up):
             allowed = self.catch_up
             if self.x_previous is not None:
@@ -121,7 +125,7 @@ class RateLimitedIK:
         self.applied = gain * self.excitation
         self.excited_steps += gain > 0.0
         goal = _clip(self.nominal + self.applied, self.lower, self.upper)
-        self.target = start + _clip(goal - start, -self.max_step, self.max_step)
+        self.target = start + _clip(goal - start, -max_step, max_step)
         return result
 
     def _white_noise(self) -> FloatArray:

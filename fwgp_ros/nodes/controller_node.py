@@ -54,7 +54,7 @@ class TorqueControllerNode(PeriodicNode):
         self.latencies: list[float] = []  # state stamp → its torque published [s]
         self.counts = {"holds": 0, "state_stale_periods": 0, "saturated_periods": 0,
                        "bad_states": 0, "old_states": 0, "bad_commands": 0, "limited_commands": 0,
-                       "stamp_restarts": 0, "torques_sent": 0}
+                       "late_commands": 0, "stamp_restarts": 0, "torques_sent": 0}
         self.pub = self.advertise(Float64MultiArray, "effort_controller/commands", qos.COMMAND_PUB)
         self.subscribe(JointState, "joint_states", self.on_state, qos.input_sub(self.lockstep))
         self.subscribe(JointState, "joint_command", self.on_command, qos.COMMAND)
@@ -134,12 +134,16 @@ class TorqueControllerNode(PeriodicNode):
         a user sends, at any rate and with any stamps, no torque spike and no joint faster
         than its limit. False if it was not newer."""
         clock = self.state_stamp if self.lockstep and self.state_stamp is not None else self.now()
-        added, limited = self.tracker.add_target(
+        added, limited, late = self.tracker.add_target(
             clock, None if self.state_stamp is None else self.q, stamp, target, velocity)
         if limited:
             self.counts["limited_commands"] += 1
             self.throttled("warning", "joint_command beyond the joint limits or speed limits: "
                            "limited")
+        if late:
+            self.counts["late_commands"] += 1
+            self.throttled("info", "joint_command in a burst after a stall: the reference "
+                           "catches up at the speed limits", key="late_commands", period=10.0)
         if not added:
             return False
         self.command_received = self.now()

@@ -74,13 +74,16 @@ class IkNode(PeriodicNode):
         self.recent_desired: StampedHistory[FloatArray] = StampedHistory()
         self.queued_states: deque[tuple[JointState, float, FloatArray]] = deque()
         self.solved_stamp = -np.inf
+        self.published_stamp = -np.inf  # the latest target's
+        self.target_stamp = -np.inf  # the one being made
         self.solved_desired = -np.inf  # stamp of the newest desired point solved for
         self.solve_times: list[float] = []
         self.synced = False  # lockstep: a tick has had all its inputs (then waits may time out)
         self.last_command: JointState | None = None
         self.wait_for_desired = True  # lockstep; off after a wait for it timed out
         self.counts = {"solves": 0, "bad_desired": 0, "bad_states": 0, "hold_ticks": 0,
-                       "stamp_restarts": 0, "state_stale_ticks": 0, "states_skipped": 0}
+                       "stamp_restarts": 0, "state_stale_ticks": 0, "states_skipped": 0,
+                       "repeat_ticks": 0}
         self.pub = self.advertise(JointState, "joint_command", qos.COMMAND_PUB)
         self.subscribe(JointState, "joint_states", self.on_state, self.state_qos())
         self.subscribe(PointStamped, "task_space/desired", self.on_desired,
@@ -138,7 +141,7 @@ class IkNode(PeriodicNode):
             self.pub.publish(self.last_command)  # the simulator still waits: ours was lost
         if restarted(stamp, self.state_stamp):
             self.stamps_restarted("joint_states", stamp, self.state_stamp)
-            self.state_stamp = self.solved_stamp = -np.inf
+            self.state_stamp = self.solved_stamp = self.published_stamp = -np.inf
             self.queued_states.clear()
         newest = self.queued_states[-1][1] if self.queued_states else self.state_stamp
         if stamp <= newest:
@@ -220,6 +223,15 @@ class IkNode(PeriodicNode):
         found = self.recent_desired.at(self.state_stamp + self.lead)
         return (None, -np.inf) if found is None else (found[1], found[0])
 
+    def period_share(self) -> float:
+        """The part of a period the target being made covers, for a rate limit per period: in
+        realtime its stamp's step from the last target's, at most one (states come jittered,
+        1.5–2.5 ms apart: a period's motion in a shorter step is one the controller limits as
+        too fast); in lockstep, where states are a period apart, one."""
+        if self.lockstep or not np.isfinite(self.published_stamp):
+            return 1.0
+        return min(1.0, (self.target_stamp - self.published_stamp) / self.period)
+
     # loop -------------------------------------------------------------------------------
     def desired_stale(self) -> bool:
         return self.now() - self.desired_received > self.p["desired_timeout"]
@@ -249,6 +261,15 @@ class IkNode(PeriodicNode):
             self.synced = True
             self.on_lockstep_step()
         desired, desired_stamp = self.desired_for_state()
+        # never older than the state; in lockstep for the next one, even while holding
+        stamp = max(desired_stamp, self.state_stamp + (self.lead if self.lockstep else 0.0))
+        if stamp <= self.published_stamp:
+            # realtime, a tick with neither a newer state nor a newer desired point: solved
+            # again, the target would move on by a period's step in no time, and the
+            # controller takes no target that is not newer (it counted these as too fast)
+            self.counts["repeat_ticks"] += 1
+            return
+        self.target_stamp = stamp
         if desired is None or self.desired_stale() or not self.can_act():
             self.counts["hold_ticks"] += 1
             target = self.hold(self.q)
@@ -264,11 +285,9 @@ class IkNode(PeriodicNode):
             new = desired_stamp > self.solved_desired
             velocity = self.target_velocity() if new else None
             self.solved_desired = max(self.solved_desired, desired_stamp)
-        # never older than the state; in lockstep for the next one, even while holding
-        stamp = max(desired_stamp, self.state_stamp + (self.lead if self.lockstep else 0.0))
         self.last_command = joint_state(to_stamp(stamp), JOINT_NAMES, target, velocity)
         self.pub.publish(self.last_command)
-        self.solved_stamp = self.state_stamp
+        self.solved_stamp, self.published_stamp = self.state_stamp, stamp
         if self.queued_states:
             self.take_state(*self.queued_states.popleft())
 

@@ -152,7 +152,7 @@ class IkOptimizerNode(IkNode):
 
     def solve(self, x_desired: FloatArray, stamp: float, q: FloatArray) -> FloatArray:
         try:
-            result = self.solver.solve(x_desired, q)
+            result = self.solver.solve(x_desired, q, self.period_share())
         except ValueError as exc:  # the model is not finite here: hold until a new one comes
             self.reject("bad_models", "fwgp/model", f"{exc}; holding until the next model")
             return self.solver.hold(q)
