@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import importlib
+import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 
 import pytest
 from cli_runs import run_python
@@ -41,20 +44,51 @@ CASES = [
 ]
 
 
-@pytest.fixture(scope="module")
-def bad_parameter_runs(module_ros_env: dict[str, str]) -> dict[tuple[str, str], tuple[int, str]]:
-    """Every case's (exit code, output), the nodes started side by side."""
-    done = run_python([("-m", EXECUTABLES[e], "--ros-args", "-p", o) for e, o, _ in CASES],
-                      module_ros_env, timeout=60)
-    return {(e, o): (d.returncode, d.stdout + d.stderr) for (e, o, _), d in zip(CASES, done)}
+# As processes too (the rest in-process, through the same main()): a console script's exit
+# code is main()'s, and the output is one line
+PROCESS_CASES = [CASES[0], CASES[6]]
+
+
+@pytest.fixture
+def own_signal_handlers() -> Iterator[None]:
+    """A node's main() sets SIGINT and SIGTERM to stop its loop: pytest's own come back after."""
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    yield
+    for sig, handler in saved.items():
+        signal.signal(sig, handler)
 
 
 @pytest.mark.parametrize(("executable", "override", "name"), CASES)
-def test_bad_parameter_stops_the_node_naming_it(bad_parameter_runs, executable: str,
-                                                 override: str, name: str) -> None:
+def test_bad_parameter_stops_the_node_naming_it(
+    executable: str, override: str, name: str, ros_domain_id: int,
+    monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str], own_signal_handlers: None,
+) -> None:
+    """In-process, through the executable's own main() (what ``ros2 run`` calls): a process
+    start per case cost a second of CPU each."""
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(ros_domain_id))
+    main = importlib.import_module(EXECUTABLES[executable]).main
+    assert main(["--ros-args", "-p", override]) == 2
+    out = "".join(capfd.readouterr())
+    assert f"parameter '{name}'" in out, out
+    assert "Traceback" not in out
+
+
+@pytest.fixture(scope="module")
+def bad_parameter_runs(module_ros_env: dict[str, str]) -> dict[tuple[str, str], tuple[int, str]]:
+    """PROCESS_CASES' (exit code, output), the nodes started side by side."""
+    done = run_python([("-m", EXECUTABLES[e], "--ros-args", "-p", o) for e, o, _ in PROCESS_CASES],
+                      module_ros_env, timeout=60)
+    return {(e, o): (d.returncode, d.stdout + d.stderr)
+            for (e, o, _), d in zip(PROCESS_CASES, done)}
+
+
+@pytest.mark.parametrize(("executable", "override", "name"), PROCESS_CASES)
+def test_a_node_process_with_a_bad_parameter_exits_2_with_one_line(
+    bad_parameter_runs, executable: str, override: str, name: str
+) -> None:
     code, out = bad_parameter_runs[executable, override]
     assert code == 2, out
-    assert f"parameter '{name}'" in out
+    assert f"parameter '{name}'" in out and len(out.strip().splitlines()) == 1, out
     assert "Traceback" not in out
 
 
