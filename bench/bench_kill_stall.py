@@ -49,8 +49,10 @@ def measure(kills: int, transport: str | None, domain: int) -> list[float]:
     from std_msgs.msg import Float64MultiArray
 
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
+    env.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
     if transport:
         env["FASTDDS_BUILTIN_TRANSPORTS"] = transport
+    os.environ.clear()
     os.environ.update(env)  # this process's participant too
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
@@ -80,7 +82,10 @@ def measure(kills: int, transport: str | None, domain: int) -> list[float]:
         for _ in range(kills):
             flooder = child("flood", 0.0)
             flood[0] = 0
+            matched_by = time.monotonic() + 30.0
             while flood[0] < 1000:  # matched and flooding
+                if time.monotonic() > matched_by:
+                    raise SystemExit("bench_kill_stall: the flooding publisher never matched")
                 spin(0.05)
             spin(random.uniform(0.0, 0.3))
             flooder.send_signal(signal.SIGKILL)

@@ -36,6 +36,16 @@ def test_a_reachable_target_is_approached_without_excitation_at_the_rate_limit()
     assert np.abs(ik.target - q).max() == pytest.approx(1.0 * PERIOD)  # one period at 1 rad/s
 
 
+@pytest.mark.parametrize("share", [0.0, 0.5, 2.0])
+def test_the_rate_limit_scales_with_the_periods_a_target_covers(share: float) -> None:
+    """Realtime targets cover their stamps' step (jittered, or two periods after a tick that
+    published nothing): the step is that many periods' at the speed limit."""
+    ik = make(catch_up_speed=np.inf)
+    q = THETA_REST.copy()
+    ik.step(linear, A @ q + np.array([0.01, 0.0, 0.0]), q, share=share)
+    assert np.abs(ik.target - q).max() == pytest.approx(share * 1.0 * PERIOD, abs=1e-15)
+
+
 @pytest.mark.parametrize(("x_desired", "std"), [
     ([0.02, 0.0, 0.0], 0.02),  # residual twice exploration_residual: exploration_std
     ([0.03, 0.0, 0.0], 0.04),  # three times: twice the std

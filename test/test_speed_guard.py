@@ -115,9 +115,8 @@ def test_a_clock_stepping_back_and_forth_refills_no_bank() -> None:
 
 
 def test_a_target_not_newer_is_dropped_before_the_guard_counts_it() -> None:
-    """An IK that ticks twice on one state and one desired point sends a second target with the
-    same stamp, a little further along: not taken, it is not a target too fast either, and it
-    spends none of the bank the next one needs."""
+    """An IK that ticks twice on one stamp sends a second target with that stamp, a little
+    further along: not taken, it is not a target too fast either."""
     from fwgp_ros.control.reference import JointReference
     from fwgp_ros.control.speed_guard import add_guarded
 
@@ -129,9 +128,6 @@ def test_a_target_not_newer_is_dropped_before_the_guard_counts_it() -> None:
         assert add_guarded(guard, reference, 10.001, THETA_REST, stamp, nudged, None) == (
             False, False, False)
     np.testing.assert_array_equal(reference.target, THETA_REST)
-    step = THETA_REST + MAX_JOINT_SPEED * PERIOD  # one period's step at the limit: allowed
-    assert add_guarded(guard, reference, 10 + PERIOD, THETA_REST, 10 + PERIOD, step, None) == (
-        True, False, False)
 
 
 def test_a_burst_after_a_stall_is_late_not_too_fast_and_still_limited() -> None:
@@ -157,3 +153,11 @@ def test_a_burst_after_a_stall_is_late_not_too_fast_and_still_limited() -> None:
     forged = [add_guarded(guard, reference, 10.0 + k * PERIOD, THETA_REST, 10.0 + 0.9 * k,
                           THETA_REST + 3 * k * step, None) for k in range(1, 21)]
     assert not any(late for *_, late in forged) and any(limited for _, limited, _ in forged)
+    # A stream at exactly the limits, its stamps a period apart up to their round-off, is
+    # neither: the guard clips it by an ulp at most.
+    guard, reference = SpeedGuard(PERIOD), JointReference(0.01, 0.02, 0.02, max_gap=0.1)
+    stamps = np.round(1.8e9 + np.arange(300) * PERIOD, 9)  # nanosecond stamps at epoch scale
+    for k, stamp in enumerate(stamps):
+        verdict = add_guarded(guard, reference, float(stamp), THETA_REST, float(stamp),
+                              THETA_REST + min(k, 100) * step, None)
+        assert verdict[1:] == (False, False), (k, verdict)

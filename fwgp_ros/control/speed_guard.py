@@ -79,12 +79,13 @@ def add_guarded(guard: SpeedGuard, reference: JointReference, now: float, q: Flo
     clock ``now`` (``q``: the latest state's joints, None before the first state), as the
     controller node and the headless loop both do; (added: False if not newer; limited: the
     guard moved it, and it was beyond the joint limits or faster than the speed limits over its
-    own stamp step; late: the guard moved a target within both, one of a burst that came after
-    a stall, faster than the clock). A target the guard moved loses its velocity (the reference
-    estimates it from the targets): the velocity was the IK's motion, not the guarded one's. A
-    stamp far behind the reference's (its source restarted) steps from the joints, not from the
-    old timeline's target. A target the reference would not take (not newer) is dropped before
-    the guard, which would find its stamp step 0 and count it as too fast."""
+    own stamp step; late: the guard moved a target within both, its stamp not ahead of the clock:
+    the guard is still catching up, after a stall upstream or an earlier limited target). A
+    target the guard moved loses its velocity (the reference estimates it from the targets): the
+    velocity was the IK's motion, not the guarded one's. A stamp far behind the reference's (its
+    source restarted) steps from the joints, not from the old timeline's target. A target the
+    reference would not take (not newer) is dropped before the guard, which would find its stamp
+    step 0 and count it as too fast."""
     if not reference.takes(stamp):
         return False, False, False
     if reference.stamp is not None and restarted(stamp, reference.stamp):
@@ -100,7 +101,10 @@ def add_guarded(guard: SpeedGuard, reference: JointReference, now: float, q: Flo
     moved = not np.array_equal(limited, target)
     if velocity is not None:
         velocity = None if moved else guard_velocity(limited, velocity, guard.speed)
-    return reference.add(stamp, limited, velocity), moved and not late, moved and late
+    # what is reported: a move beyond the stamps' round-off (a stream at the limits is clipped
+    # by an ulp now and then)
+    reported = moved and bool(np.any(np.abs(limited - target) > guard.speed * STAMP_TOLERANCE))
+    return reference.add(stamp, limited, velocity), reported and not late, reported and late
 
 
 def within_limits(q_des: FloatArray, qd_des: FloatArray) -> None:

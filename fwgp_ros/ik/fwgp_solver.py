@@ -66,8 +66,9 @@ class FwgpSolver:
         return self.basis_size > 0 and not self.failed
 
     def solve(self, x_desired: FloatArray, q: FloatArray, share: float = 1.0) -> IKResult:
-        """One rate-limited inversion (``share``: :meth:`RateLimitedIK.step`'s); ValueError
-        (and the model dropped) if it is not finite at ``q``. The target is then :meth:`hold`."""
+        """One rate-limited inversion over ``share`` periods (:meth:`RateLimitedIK.step`);
+        ValueError (and the model dropped) if it is not finite at ``q``. The target is then
+        :meth:`hold`."""
         assert self.in_force is not None
         if self.correction.enabled:
             x_desired = self.correction.corrected(x_desired)

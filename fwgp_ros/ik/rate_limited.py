@@ -96,17 +96,18 @@ class RateLimitedIK:
         self, model: ForwardModel, x_desired: FloatArray, q: FloatArray, penalties: int = 0,
         share: float = 1.0,
     ) -> IKResult:
-        """Invert ``model`` at ``x_desired`` from the current joints ``q``; move the target,
-        by at most ``share`` (0–1) of a period's step: the part of a period its stamp is
-        after the last target's."""
-        max_step = self.max_step if share >= 1.0 else self.max_step * max(share, 0.0)
+        """Invert ``model`` at ``x_desired`` from the current joints ``q``; move the target
+        by at most ``share`` periods' step (the periods its stamp is after the last target's;
+        one exactly in lockstep and headless, whose runs must repeat to the bit)."""
+        share = max(share, 0.0)
+        max_step = self.max_step if share == 1.0 else self.max_step * share
         start = self.hold(q)
         nominal = start - self.applied if self.nominal is None else self.nominal
         result = self.solver.solve(model, x_desired, q - self.applied, penalties,
                                    self.trust_radius)
         step = _clip(result.theta - nominal, -max_step, max_step)
         if math.isfinite(self.catch_up):
-            allowed = self.catch_up
+            allowed = self.catch_up if share == 1.0 else self.catch_up * share
             if self.x_previous is not None:
                 dx = x_desired - self.x_previous
                 allowed += math.sqrt(dx @ dx)

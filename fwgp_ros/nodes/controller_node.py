@@ -142,8 +142,9 @@ class TorqueControllerNode(PeriodicNode):
                            "limited")
         if late:
             self.counts["late_commands"] += 1
-            self.throttled("info", "joint_command in a burst after a stall: the reference "
-                           "catches up at the speed limits", key="late_commands", period=10.0)
+            self.throttled("info", "joint_command ahead of the reference (after a stall or "
+                           "a limited target): it catches up at the speed limits",
+                           key="late_commands", period=10.0)
         if not added:
             return False
         self.command_received = self.now()

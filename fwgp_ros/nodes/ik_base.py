@@ -44,6 +44,8 @@ from fwgp_ros.timing import STAMP_TOLERANCE, StampedHistory, restarted
 
 FloatArray = NDArray[np.float64]
 MAX_QUEUED_STATES = 50  # lockstep: states waiting to be solved (more: a stalled IK skips)
+MAX_SHARE = 2.0  # realtime: periods of motion one target may cover (a tick with nothing newer
+# between two targets; more after a stall would be a jump)
 
 
 class IkNode(PeriodicNode):
@@ -224,13 +226,14 @@ class IkNode(PeriodicNode):
         return (None, -np.inf) if found is None else (found[1], found[0])
 
     def period_share(self) -> float:
-        """The part of a period the target being made covers, for a rate limit per period: in
-        realtime its stamp's step from the last target's, at most one (states come jittered,
+        """The periods the target being made covers, for a rate limit per period: in realtime
+        its stamp's step from the last target's, at most MAX_SHARE (stamps come jittered,
         1.5–2.5 ms apart: a period's motion in a shorter step is one the controller limits as
-        too fast); in lockstep, where states are a period apart, one."""
+        too fast; a tick with nothing newer publishes nothing, and the next covers two); in
+        lockstep, where targets are a period apart, one."""
         if self.lockstep or not np.isfinite(self.published_stamp):
             return 1.0
-        return min(1.0, (self.target_stamp - self.published_stamp) / self.period)
+        return min(MAX_SHARE, (self.target_stamp - self.published_stamp) / self.period)
 
     # loop -------------------------------------------------------------------------------
     def desired_stale(self) -> bool:
@@ -263,10 +266,10 @@ class IkNode(PeriodicNode):
         desired, desired_stamp = self.desired_for_state()
         # never older than the state; in lockstep for the next one, even while holding
         stamp = max(desired_stamp, self.state_stamp + (self.lead if self.lockstep else 0.0))
-        if stamp <= self.published_stamp:
-            # realtime, a tick with neither a newer state nor a newer desired point: solved
-            # again, the target would move on by a period's step in no time, and the
-            # controller takes no target that is not newer (it counted these as too fast)
+        if not self.lockstep and stamp <= self.published_stamp:
+            # a tick whose stamp (the newer of the desired point's and the state's) is not
+            # newer than the last target's: solved again, the target would move on by a
+            # period's step in no time, and the controller takes no target that is not newer
             self.counts["repeat_ticks"] += 1
             return
         self.target_stamp = stamp
