@@ -121,6 +121,17 @@ class Watch:
             values["stamp"] = str(from_stamp(msg.header.stamp))
             self.diag.setdefault(name, []).append(values)
 
+    def last_report_stamp(self, node: str) -> float:
+        """The latest stamp of ``node``'s diagnostics so far (-inf: none)."""
+        return max((float(d["stamp"]) for d in self.diag.get(node, [])), default=-np.inf)
+
+    def reports_after(self, node: str, t: float) -> list[dict[str, str]]:
+        """``node``'s diagnostics stamped after ``t``. Lockstep nodes but the simulator report
+        in sim time, so with ``t`` the killed node's last report (taken once the loop has run
+        on a while, so that none of its reports is still on the way) these are the restarted
+        node's only: a report delivered late was taken for the replacement's before."""
+        return [d for d in self.diag.get(node, []) if float(d["stamp"]) > t]
+
     def sim_time(self) -> float:
         return self.state_t[-1] if self.state_t else 0.0
 
@@ -325,10 +336,10 @@ def test_killed_learner_leaves_the_ik_its_last_model_and_a_restarted_one_resumes
         killed = watch.sim_time()
         last_model = max(watch.model_stamps)
         seen_before = int(watch.diag["forward_model_learner"][-1]["samples_seen"])
-        n_diag = len(watch.diag["forward_model_learner"])
         saved = load_model(autosaved, 7, 3)
         watch.run_until(pipeline, killed + 1.0, killed=("forward_model_learner",))
         without_learner = watch.max_error(killed, killed + 1.0)
+        old_report = watch.last_report_stamp("forward_model_learner")
         replacement = restart(spawn, specs["forward_model_learner"],
                               "-p", f"initial_model:={autosaved}")
         n_models = len(watch.model_stamps)
@@ -337,9 +348,10 @@ def test_killed_learner_leaves_the_ik_its_last_model_and_a_restarted_one_resumes
         resumed = first_after(watch.model_stamps[n_models:], killed + 1.0)
         watch.run_until(pipeline, resumed + 1.0, killed=("forward_model_learner",),
                         extra=(replacement,))
-        watch.spin_until(lambda: len(watch.diag["forward_model_learner"]) > n_diag,
+        watch.spin_until(lambda: bool(watch.reports_after("forward_model_learner", old_report)),
                          "diagnostics of the restarted learner")
-        seen_after = int(watch.diag["forward_model_learner"][-1]["samples_seen"])
+        seen_after = int(
+            watch.reports_after("forward_model_learner", old_report)[-1]["samples_seen"])
         worst = watch.max_error(killed)
         watch.assert_safe()
         assert_clean_logs(log, replacement)
@@ -465,7 +477,7 @@ def test_killed_recorder_leaves_a_bag_that_recovers_up_to_the_kill(
         killed = watch.sim_time()
         watch.run_until(pipeline, killed + 0.5, killed=("mcap_recorder",))
         second = tmp_path / "bag_after"
-        n_diag = len(watch.diag.get("mcap_recorder", []))
+        old_report = watch.last_report_stamp("mcap_recorder")
         replacement = restart(spawn, specs["mcap_recorder"], "-p", f"output:={second}")
         restarted = watch.sim_time()
         # Its start (imports, discovery) takes wall time that a loaded machine stretches: wait
@@ -473,7 +485,7 @@ def test_killed_recorder_leaves_a_bag_that_recovers_up_to_the_kill(
         # then record a little more.
         watch.spin_until(lambda: any(float(d.get("topics", 0)) >= topics
                                      and float(d.get("messages", 0)) > 100
-                                     for d in watch.diag.get("mcap_recorder", [])[n_diag:]),
+                                     for d in watch.reports_after("mcap_recorder", old_report)),
                          "the restarted recorder's first messages on every topic")
         watch.run_until(pipeline, max(restarted + 1.5, watch.sim_time() + 0.5),
                         killed=("mcap_recorder",), extra=(replacement,))
@@ -487,6 +499,7 @@ def test_killed_recorder_leaves_a_bag_that_recovers_up_to_the_kill(
     assert done.returncode == 0, done.stderr
     recorded = bag_joint_stamps(tmp_path / "bag")
     after = bag_joint_stamps(second)
+    assert recorded and after, f"joint_states: {len(recorded)} before the kill, {len(after)} after"
     print(f"\nrecorder killed at {killed:.3f} s: bag_recover: {done.stdout.strip()}; the bag "
           f"holds joint_states {recorded[0]:.3f}–{recorded[-1]:.3f} s, "
           f"{killed - recorded[-1]:.3f} s (sim) lost before the kill; the restarted recorder "
