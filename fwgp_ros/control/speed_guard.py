@@ -51,8 +51,9 @@ class SpeedGuard:
 
     def sent_in_time(self, target: FloatArray, stamp_step: float | None) -> bool:
         """Whether ``target``, as it came, is within the joint limits and, from the last one
-        that came, within the speed limits over its stamp step: if the guard moved it, it came
-        late (in a burst after a stall), not too fast. Remembers it as the last one."""
+        that came, within the speed limits over its stamp step: if the guard moved it, the
+        reference is behind (a burst after a stall, an earlier limited target), the target is
+        not too fast. Remembers it as the last one."""
         previous, self.sent = self.sent, target
         return (previous is not None and stamp_step is not None
                 and bool(np.all((JOINT_LOWER <= target) & (target <= JOINT_UPPER)))
