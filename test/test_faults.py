@@ -129,7 +129,8 @@ class Watch:
         """``node``'s diagnostics stamped after ``t``. Lockstep nodes but the simulator report
         in sim time, so with ``t`` the killed node's last report (taken once the loop has run
         on a while, so that none of its reports is still on the way) these are the restarted
-        node's only: a report delivered late was taken for the replacement's before."""
+        node's only. Counting the reports that arrive after the kill instead once took a late
+        one of the killed recorder for its replacement's."""
         return [d for d in self.diag.get(node, []) if float(d["stamp"]) > t]
 
     def sim_time(self) -> float:
