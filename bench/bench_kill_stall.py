@@ -48,12 +48,11 @@ def measure(kills: int, transport: str | None, domain: int) -> list[float]:
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Float64MultiArray
 
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
-    env.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
+    os.environ["ROS_DOMAIN_ID"] = str(domain)  # this process's participant, and its children
+    os.environ.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
     if transport:
-        env["FASTDDS_BUILTIN_TRANSPORTS"] = transport
-    os.environ.clear()
-    os.environ.update(env)  # this process's participant too
+        os.environ["FASTDDS_BUILTIN_TRANSPORTS"] = transport
+    env = dict(os.environ)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node("bench_kill_stall", context=context)
