@@ -43,7 +43,7 @@ def schemas() -> dict[str, list[Row]]:
 
 
 def _row(p: Param) -> Row:
-    return (p.name, format_value(p.default), range_text(p), "yes" if p.live else "",
+    return (p.name, format_value(p.default), range_text(p), "yes" if p.live else p.fixed,
             p.description)
 
 
@@ -74,8 +74,8 @@ def format_value(value: Any) -> str:
 
 
 def render(rows: list[Row]) -> str:
-    """The Markdown table of ``rows``; "live": settable with ``ros2 param set`` (the others
-    are read-only)."""
+    """The Markdown table of ``rows``; "live": settable with ``ros2 param set``, or why it is
+    read-only (a key of :data:`fwgp_ros.parameters.READ_ONLY_REASONS`)."""
     lines = ["| parameter | default | range | live | description |", "|---|---|---|---|---|"]
     lines += [f"| `{n}` | `{d}` | {r} | {live} | {_escaped(text)} |"
               for n, d, r, live, text in rows]

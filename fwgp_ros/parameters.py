@@ -10,7 +10,27 @@ from dataclasses import dataclass
 from typing import Any
 
 Check = Callable[[Any], str | None]
-READ_ONLY = "read-only: used once at startup; restart the node to change it"
+
+# Why a parameter is read-only: every parameter that is not ``live`` names one of these keys;
+# its descriptor says the reason (``ros2 param describe``), the docs' tables the key.
+BUILT, LEARNT, SAFETY, TIMING = "built", "learnt", "safety", "timing"
+WIRING, ONCE, SEED, COMMAND_DEFAULTS = "wiring", "once", "seed", "defaults"
+READ_ONLY_REASONS = {
+    BUILT: "the node built its solver, filter or model from it at startup",
+    LEARNT: "what the model has learnt so far depends on it",
+    SAFETY: "a safety bound or watchdog: nothing on the ROS domain may loosen it while the arm "
+            "runs",
+    TIMING: "it sets the node's timing (mode, timers, waits) at startup",
+    WIRING: "it names a topic, frame, file or robot model the node set up at startup",
+    ONCE: "used once, when the run starts",
+    SEED: "it seeds a random stream at startup, so that a run repeats",
+    COMMAND_DEFAULTS: "a default of a command's missing fields, checked and built at startup",
+}
+
+
+def read_only(reason: str) -> str:
+    """A read-only parameter's descriptor text."""
+    return f"read-only: {READ_ONLY_REASONS[reason]}; restart the node to change it"
 
 
 class ParameterError(ValueError):
@@ -24,6 +44,12 @@ class Param:
     description: str
     checks: tuple[Check, ...] = ()
     live: bool = False  # settable at runtime (the node must then apply it: ``on_change``)
+    fixed: str = ""  # why it is not live: a key of READ_ONLY_REASONS
+
+    def __post_init__(self) -> None:
+        if self.live == (self.fixed in READ_ONLY_REASONS):
+            raise ValueError(f"parameter '{self.name}': either live or fixed for one of "
+                             f"{sorted(READ_ONLY_REASONS)}")
 
 
 def declared_range(p: Param) -> tuple[float, float] | None:

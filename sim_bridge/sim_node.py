@@ -34,7 +34,7 @@ from sim_bridge.wam import WamSim
 class WamSimNode(PeriodicNode):
     def __init__(self) -> None:
         super().__init__("wam_sim")
-        p = declare(self, PARAMS)
+        p = declare(self, PARAMS, self.on_parameter)
         self.lockstep = p["mode"] == "lockstep"  # the sim itself keeps the clock: no sim time
         self.trigger_timeout = p["lockstep_timeout"]
         if p["tracked_point"] == "ball" and p["model"] != "ball":
@@ -87,6 +87,11 @@ class WamSimNode(PeriodicNode):
             f"tracking {p['tracked_point']}, "
             f"torque limits {np.round(self.sim.torque_limits, 2).tolist()} N m"
         )
+
+    def on_parameter(self, name: str, value: object) -> None:
+        """The hold's gains for its next tick (the noise is read from ``self.p`` every tick)."""
+        if name in ("hold_damping", "hold_stiffness"):
+            setattr(self, name, np.array(value, dtype=float))
 
     def on_command(self, msg: Float64MultiArray) -> None:
         tau = np.asarray(msg.data, dtype=float)

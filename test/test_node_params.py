@@ -108,7 +108,16 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
     from rclpy.parameter import Parameter
 
     from fwgp_ros.nodes.controller_node import TorqueControllerNode
-    from fwgp_ros.parameters import Param, at_least_one, fraction
+    from fwgp_ros.parameters import (
+        BUILT,
+        ONCE,
+        READ_ONLY_REASONS,
+        SAFETY,
+        TIMING,
+        Param,
+        at_least_one,
+        fraction,
+    )
     from fwgp_ros.ros.params import declare
     from sim_bridge.mjcf import TORQUE_LIMITS
 
@@ -134,12 +143,14 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
             np.testing.assert_array_equal(node.tracker.law.torque_limits, [1.0] * 7)  # unchanged
             assert list(node.get_parameter("kd").value) == [60.0] * 7
 
-            for name, value in (("mass_scale", [2.0] * 7), ("rate_hz", 100.0)):
+            for name, value, why in (("mass_scale", [2.0] * 7, BUILT),
+                                     ("rate_hz", 100.0, TIMING),
+                                     ("command_timeout", 10.0, SAFETY)):
                 refused = node.set_parameters([Parameter(name, value=value)])[0]
                 assert not refused.successful and "read-only" in refused.reason, name
                 descriptor = node.describe_parameter(name)
-                assert descriptor.read_only and "restart the node" in \
-                    descriptor.additional_constraints
+                assert descriptor.read_only and descriptor.additional_constraints == \
+                    f"read-only: {READ_ONLY_REASONS[why]}; restart the node to change it"
             assert not node.describe_parameter("kp").read_only
             # Scalar ranges are declared, as ros2 param describe shows them.
             rate = node.describe_parameter("rate_hz").floating_point_range
@@ -147,7 +158,7 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
             miss = node.describe_parameter("diagnostics_miss_warn").floating_point_range
             assert (miss[0].from_value, miss[0].to_value) == (0.0, 1.0)
             assert not node.describe_parameter("kp").floating_point_range  # an array
-            extra = declare(node, [Param("test_count", 5, "", (at_least_one,)),
+            extra = declare(node, [Param("test_count", 5, "", (at_least_one,), fixed=ONCE),
                                    Param("test_share", 0.5, "", (fraction,), live=True)])
             count = node.describe_parameter("test_count").integer_range[0]
             assert (count.from_value, count.to_value, extra["test_count"]) == (1, sys.maxsize, 5)
@@ -160,6 +171,52 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
         finally:
             node.destroy_node()
     finally:
+        rclpy.shutdown()
+
+
+def test_a_parameter_is_live_or_says_why_not() -> None:
+    from fwgp_ros.parameters import SEED, Param
+
+    for flags in ({}, {"live": True, "fixed": SEED}, {"fixed": "because"}):
+        with pytest.raises(ValueError, match="either live or fixed"):
+            Param("gain", 1.0, "", **flags)
+
+
+def test_the_ik_gains_and_the_hold_gains_are_live(ros_domain_id) -> None:
+    """Every IK node's gains reach its core; λ the next solve, β the next model; the
+    simulator's hold uses the new gains on its next tick."""
+    import numpy as np
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from fwgp_ros.nodes.analytic_node import AnalyticIkNode
+    from fwgp_ros.nodes.ik_node import IkOptimizerNode
+    from fwgp_ros.nodes.lwpr_node import LwprIkNode
+    from sim_bridge.sim_node import WamSimNode
+
+    rclpy.init(domain_id=ros_domain_id)
+    nodes = []
+    try:
+        nodes = [AnalyticIkNode(), LwprIkNode(), IkOptimizerNode(), WamSimNode()]
+        analytic, lwpr, fwgp, sim = nodes
+        for node, name, core in ((analytic, "gain", analytic.ik),
+                                 (analytic, "nullspace_gain", analytic.ik),
+                                 (lwpr, "gain", lwpr.ik), (lwpr, "posture_gain", lwpr.ik)):
+            assert node.set_parameters([Parameter(name, value=3.5)])[0].successful, name
+            assert getattr(core, name) == 3.5 and node.p[name] == 3.5
+            refused = node.set_parameters([Parameter(name, value=-1.0)])[0]
+            assert not refused.successful and getattr(core, name) == 3.5
+        assert fwgp.set_parameters([Parameter("regularization", value=1e-3),
+                                    Parameter("variance_penalty", value=0.0)])[0].successful
+        assert fwgp.solver.ik.solver.lam == 1e-3 and fwgp.beta == 0.0
+        stiff = [1.0] * 7
+        assert sim.set_parameters([Parameter("hold_stiffness", value=stiff)])[0].successful
+        np.testing.assert_array_equal(sim.hold_stiffness, stiff)
+        assert not sim.set_parameters([Parameter("hold_damping", value=[1.0] * 6)])[0].successful
+        assert sim.hold_damping.shape == (7,)
+    finally:
+        for node in nodes:
+            node.destroy_node()
         rclpy.shutdown()
 
 

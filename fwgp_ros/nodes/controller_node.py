@@ -196,7 +196,6 @@ class TorqueControllerNode(PeriodicNode):
     def on_parameter_set(self, name: str, value: list[float]) -> None:
         """A live gain or limit (``ros2 param set``): the next torque uses it."""
         setattr(self.tracker.law, name, np.array(value, dtype=float))  # kp, kd, torque_limits
-        self.get_logger().info(f"{name} set to {value}")
 
     def send_torque(self, torque: Float64MultiArray) -> None:
         self.pub.publish(torque)

@@ -53,7 +53,7 @@ class IkNode(PeriodicNode):
         """``params``: the node's own parameters followed by
         :data:`fwgp_ros.schemas.ik_shared.SHARED_PARAMS`."""
         super().__init__(name)
-        p = declare(self, params)
+        p = declare(self, params, self.on_parameter)
         self.p = p
         self.trigger_timeout = p["lockstep_timeout"]
         margin = p["limit_margin"]
@@ -92,6 +92,11 @@ class IkNode(PeriodicNode):
                        qos.input_sub(self.lockstep))
 
     # hooks ------------------------------------------------------------------------------
+    def on_parameter(self, name: str, value: float) -> None:
+        """A live gain set with ``ros2 param set``: the method's next step uses it. By default
+        the IK core ``self.ik``'s attribute of the same name."""
+        setattr(self.ik, name, float(value))
+
     def solve(self, x_desired: FloatArray, stamp: float, q: FloatArray) -> FloatArray:
         """The joint target for ``x_desired`` stamped ``stamp``, the arm being at ``q``."""
         raise NotImplementedError

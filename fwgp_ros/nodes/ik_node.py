@@ -61,6 +61,13 @@ class IkOptimizerNode(IkNode):
             self.subscribe(PointStamped, "task_space/measured", self.on_measured,
                            qos.input_sub(self.lockstep))
 
+    def on_parameter(self, name: str, value: float) -> None:
+        """λ for the next solve; β for the next model (it is folded into the model then)."""
+        if name == "regularization":
+            self.solver.ik.solver.lam = float(value)
+        else:
+            self.beta = float(value)
+
     def on_measured(self, msg: PointStamped) -> None:
         x = np.array([msg.point.x, msg.point.y, msg.point.z])
         if not plausible_point(x):

@@ -28,7 +28,7 @@ from rclpy.subscription import Subscription
 
 from fwgp_ros.bag.errors import BagError, UnknownTypeError
 from fwgp_ros.bag.writer import BagWriter
-from fwgp_ros.parameters import READ_ONLY, ParameterError
+from fwgp_ros.parameters import WIRING, ParameterError, read_only
 from fwgp_ros.ros.bag_qos import matches, offer_of, recording_profile
 from fwgp_ros.ros.message_types import message_class
 from fwgp_ros.ros.messages import diagnostic_status
@@ -61,7 +61,7 @@ class McapRecorderNode(LoopingNode):
         topics = self.declare_parameter(
             "topics", Parameter.Type.STRING_ARRAY,
             ParameterDescriptor(description=LIST_PARAMS["topics"], read_only=True,
-                                additional_constraints=READ_ONLY)).value
+                                additional_constraints=read_only(WIRING))).value
         self.configured = {self.resolve_topic_name(t) for t in topics or []}
         self.excluded = set(p["exclude_topics"])
         self.global_topics = set(p["global_topics"])

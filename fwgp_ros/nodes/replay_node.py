@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 from fwgp_ros.bag.errors import BagError
 from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.bag.replay import Playback, ReplayError, ReplayOptions, parse_remaps
-from fwgp_ros.parameters import READ_ONLY, ParameterError
+from fwgp_ros.parameters import WIRING, ParameterError, read_only
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.bag_qos import replay_profile
 from fwgp_ros.ros.message_types import message_class
@@ -43,7 +43,7 @@ class BagReplayNode(LoopingNode):
         lists = {name: self.declare_parameter(
             name, Parameter.Type.STRING_ARRAY,
             ParameterDescriptor(description=text, read_only=True,
-                                additional_constraints=READ_ONLY)).value or []
+                                additional_constraints=read_only(WIRING))).value or []
             for name, text in LIST_PARAMS.items()}
         if not p["bag"]:
             raise ParameterError("parameter 'bag': give the bag folder to play")

@@ -3,8 +3,9 @@
 A bad value must stop the node with a message naming the parameter, not crash it later. A
 ``live`` parameter (a gain, a limit: what a node reads afresh on every tick) may be changed with
 ``ros2 param set``; the same checks refuse a bad value with the reason, and the node's
-``on_change`` applies a good one. Every other parameter is read-only, because the node built
-something from it at startup (a model, a filter, a subscription); its descriptor says so.
+``on_change`` applies a good one. Every other parameter is read-only, and its descriptor says
+why (:attr:`fwgp_ros.parameters.Param.fixed`): the node built something from it at startup, it
+is a safety bound, it sets the timing, ...
 """
 
 from __future__ import annotations
@@ -30,11 +31,11 @@ from rclpy.parameter import Parameter
 
 from fwgp_ros.parameters import (
     LARGEST,
-    READ_ONLY,
     Param,
     ParameterError,
     checked,
     declared_range,
+    read_only,
 )
 
 OnChange = Callable[[str, Any], None]
@@ -49,7 +50,7 @@ def declare(node: Node, params: Sequence[Param],
     for p in params:
         descriptor = ParameterDescriptor(
             description=p.description, read_only=not p.live,
-            additional_constraints="settable at runtime" if p.live else READ_ONLY)
+            additional_constraints="settable at runtime" if p.live else read_only(p.fixed))
         _add_range(descriptor, p)
         try:
             value = node.declare_parameter(p.name, p.default, descriptor).value
@@ -69,7 +70,7 @@ def declare(node: Node, params: Sequence[Param],
     live = {p.name: p for p in params if p.live}
     if live:
         node.add_on_set_parameters_callback(
-            lambda changed: _set_live(changed, live, values, on_change))
+            lambda changed: _set_live(node, changed, live, values, on_change))
     return values
 
 
@@ -86,8 +87,8 @@ def _add_range(descriptor: ParameterDescriptor, p: Param) -> None:
             from_value=low, to_value=high, step=0.0)]
 
 
-def _set_live(changed: list[Parameter], live: dict[str, Param], values: dict[str, Any],
-              on_change: OnChange | None) -> SetParametersResult:
+def _set_live(node: Node, changed: list[Parameter], live: dict[str, Param],
+              values: dict[str, Any], on_change: OnChange | None) -> SetParametersResult:
     """All of ``changed`` that are in ``live`` pass their checks, then apply; or none does.
     rclpy has already refused read-only parameters and changes of type."""
     accepted: dict[str, Any] = {}
@@ -104,4 +105,5 @@ def _set_live(changed: list[Parameter], live: dict[str, Param], values: dict[str
         values[name] = value
         if on_change is not None:
             on_change(name, value)
+        node.get_logger().info(f"{name} set to {value}")
     return SetParametersResult(successful=True)

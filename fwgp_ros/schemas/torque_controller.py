@@ -4,6 +4,9 @@ read them without rclpy."""
 from __future__ import annotations
 
 from fwgp_ros.parameters import (
+    BUILT,
+    SAFETY,
+    TIMING,
     Param,
     all_non_negative,
     all_positive,
@@ -23,25 +26,26 @@ PARAMS = (
           "simulated WAM's own bounds", (length(7), all_positive, each_at_most(TORQUE_LIMITS)),
           live=True),
     Param("mass_scale", [1.0] * 7, "scale of each link's mass and inertia in the model",
-          (length(7), all_positive)),
+          (length(7), all_positive), fixed=BUILT),
     Param("disturbance_time_constant", 0.0, "low-pass time constant [s] of the disturbance "
           "observer, which adds the torques the model does not explain (0: off)",
-          (non_negative,)),
+          (non_negative,), fixed=BUILT),
     Param("velocity_filter_tau", 0.01, "low-pass time constant [s] of q̇_d estimated from a "
-          "joint_command without velocity", (positive,)),
-    Param("accel_filter_tau", 0.02, "low-pass time constant [s] of q̈_d", (positive,)),
+          "joint_command without velocity", (positive,), fixed=BUILT),
+    Param("accel_filter_tau", 0.02, "low-pass time constant [s] of q̈_d", (positive,), fixed=BUILT),
     Param("max_extrapolation", 0.02,
           "longest time [s] q_d is carried along q̇_d from its target's stamp, ahead or back",
-          (positive,)),
-    Param("command_timeout", 0.05, "s without a joint_command before holding", (positive,)),
+          (positive,), fixed=SAFETY),
+    Param("command_timeout", 0.05, "s without a joint_command before holding", (positive,),
+          fixed=SAFETY),
     Param("state_timeout", 0.05, "s without joint_states before commanding stops",
-          (positive,)),
+          (positive,), fixed=SAFETY),
     Param("max_state_age", 0.25, "realtime: a joint_states stamped more than this many s "
           "before this node's clock is dropped (0: no check; else at least state_timeout; needs "
-          "the hosts' clocks to agree)", (non_negative,)),
+          "the hosts' clocks to agree)", (non_negative,), fixed=SAFETY),
     Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the command of a new state",
-          (positive,)),
+          (positive,), fixed=TIMING),
     Param("lockstep_pipelined", False, "lockstep: apply the target solved from the state "
           "before (the IK works in parallel: faster, but learning is less robust) instead of "
-          "waiting for the one solved from this state"),
+          "waiting for the one solved from this state", fixed=TIMING),
 )
