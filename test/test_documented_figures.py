@@ -82,6 +82,21 @@ def test_every_figure_of_the_tables_is_the_published_runner_output() -> None:
             assert table[f"{names[method]} {world}"] == round(figure(result), 2), (row, run)
     for row in ("after 20 s", "after 4 min"):
         assert documented(row, REPO / "README.md", "## Results") == documented(row), row
+    text = DOCS.read_text()
+    section = text[text.index("## Experiment A"):]
+    section = section[:section.index("\n\n", section.index("\n| "))]  # its first table
+    rows = table_rows(section)
+    fwgp = [runs[f"fwgp/{w}"] for w in ("ideal", "realistic")]
+    assert rows["bases after 4 min (at the end)"][:2] == [
+        f"{r['basis_at']['240']} ({r['basis_final']})" for r in fwgp]
+    assert rows["star (240–300 s): bases added"][:2] == [
+        str(r["switch"]["bases_added"]) for r in fwgp]
+    columns = rows[""]  # the header row: "FWGP ideal", ...
+    settling = rows["star: settling time (below max(2 × the last eight's RMSE, 5 mm))"]
+    for run, result in runs.items():
+        method, world = run.split("/")
+        cell = settling[columns.index(f"{names[method]} {world}")]
+        assert cell.startswith(f"{result['switch']['recovery_s']:.1f} s"), (cell, run)
 
 
 def test_the_generalisation_tables_are_the_published_suite_output() -> None:
@@ -166,3 +181,54 @@ def test_the_readme_ball_table_is_the_published_output() -> None:
         fast = [f"{last[f'{world}/{s}']['rmse_mm']:.1f}" for s in range(4)]
         documented = rows["fast circle (0.62 s a turn), 20 min, seeds 0–3"][column]
         assert documented.replace(" (lost)", "").split(", ") == fast, world
+
+
+def summary(name: str) -> dict:
+    return json.loads((REPO / "docs" / "results" / f"{name}.json").read_text())
+
+
+def flowing(text: str) -> str:
+    """``text`` with its line breaks and runs of spaces as single spaces."""
+    return re.sub(r"\s+", " ", text)
+
+
+def fwgp_range(runs: list[dict], world: str, at: str) -> tuple[float, float, float, int]:
+    """(best, median, worst, count above 10 mm) of FWGP's RMSE at ``at`` s in ``world``."""
+    rmse = sorted(r["rmse_at_mm"][at] for r in runs if r["method"] == "fwgp"
+                  and r["world"] == world)
+    return rmse[0], statistics.median(rmse), rmse[-1], sum(x > 10.0 for x in rmse)
+
+
+def readme_claims() -> list[tuple[str, str]]:
+    """(page, sentence) for the figures the README's prose states, each sentence filled in
+    from the committed summaries."""
+    eight = summary("figure_eight")["runs"]
+    seeds = summary("figure_eight_seeds")["runs"]
+    general = summary("generalisation")["runs"]
+    lo_i, med_i, hi_i, _ = fwgp_range(seeds, "ideal", "30")
+    lo_r, med_r, hi_r, over_r = fwgp_range(seeds, "realistic", "30")
+    fwgp = [r["rmse_at_mm"]["240"] for r in general if r["method"] == "fwgp"]
+    lwpr = [r["rmse_at_mm"]["240"] for r in general if r["method"] == "lwpr"]
+    medians = [statistics.median(r["rmse_at_mm"]["240"] for r in general
+                                 if r["method"] == "fwgp" and r["world"] == w)
+               for w in ("ideal", "realistic")]
+    lwpr_4min = [eight[f"lwpr/{w}"]["rmse_at_mm"]["240"] for w in ("ideal", "realistic")]
+    return [
+        ("README.md", f"FWGP ends its sixth cycle at {eight['fwgp/ideal']['final_rmse_mm']:.1f} "
+         f"mm (ideal) and {eight['fwgp/realistic']['final_rmse_mm']:.1f} mm (realistic)"),
+        ("README.md", f"Over {len(seeds) // 2} seeds the cycle 20–30 s spans {lo_i:.1f}–"
+         f"{hi_i:.1f} mm (ideal) and {lo_r:.1f}–{hi_r:.1f} mm (realistic; "
+         f"{['no', 'one', 'two', 'three'][over_r]} seeds above 10 mm)"),
+        ("README.md", f"spans {lo_i:.1f}–{hi_i:.1f} mm ideal (median {med_i:.1f}) and "
+         f"{lo_r:.1f}–{hi_r:.1f} mm realistic (median {med_r:.1f})"),
+        ("README.md", f"median {medians[0]:.2f} mm (ideal) and {medians[1]:.2f} mm (realistic), "
+         f"all {len(fwgp)} runs at or below 5 mm (the worst {max(fwgp):.2f} mm)"),
+        ("README.md", f"LWPR (seed 0, both worlds) ends at {min(lwpr):.1f}–{max(lwpr):.1f} mm"),
+        ("README.md", f"`lwpr_ik` stays at {min(lwpr_4min):.1f}–{max(lwpr_4min):.1f} mm after "
+         "4 min of the eight"),
+    ]
+
+
+@pytest.mark.parametrize(("page", "sentence"), readme_claims())
+def test_the_readme_prose_says_what_the_summaries_say(page: str, sentence: str) -> None:
+    assert sentence in flowing((REPO / page).read_text()), f"{page} lacks: {sentence}"
