@@ -154,7 +154,10 @@ def test_a_model_not_finite_at_the_joints_makes_the_ik_hold_until_the_next_model
 
 
 STOP_AIM = 0.01  # rad past a stop (the issue's aim)
-DRIVE_ENVELOPE = 1.25  # x the simulated drives' speed limits (test_wam_model.py, measured 1.16)
+# x the joint speed limits the arm may reach: the controller holds the arm alone at them, up to
+# what its one-period prediction misses of the physics' sub-steps (measured 1.0024 x); the
+# ball's string pulls the wrist (J6, J7) on where the wrist's torque runs out (measured 1.49 x)
+SPEED_BOUND = {"figure_eight": 1.005, "ball_slow": 1.5}
 
 
 @pytest.mark.parametrize("experiment", ["figure_eight", "ball_slow"])
@@ -166,8 +169,8 @@ def test_joint_commands_beyond_the_stops_keep_the_arm_within_its_stops_and_speed
     its speed limit, and stamps 0.9 s apart got 17.8x past the step limit. The controller's
     own core (JointTracker: speed guard, reference, computed torque) against the simulator:
     targets 1 rad beyond every stop, sides flipped every 0.1 s, with velocities of 10 rad/s.
-    What the controller commands stays within the speed limits; the arm, whose computed torque
-    saturates as the reference reverses at full speed, within the drives' (docs/security.md)."""
+    What the controller commands stays within the speed limits, and so does the arm, which the
+    control law keeps within them; with the ball, within SPEED_BOUND (docs/security.md)."""
     from fwgp_ros.experiments.experiment import build_loop, build_method, load_experiment
     from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED
     from fwgp_ros.share import experiments_dir
@@ -193,10 +196,10 @@ def test_joint_commands_beyond_the_stops_keep_the_arm_within_its_stops_and_speed
         loop.sim.step(loop.tracker.law.torque(q, qd, q_des, qd_des, qdd_des, t)[0])
         q = loop.sim.positions
         past_stop = max(past_stop, float(np.maximum(q - JOINT_UPPER, JOINT_LOWER - q).max()))
-        speed = max(speed, float((np.abs(loop.sim.velocities) / loop.sim.speed_limits).max()))
+        speed = max(speed, float((np.abs(loop.sim.velocities) / MAX_JOINT_SPEED).max()))
     assert past_stop <= STOP_AIM, past_stop
     assert commanded <= 1.0 + 1e-9, commanded
-    assert speed <= DRIVE_ENVELOPE, speed
+    assert speed <= SPEED_BOUND[experiment], speed
     assert speed > 0.3  # the attack did move the arm
 
 

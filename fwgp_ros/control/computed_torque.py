@@ -5,6 +5,13 @@ MuJoCo's recursive Newton–Euler inverse dynamics, where d̂ is what the model 
 of the last period (:mod:`fwgp_ros.control.disturbance_observer`; off with a time constant 0).
 The model is the arm without the ball: the ball is the learned part of the system, never
 known to the controller.
+
+**Speed limits.** Like the WAM's own controller, it keeps the arm within the joint speed limits
+whatever the reference does: the commanded acceleration is clamped to what brings each joint's
+velocity within its limit by the end of the period, (±v_max − q̇)/T. A torque beyond the limits
+is scaled down as a whole, from the torque of no acceleration, rather than clipped joint by
+joint: a clipped joint would change the acceleration's direction, and through the arm's inertia
+coupling speed up the joints that are not saturated.
 """
 
 from __future__ import annotations
@@ -16,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwgp_ros.control.disturbance_observer import DisturbanceObserver
-from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, MAX_JOINT_SPEED
 from fwgp_ros.vector_checks import any_abs_above
 
 FloatArray = NDArray[np.float64]
@@ -52,6 +59,7 @@ class ComputedTorque:
         self.kp = np.asarray(kp, dtype=float)
         self.kd = np.asarray(kd, dtype=float)
         self.torque_limits = np.asarray(torque_limits, dtype=float)
+        self.period = period
         self.observer = (DisturbanceObserver(self.inverse_dynamics, disturbance_time_constant,
                                              5.0 * period)
                          if disturbance_time_constant > 0 else None)
@@ -70,6 +78,21 @@ class ComputedTorque:
         mujoco.mj_inverse(self.model, d)
         return d.qfrc_inverse[self._dof].copy()
 
+    def _scaled_into_limits(self, q: FloatArray, qd: FloatArray, tau: FloatArray,
+                            disturbance: FloatArray | None) -> FloatArray:
+        """The torque of the commanded acceleration scaled down as a whole until every joint is
+        within its limit: clipping joint by joint would change the acceleration's direction,
+        and through the arm's inertia coupling speed up the joints that are not saturated."""
+        bias = self.inverse_dynamics(q, qd, np.zeros(7))
+        if disturbance is not None:
+            bias = bias + disturbance
+        change = tau - bias
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(change > 0, (self.torque_limits - bias) / change,
+                            np.where(change < 0, (-self.torque_limits - bias) / change, np.inf))
+        scale = float(np.clip(room.min(), 0.0, 1.0))
+        return bias + scale * change
+
     def torque(
         self,
         q: FloatArray,
@@ -81,11 +104,17 @@ class ComputedTorque:
     ) -> tuple[FloatArray, bool]:
         """Clamped torque [N m] for the state stamped ``stamp`` [s] and whether any joint
         saturated."""
-        tau = self.inverse_dynamics(q, qd, qdd_des + self.kd * (qd_des - qd)
-                                    + self.kp * (q_des - q))
-        if self.observer is not None:
-            tau = tau + self.observer.update(stamp, qd, DISTURBANCE_BOUND * self.torque_limits)
+        accel = qdd_des + self.kd * (qd_des - qd) + self.kp * (q_des - q)
+        accel = np.minimum(np.maximum(accel, (-MAX_JOINT_SPEED - qd) / self.period),
+                           (MAX_JOINT_SPEED - qd) / self.period)
+        tau = self.inverse_dynamics(q, qd, accel)
+        disturbance = (self.observer.update(stamp, qd, DISTURBANCE_BOUND * self.torque_limits)
+                       if self.observer is not None else None)
+        if disturbance is not None:
+            tau = tau + disturbance
         saturated = any_abs_above(tau, self.torque_limits)
+        if saturated:
+            tau = self._scaled_into_limits(q, qd, tau, disturbance)
         tau = np.minimum(np.maximum(tau, -self.torque_limits), self.torque_limits)
         if self.observer is not None:
             self.observer.sent(stamp, q, qd, tau)
