@@ -34,7 +34,7 @@ def test_a_far_reference_accelerates_no_joint_past_its_speed_limit_in_a_period()
     q_des = THETA_REST + 0.5 * np.sign(qd)  # far ahead of every joint's motion
     tau, saturated = control.torque(THETA_REST, qd, q_des, np.zeros(7), np.zeros(7), 0.0)
     reached = qd + PERIOD * acceleration(control, qd, tau)
-    assert not saturated
+    assert not saturated and control.speed_limited_periods == 1
     np.testing.assert_allclose(np.abs(reached), MAX_JOINT_SPEED, rtol=1e-9)
 
 
@@ -53,6 +53,7 @@ def test_a_saturated_torque_keeps_the_direction_of_the_acceleration() -> None:
     tau, saturated = control.torque(THETA_REST, np.zeros(7), q_des, np.zeros(7),
                                     np.full(7, 400.0), 0.0)
     assert saturated and np.all(np.abs(tau) <= limits + 1e-12)
+    assert control.speed_limited_periods == 0
     wanted = 400.0 + 900.0 * (q_des - THETA_REST)
     got = acceleration(control, np.zeros(7), tau)
     cosine = got @ wanted / (np.linalg.norm(got) * np.linalg.norm(wanted))

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from fwgp_ros.control.disturbance_observer import DisturbanceObserver
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, MAX_JOINT_SPEED
-from fwgp_ros.vector_checks import any_abs_above
+from fwgp_ros.vector_checks import all_within, any_abs_above
 
 FloatArray = NDArray[np.float64]
 DISTURBANCE_BOUND = 0.2  # of each torque limit: the most the observer may add (the realistic
@@ -60,6 +60,7 @@ class ComputedTorque:
         self.kd = np.asarray(kd, dtype=float)
         self.torque_limits = np.asarray(torque_limits, dtype=float)
         self.period = period
+        self.speed_limited_periods = 0  # periods whose acceleration the speed limits clamped
         self.observer = (DisturbanceObserver(self.inverse_dynamics, disturbance_time_constant,
                                              5.0 * period)
                          if disturbance_time_constant > 0 else None)
@@ -105,8 +106,11 @@ class ComputedTorque:
         """Clamped torque [N m] for the state stamped ``stamp`` [s] and whether any joint
         saturated."""
         accel = qdd_des + self.kd * (qd_des - qd) + self.kp * (q_des - q)
-        accel = np.minimum(np.maximum(accel, (-MAX_JOINT_SPEED - qd) / self.period),
-                           (MAX_JOINT_SPEED - qd) / self.period)
+        lowest = (-MAX_JOINT_SPEED - qd) / self.period
+        highest = (MAX_JOINT_SPEED - qd) / self.period
+        if not all_within(accel, lowest, highest):
+            self.speed_limited_periods += 1
+            accel = np.minimum(np.maximum(accel, lowest), highest)
         tau = self.inverse_dynamics(q, qd, accel)
         disturbance = (self.observer.update(stamp, qd, DISTURBANCE_BOUND * self.torque_limits)
                        if self.observer is not None else None)

@@ -221,6 +221,7 @@ class TorqueControllerNode(PeriodicNode):
             "state_age_s": state_age if np.isfinite(state_age) else -1.0,
             "command_age_s": command_age if np.isfinite(command_age) else -1.0,
             **self.counts,
+            "speed_limited_periods": self.tracker.law.speed_limited_periods,
         }
         return figures, problems
 
