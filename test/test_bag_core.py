@@ -204,6 +204,30 @@ def test_reader_names_every_kind_of_broken_bag(tmp_path) -> None:
         BagReader(no_messages)
 
 
+def test_yaml_and_chunk_bombs_in_a_bag_are_refused_unexpanded(tmp_path, monkeypatch) -> None:
+    """A few hundred bytes of YAML aliases expand to gigabytes, and a chunk declaring a huge
+    uncompressed size would be decompressed whole: each is refused from what it declares."""
+    from fwgp_ros.bag import reader
+    from fwgp_ros.yaml_mapping import DATA_CHARS
+
+    bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{c}: &{c} [{', '.join(['*' + p] * 9)}]\n" for p, c in zip("abcdefgh", "bcdefghi"))
+    folder = tmp_path / "bag"
+    write_bag(folder)
+    good = (folder / "metadata.yaml").read_text()
+    (folder / "metadata.yaml").write_text(bomb + good)
+    with pytest.raises(CorruptBagError, match="aliases are not accepted"):
+        BagReader(folder)
+    (folder / "metadata.yaml").write_text(good + "#" * DATA_CHARS)
+    with pytest.raises(CorruptBagError, match="more than the"):
+        BagReader(folder)
+    (folder / "metadata.yaml").write_text(good)
+    assert BagReader(folder).message_count > 0
+    monkeypatch.setattr(reader, "MAX_CHUNK_BYTES", 64)  # this bag's chunks hold more
+    with pytest.raises(CorruptBagError, match="uncompressed, more than the 64"):
+        BagReader(folder)
+
+
 def complete_chunk_messages(path: Path) -> int:
     """Messages in the chunks that lie wholly inside ``path`` (scanned independently)."""
     count = 0

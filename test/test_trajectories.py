@@ -84,7 +84,7 @@ def test_switching_never_jumps() -> None:
     # The parse budget (issue 14): an alias bomb, a long list, deep nesting, endless blends.
     ('{a: &a ["x","x"], b: &b [*a,*a], c: [*b,*b], shape: hold}', "aliases"),
     ("{shape: hold, point: [" + "0.1, " * 1000 + "0.1]}", "at most 2000 characters"),
-    ("{shape: hold, point: [[[[0.1]]]]}", "nests at most 3"),
+    ("{shape: hold, point: [[[[0.1]]]]}", "nested more than 3 levels"),
     ("{shape: circle, blend: 1.0e+9}", "'blend' must be at most"),
     ("{shape: point, target: [0.3, 0.0, -0.5]}", "below the workspace floor"),
 ])

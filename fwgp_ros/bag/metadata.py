@@ -17,6 +17,7 @@ from typing import Any
 import yaml
 
 from fwgp_ros.bag.errors import CorruptBagError, MissingMetadataError
+from fwgp_ros.yaml_mapping import DATA_CHARS, load_bounded
 
 VERSION = 9
 METADATA_FILE = "metadata.yaml"
@@ -70,7 +71,7 @@ def dump_offers(offers: list[Offer]) -> str:
 def load_offers(text: str) -> list[Offer]:
     """The offers of a channel's ``offered_qos_profiles``; [] if absent or unreadable."""
     try:
-        offers = yaml.safe_load(text) if text else []
+        offers = load_bounded(text) if text else []
     except yaml.YAMLError:
         return []
     return [o for o in offers if isinstance(o, dict)] if isinstance(offers, list) else []
@@ -158,6 +159,12 @@ def write_metadata(folder: Path, info: BagInfo) -> None:
         raise
 
 
+def _head(path: Path) -> str:
+    """The file's text, if it is within the YAML budget: read no more than that."""
+    with path.open(encoding="utf-8") as f:
+        return f.read(DATA_CHARS + 1)
+
+
 def read_metadata(folder: Path) -> BagInfo:
     """The metadata of the bag in ``folder``; MissingMetadataError / CorruptBagError if unusable."""
     path = folder / METADATA_FILE
@@ -165,7 +172,7 @@ def read_metadata(folder: Path) -> BagInfo:
         raise MissingMetadataError(f"{folder}: no {METADATA_FILE} (a killed recorder leaves "
                                    f"none: run `bag_recover {folder}`)")
     try:
-        info = yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
+        info = load_bounded(_head(path))["rosbag2_bagfile_information"]
         version = int(info["version"])
         if version > VERSION:
             raise CorruptBagError(f"{path}: rosbag2 metadata version {version} is newer than "

@@ -1,8 +1,9 @@
 """Read a rosbag2 MCAP bag folder, turning every way it can be broken into one clear error.
 
 Opening checks everything that can be checked without reading the messages: the folder and its
-metadata.yaml, the files it lists, the MCAP magic at both ends (a missing end magic means the
-recorder never finished, see :mod:`fwgp_ros.bag.recovery`) and the summary. Reading the
+metadata.yaml (within a YAML budget), the files it lists, the MCAP magic at both ends (a missing
+end magic means the recorder never finished, see :mod:`fwgp_ros.bag.recovery`), the summary and
+the size its chunks declare. Reading the
 messages checks the chunk CRCs; damage there is a :class:`CorruptBagError` too.
 """
 
@@ -25,6 +26,8 @@ from fwgp_ros.bag.errors import BagError, CorruptBagError, EmptyBagError, Trunca
 from fwgp_ros.bag.metadata import BagInfo, Offer, load_offers, read_metadata
 
 MAGIC = b"\x89MCAP0\r\n"
+MAX_CHUNK_BYTES = 256 << 20  # the largest chunk read, uncompressed (the recorder writes 64 KiB;
+# a chunk that declares more would be decompressed into memory whole: a bomb, refused unread)
 # What the mcap library and its decompressors raise on bytes that are not valid MCAP.
 DECODE_ERRORS: tuple[type[Exception], ...] = (
     McapError, struct.error, ValueError, EOFError, KeyError, zlib.error, RuntimeError,
@@ -109,6 +112,10 @@ class BagReader:
         if summary is None or summary.statistics is None:
             raise CorruptBagError(f"{path}: the MCAP file has no summary statistics; "
                                   f"`bag_recover {self.folder}` rebuilds it")
+        largest = max((c.uncompressed_size for c in summary.chunk_indexes), default=0)
+        if largest > MAX_CHUNK_BYTES:
+            raise CorruptBagError(f"{path}: a chunk of {largest} bytes uncompressed, more than "
+                                  f"the {MAX_CHUNK_BYTES} this reader takes; not read")
         return summary
 
     def _topics(self, summaries: list[Summary]) -> dict[str, BagTopic]:

@@ -21,6 +21,7 @@ from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
 from fwgp_ros.ros.message_types import decode
 from fwgp_ros.ros.messages import JointStateDecoder, from_stamp, reporting_node
+from fwgp_ros.yaml_mapping import load_bounded
 
 TOPIC_TYPES = {"desired": "geometry_msgs/msg/PointStamped",
                "actual": "geometry_msgs/msg/PointStamped",
@@ -166,7 +167,7 @@ def _status(text: str) -> dict[str, Any]:
         status = json.loads(text)
     except ValueError:
         try:
-            status = yaml.safe_load(text)
+            status = load_bounded(text)
         except yaml.YAMLError:
             status = None
     if not isinstance(status, dict):

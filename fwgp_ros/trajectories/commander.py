@@ -25,6 +25,7 @@ from fwgp_ros.trajectories.shapes import (
     Star,
     Waypoints,
 )
+from fwgp_ros.yaml_mapping import YamlBudgetError, load_bounded
 
 SHAPE_KEYS: dict[str, set[str]] = {
     "figure_eight": {"center", "size", "plane", "period"},
@@ -105,37 +106,17 @@ def _nested_blends(path: Path) -> int:
     return depth
 
 
-class _CommandLoader(yaml.SafeLoader):
-    """Safe YAML within the parse budget: no aliases, at most MAX_DEPTH levels."""
-
-    def __init__(self, text: str) -> None:
-        super().__init__(text)
-        self._depth = 0
-
-    def compose_node(self, parent: Any, index: Any) -> Any:
-        if self.check_event(yaml.AliasEvent):
-            raise CommandError("YAML aliases are not accepted in a command")
-        self._depth += 1
-        try:
-            if self._depth > MAX_DEPTH:
-                raise CommandError(f"a command nests at most {MAX_DEPTH} levels deep")
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-
-
 def parse(text: str) -> dict[str, Any]:
     """YAML/JSON text → a command mapping with known keys (not yet checked for values)."""
     if len(text) > MAX_COMMAND_CHARS:
         raise CommandError(f"a command is at most {MAX_COMMAND_CHARS} characters, got "
                            f"{len(text)}")
-    loader = _CommandLoader(text)
     try:
-        cmd = loader.get_single_data()
+        cmd = load_bounded(text, MAX_COMMAND_CHARS, MAX_DEPTH)
+    except YamlBudgetError as exc:
+        raise CommandError(f"a command: {exc}") from exc
     except yaml.YAMLError as exc:
         raise CommandError(f"not valid YAML/JSON: {str(exc).splitlines()[0]}") from exc
-    finally:
-        loader.dispose()
     if not isinstance(cmd, dict):
         raise CommandError(f"a command must be a mapping with a 'shape', got {text[:80]!r}")
     if not all(isinstance(key, str) for key in cmd):
