@@ -25,7 +25,6 @@ from fwgp_ros.models.online_learner import OnlineLearner
 from fwgp_ros.models.outlier_gate import OutlierGate
 from fwgp_ros.models.sample_average import SampleAverage
 from fwgp_ros.models.sogp import SparseOnlineGP
-from fwgp_ros.trajectories.commander import ShapeDefaults
 from fwgp_ros.warm_up import warm_up
 from sim_bridge.wam import model_path
 
@@ -116,14 +115,3 @@ def lwpr_ik(p: Params, lower: FloatArray, upper: FloatArray) -> LwprIK:
                   velocity_filter_tau=p["velocity_filter_tau"], max_gap=p["max_gap"],
                   seed=p["seed"])
 
-
-def shape_defaults(p: Params) -> ShapeDefaults:
-    """``trajectory_commander``'s defaults for what a command leaves out."""
-    return ShapeDefaults(
-        center=tuple(p["center"]), size=tuple(p["size"]), plane=p["plane"],
-        period=p["period"], star_radius=p["star_radius"],
-        circle_center=tuple(p["circle_center"]), circle_radius=p["circle_radius"],
-        circle_plane=p["circle_plane"], circle_period=p["circle_period"],
-        blend_time=p["blend_time"], max_speed=p["max_speed"],
-        max_path_speed=p["max_path_speed"], workspace_radius=p["workspace_radius"],
-        workspace_floor=p["workspace_floor"])

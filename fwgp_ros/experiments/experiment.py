@@ -37,6 +37,7 @@ from fwgp_ros.provenance import code_revision
 from fwgp_ros.ros.model_msg import model_to_msg
 from fwgp_ros.schemas import params_of
 from fwgp_ros.schemas.loop import LOOP_PARAMS
+from fwgp_ros.schemas.trajectory_commander import shape_defaults
 from fwgp_ros.share import DataNotFoundError, experiments_dir
 from fwgp_ros.trajectories.commander import CommandError, TrajectoryCommander
 from fwgp_ros.yaml_mapping import read_mapping
@@ -214,7 +215,7 @@ def check(exp: Experiment, path: Path) -> None:
     if not exp.window > 0 or any(not 0 < t <= exp.duration for t in exp.rmse_at):
         raise ExperimentError(f"{path}: window must be > 0 and every rmse_at in (0, duration]")
     commander = TrajectoryCommander(np.array([0.55, 0.0, 0.25]),
-                                    builders.shape_defaults(exp.params["trajectory_commander"]))
+                                    shape_defaults(exp.params["trajectory_commander"]))
     counts = exp.seeds.values() if isinstance(exp.seeds, dict) else [exp.seeds]
     if any(type(n) is not int or n < 1 for n in counts) or (
             isinstance(exp.seeds, dict) and set(exp.seeds) != set(exp.methods)):
@@ -267,7 +268,7 @@ def build_loop(exp: Experiment, method: IKMethod, world: World) -> ClosedLoop:
     sim.reset(np.array(sim_p["initial_positions"]))
     tracker = builders.joint_tracker(ctl, sim.control_period, np.array(world.mass_scale))
     loop = ClosedLoop(method, sim, tracker, TrajectoryCommander(
-        np.zeros(3), builders.shape_defaults(exp.params["trajectory_commander"])),
+        np.zeros(3), shape_defaults(exp.params["trajectory_commander"])),
         exp.tracked, world.measurement_noise_std, exp.seed,
         exp.params["trajectory_commander"]["lookahead"], ctl["lockstep_pipelined"])
     loop.commander = TrajectoryCommander(loop.tracked_point(), loop.commander.defaults)

@@ -16,14 +16,13 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path as NavPath
 from std_msgs.msg import String
 
-from fwgp_ros import builders
 from fwgp_ros.parameters import ParameterError
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.messages import from_stamp, point_stamped, to_stamp
 from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.periodic import PeriodicNode
 from fwgp_ros.ros.runner import run_node
-from fwgp_ros.schemas.trajectory_commander import PARAMS
+from fwgp_ros.schemas.trajectory_commander import PARAMS, shape_defaults
 from fwgp_ros.timing import TokenBucket
 from fwgp_ros.trajectories.commander import MAX_POSES, CommandError, TrajectoryCommander
 
@@ -35,7 +34,7 @@ class TrajectoryCommanderNode(PeriodicNode):
         self.frame_id = p["frame_id"]
         self.lookahead = p["lookahead"]
         self.initial_command = p["initial_command"]
-        self.defaults = builders.shape_defaults(p)
+        self.defaults = shape_defaults(p)
         if p["initial_command"]:  # refuse a bad one now, not when the arm is found
             try:
                 TrajectoryCommander(np.array(p["start_point"]), self.defaults).command(

@@ -3,6 +3,9 @@ read them without rclpy."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 from fwgp_ros.kinematics.wam_dh import POINT_REACH
 from fwgp_ros.parameters import (
     COMMAND_DEFAULTS,
@@ -65,3 +68,15 @@ PARAMS = (
           (non_negative,), fixed=TIMING),
     Param("frame_id", "wam_base", "frame of the desired points", fixed=WIRING),
 )
+
+
+def shape_defaults(p: Mapping[str, Any]) -> ShapeDefaults:
+    """``trajectory_commander``'s defaults for what a command leaves out."""
+    return ShapeDefaults(
+        center=tuple(p["center"]), size=tuple(p["size"]), plane=p["plane"],
+        period=p["period"], star_radius=p["star_radius"],
+        circle_center=tuple(p["circle_center"]), circle_radius=p["circle_radius"],
+        circle_plane=p["circle_plane"], circle_period=p["circle_period"],
+        blend_time=p["blend_time"], max_speed=p["max_speed"],
+        max_path_speed=p["max_path_speed"], workspace_radius=p["workspace_radius"],
+        workspace_floor=p["workspace_floor"])
