@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -88,6 +89,11 @@ def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for
     probe.node.create_subscription(
         JointState, "joint_command",
         lambda m: targets.__setitem__(from_stamp(m.header.stamp), list(m.position)), ALL)
+    points: dict[str, dict[float, tuple[float, float, float]]] = {}  # the ball's topics
+    for topic in ("task_space/measured", "task_space/ball", "task_space/end_effector"):
+        probe.node.create_subscription(
+            PointStamped, topic, lambda m, t=topic: points.setdefault(t, {}).__setitem__(
+                from_stamp(m.header.stamp), (m.point.x, m.point.y, m.point.z)), ALL)
     # Sim time stands at 0 until the IK has a desired point (from the commander) and a model
     # (from the learner), and the simulator republishes its first state meanwhile: once the
     # probe has it, it sees every state after. A composed loop may hold the commander.
@@ -125,3 +131,11 @@ def test_the_lockstep_pipeline_and_the_headless_runner_give_the_same_run_bit_for
     by_state = {round(s - trace.lookahead, 9): v for s, v in targets.items()}
     solved = np.array([by_state[round(t, 9)] for t in trace.t])
     np.testing.assert_array_equal(solved, trace.target)
+    if experiment == "ball_slow":  # the learner and the IK get the ball, hanging on its string
+        measured, ball, flange = (points[t] for t in (
+            "task_space/measured", "task_space/ball", "task_space/end_effector"))
+        stamps = sorted(set(measured) & set(ball) & set(flange))
+        assert len(stamps) > 1000
+        assert all(measured[s] == ball[s] for s in stamps), "task_space/measured is not the ball"
+        drop = np.median([flange[s][2] - ball[s][2] for s in stamps])
+        assert 0.15 < drop <= 0.2 + 1e-6, drop

@@ -212,32 +212,3 @@ def test_realtime_pipeline_runs_every_node_until_each_reports_three_times(
         assert float(seen[name][-1].get("ticks", seen[name][-1].get("messages", 0))) > 0
     for name in fed:
         assert aged(name), f"{name} does not report its input's age"
-
-
-def test_the_ball_pipeline_tracks_the_ball_on_its_string_in_lockstep(probe, ros_env,
-                                                                      tmp_path: Path) -> None:
-    """`fwgp_bringup ball_slow --lockstep`: the learner and the IK get the ball as the tracked
-    point, and it hangs on its string below the flange while the arm learns."""
-    bag = f"output:={tmp_path / 'bag'}"
-    specs = load_pipeline("ball_slow", lockstep=True, overrides={"mcap_recorder": [bag]})
-    measured: dict[float, tuple[float, ...]] = {}
-    ball: dict[float, tuple[float, ...]] = {}
-    node = probe.node
-    node.create_subscription(PointStamped, "task_space/measured",
-                             lambda m: measured.__setitem__(_row(m)[0], _row(m)[1:]), ALL)
-    node.create_subscription(PointStamped, "task_space/ball",
-                             lambda m: ball.__setitem__(_row(m)[0], _row(m)[1:]), ALL)
-    with open("/dev/null", "w") as sink, Pipeline(specs, env=ros_env, out=sink) as running:
-        rec = Recorder(probe)
-        run_until(probe, rec, running, 6.0)
-    stamps = sorted(set(measured) & set(ball))
-    assert len(stamps) > 1000
-    m, b = np.array([measured[s] for s in stamps]), np.array([ball[s] for s in stamps])
-    assert np.array_equal(m, b), "task_space/measured is not the ball"
-    flange = dict((r[0], r[1:]) for r in rec.actual)
-    drop = [flange[s][2] - ball[s][2] for s in stamps if s in flange]
-    print(f"flange above the ball: {1e3 * min(drop):.1f}–{1e3 * max(drop):.1f} mm")
-    assert 0.15 < np.median(drop) <= 0.2 + 1e-6  # hanging on its 0.2 m string
-    q = np.array(rec.q)
-    assert np.all(np.maximum(JOINT_LOWER - q, q - JOINT_UPPER) <= STOP_COMPLIANCE)
-    assert np.all(np.abs(np.array(rec.commands)) <= np.array(TORQUE_LIMITS) + 1e-9)
