@@ -151,6 +151,16 @@ def each_at_most(bounds: Sequence[float]) -> Check:
     return check
 
 
+def each_at_least(bounds: Sequence[float]) -> Check:
+    """Element i at least bounds[i]: a floor a live limit may not be lowered below."""
+    def check(v: Any) -> str | None:
+        under = [i for i, (x, b) in enumerate(zip(v, bounds)) if not x >= b]
+        return None if not under else (
+            f"element(s) {under} below their floors {[float(b) for b in bounds]}")
+
+    return check
+
+
 RANGES.update({
     positive: (0.0, LARGEST), non_negative: (0.0, LARGEST), at_least_one: (1.0, LARGEST),
     fraction: (0.0, 1.0),

@@ -8,6 +8,7 @@ import os
 import re
 import shutil
 import stat
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -204,10 +205,9 @@ def test_reader_names_every_kind_of_broken_bag(tmp_path) -> None:
         BagReader(no_messages)
 
 
-def test_yaml_and_chunk_bombs_in_a_bag_are_refused_unexpanded(tmp_path, monkeypatch) -> None:
+def test_yaml_and_chunk_bombs_in_a_bag_are_refused_unexpanded(tmp_path) -> None:
     """A few hundred bytes of YAML aliases expand to gigabytes, and a chunk declaring a huge
     uncompressed size would be decompressed whole: each is refused from what it declares."""
-    from fwgp_ros.bag import reader
     from fwgp_ros.yaml_mapping import DATA_CHARS
 
     bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
@@ -222,10 +222,41 @@ def test_yaml_and_chunk_bombs_in_a_bag_are_refused_unexpanded(tmp_path, monkeypa
     with pytest.raises(CorruptBagError, match="more than the"):
         BagReader(folder)
     (folder / "metadata.yaml").write_text(good)
-    assert BagReader(folder).message_count > 0
-    monkeypatch.setattr(reader, "MAX_CHUNK_BYTES", 64)  # this bag's chunks hold more
-    with pytest.raises(CorruptBagError, match="uncompressed, more than the 64"):
+    total = BagReader(folder).message_count
+    # A chunk record declaring a terabyte (its index, read first, still says a few KiB).
+    path = mcap_file(folder)
+    with path.open("rb") as f:  # the second: the first holds the schemas and channels
+        start = [c for c in StreamReader(f, emit_chunks=True).records
+                 if isinstance(c, Chunk)][1]
+    data = bytearray(path.read_bytes())
+    at = data.find(struct.pack("<QQQ", start.message_start_time, start.message_end_time,
+                               start.uncompressed_size)) + 16
+    data[at:at + 8] = struct.pack("<Q", 1 << 40)
+    path.write_bytes(bytes(data))
+    with pytest.raises(CorruptBagError, match="declares 1099511627776 bytes uncompressed"):
         BagReader(folder)
+    assert damaged_chunks(path) == 1  # bag_recover drops it undecompressed
+    assert recovery.main([str(folder)]) == 0
+    assert 0 < BagReader(folder).message_count < total
+
+
+def test_what_a_chunk_declares_is_judged_before_it_is_decompressed(monkeypatch) -> None:
+    import lz4.frame
+    import zstandard
+
+    from fwgp_ros.bag import chunk_budget
+
+    monkeypatch.setattr(chunk_budget, "MAX_CHUNK_BYTES", 1000)
+    zstd = zstandard.ZstdCompressor().compress(b"x" * 2000)
+    assert "declares 2000" in chunk_budget.problem("zstd", 10, len(zstd), zstd[:32])  # its frame
+    assert chunk_budget.problem("zstd", 900, len(zstd), zstd[:32]) is not None
+    small = zstandard.ZstdCompressor().compress(b"x" * 900)
+    assert chunk_budget.problem("zstd", 900, len(small), small[:32]) is None
+    unsized = lz4.frame.compress(b"x" * 2000, store_size=False)  # judged by its ratio
+    assert chunk_budget.problem("lz4", 10, 3, unsized[:32]) is None
+    assert "declares" in chunk_budget.problem("lz4", 10, 100, unsized[:32])
+    assert "not zstd, lz4 or none" in chunk_budget.problem("brotli", 10, 10, b"")
+    assert "does not parse" in chunk_budget.problem("zstd", 10, 10, b"junk")
 
 
 def complete_chunk_messages(path: Path) -> int:

@@ -125,11 +125,15 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
     try:
         node = TorqueControllerNode()
         try:
+            lower = (0.6 * np.array(TORQUE_LIMITS)).tolist()
             done = node.set_parameters([Parameter("kp", value=[400.0] * 7),
-                                        Parameter("torque_limits", value=[1.0] * 7)])
+                                        Parameter("torque_limits", value=lower)])
             assert all(r.successful for r in done), done
             np.testing.assert_array_equal(node.tracker.law.kp, [400.0] * 7)
-            np.testing.assert_array_equal(node.tracker.law.torque_limits, [1.0] * 7)
+            np.testing.assert_array_equal(node.tracker.law.torque_limits, lower)
+            # A floor: too weak a drive could not hold the arm up against gravity.
+            weak = node.set_parameters([Parameter("torque_limits", value=[1.0] * 7)])[0]
+            assert not weak.successful and "below their floors" in weak.reason
             assert node.p["kp"] == [400.0] * 7
 
             short = node.set_parameters([Parameter("kd", value=[1.0] * 6)])[0]
@@ -138,9 +142,9 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
             assert not negative.successful and "every element must be >= 0" in negative.reason
             np.testing.assert_array_equal(node.tracker.law.kd, [60.0] * 7)  # unchanged
             over = node.set_parameters([Parameter("torque_limits",
-                                                  value=[1.0] * 6 + [TORQUE_LIMITS[6] + 0.1])])[0]
+                                                  value=[*lower[:6], TORQUE_LIMITS[6] + 0.1])])[0]
             assert not over.successful and "above their bounds" in over.reason
-            np.testing.assert_array_equal(node.tracker.law.torque_limits, [1.0] * 7)  # unchanged
+            np.testing.assert_array_equal(node.tracker.law.torque_limits, lower)  # unchanged
             assert list(node.get_parameter("kd").value) == [60.0] * 7
 
             for name, value, why in (("mass_scale", [2.0] * 7, BUILT),
@@ -182,6 +186,23 @@ def test_a_parameter_is_live_or_says_why_not() -> None:
             Param("gain", 1.0, "", **flags)
 
 
+WATCHDOGS = {"command_timeout", "state_timeout", "desired_timeout", "max_state_age",
+             "max_stamp_ahead", "max_joint_speed", "limit_margin", "max_model_size",
+             "workspace_radius", "workspace_floor", "max_command_rate", "max_path_speed"}
+
+
+def test_no_watchdog_or_safety_bound_can_be_loosened_live() -> None:
+    from fwgp_ros.parameters import SAFETY
+    from fwgp_ros.schemas import SCHEMAS, params_of
+    from fwgp_ros.schemas.loop import LOOP_PARAMS
+
+    found = {p.name: p for name in SCHEMAS for p in (*params_of(name), *LOOP_PARAMS)
+             if p.name in WATCHDOGS}
+    assert set(found) == WATCHDOGS
+    assert all(p.fixed == SAFETY for p in found.values()), [
+        n for n, p in found.items() if p.fixed != SAFETY]
+
+
 def test_the_ik_gains_and_the_hold_gains_are_live(ros_domain_id) -> None:
     """Every IK node's gains reach its core; λ the next solve, β the next model; the
     simulator's hold uses the new gains on its next tick."""
@@ -209,11 +230,16 @@ def test_the_ik_gains_and_the_hold_gains_are_live(ros_domain_id) -> None:
         assert fwgp.set_parameters([Parameter("regularization", value=1e-3),
                                     Parameter("variance_penalty", value=0.0)])[0].successful
         assert fwgp.solver.ik.solver.lam == 1e-3 and fwgp.beta == 0.0
+        for node in nodes:  # switched live, it would stop the clock every watchdog reads
+            clock = node.set_parameters([Parameter("use_sim_time", value=True)])[0]
+            assert not clock.successful and "read-only" in clock.reason, node.get_name()
         stiff = [1.0] * 7
         assert sim.set_parameters([Parameter("hold_stiffness", value=stiff)])[0].successful
         np.testing.assert_array_equal(sim.hold_stiffness, stiff)
         assert not sim.set_parameters([Parameter("hold_damping", value=[1.0] * 6)])[0].successful
+        assert not sim.set_parameters([Parameter("hold_stiffness", value=[1e6] * 7)])[0].successful
         assert sim.hold_damping.shape == (7,)
+        np.testing.assert_array_equal(sim.hold_stiffness, stiff)
     finally:
         for node in nodes:
             node.destroy_node()

@@ -3,7 +3,7 @@
 Opening checks everything that can be checked without reading the messages: the folder and its
 metadata.yaml (within a YAML budget), the files it lists, the MCAP magic at both ends (a missing
 end magic means the recorder never finished, see :mod:`fwgp_ros.bag.recovery`), the summary and
-the size its chunks declare. Reading the
+what its chunks declare (:mod:`fwgp_ros.bag.chunk_budget`). Reading the
 messages checks the chunk CRCs; damage there is a :class:`CorruptBagError` too.
 """
 
@@ -22,12 +22,11 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.summary import Summary
 
+from fwgp_ros.bag import chunk_budget
 from fwgp_ros.bag.errors import BagError, CorruptBagError, EmptyBagError, TruncatedBagError
 from fwgp_ros.bag.metadata import BagInfo, Offer, load_offers, read_metadata
 
 MAGIC = b"\x89MCAP0\r\n"
-MAX_CHUNK_BYTES = 256 << 20  # the largest chunk read, uncompressed (the recorder writes 64 KiB;
-# a chunk that declares more would be decompressed into memory whole: a bomb, refused unread)
 # What the mcap library and its decompressors raise on bytes that are not valid MCAP.
 DECODE_ERRORS: tuple[type[Exception], ...] = (
     McapError, struct.error, ValueError, EOFError, KeyError, zlib.error, RuntimeError,
@@ -109,13 +108,19 @@ class BagReader:
                 summary = make_reader(f).get_summary()
             except DECODE_ERRORS as exc:
                 raise CorruptBagError(f"{path}: corrupt MCAP summary ({_one_line(exc)})") from exc
-        if summary is None or summary.statistics is None:
-            raise CorruptBagError(f"{path}: the MCAP file has no summary statistics; "
-                                  f"`bag_recover {self.folder}` rebuilds it")
-        largest = max((c.uncompressed_size for c in summary.chunk_indexes), default=0)
-        if largest > MAX_CHUNK_BYTES:
-            raise CorruptBagError(f"{path}: a chunk of {largest} bytes uncompressed, more than "
-                                  f"the {MAX_CHUNK_BYTES} this reader takes; not read")
+            if summary is None or summary.statistics is None:
+                raise CorruptBagError(f"{path}: the MCAP file has no summary statistics; "
+                                      f"`bag_recover {self.folder}` rebuilds it")
+            if summary.statistics.chunk_count > len(summary.chunk_indexes):
+                raise CorruptBagError(f"{path}: chunks without an index, which cannot be judged "
+                                      f"before they are decompressed; `bag_recover "
+                                      f"{self.folder}` rebuilds the index")
+            for index in summary.chunk_indexes:
+                why = (chunk_budget.too_large(index.uncompressed_size)
+                       or chunk_budget.indexed_chunk_problem(f, index.chunk_start_offset))
+                if why:
+                    raise CorruptBagError(f"{path}: the chunk at byte {index.chunk_start_offset} "
+                                          f"is not read: {why}")
         return summary
 
     def _topics(self, summaries: list[Summary]) -> dict[str, BagTopic]:

@@ -19,10 +19,12 @@ import shutil
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from mcap.records import Channel, Chunk, Footer, Header, Message, Schema, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
 
+from fwgp_ros.bag import chunk_budget
 from fwgp_ros.bag.errors import (
     BagError,
     CorruptBagError,
@@ -130,9 +132,8 @@ def recover(folder: str | os.PathLike[str]) -> Recovery:
             if isinstance(record, Header) and record.profile != "ros2":
                 raise CorruptBagError(f"{source}: MCAP profile {record.profile!r} is not ros2")
             if isinstance(record, Chunk):
-                try:
-                    inner = breakup_chunk(record, validate_crc=True)
-                except DECODE_ERRORS:
+                inner = _decoded(record)
+                if inner is None:
                     result.bad_chunks += 1
                     continue
                 result.chunks += 1
@@ -183,11 +184,20 @@ def damaged_chunks(source: Path) -> int:
     with source.open("rb") as f:
         for record in StreamReader(f, emit_chunks=True).records:
             if isinstance(record, Chunk):
-                try:
-                    breakup_chunk(record, validate_crc=True)
-                except DECODE_ERRORS:
-                    bad += 1
+                bad += _decoded(record) is None
     return bad
+
+
+def _decoded(chunk: Chunk) -> list[Any] | None:
+    """The records of ``chunk``, or None if it fails its CRC, does not decode or is beyond the
+    budget of what a chunk may declare (:mod:`fwgp_ros.bag.chunk_budget`: never decompressed)."""
+    if chunk_budget.problem(chunk.compression, chunk.uncompressed_size, len(chunk.data),
+                            chunk.data[:64]) is not None:
+        return None
+    try:
+        return list(breakup_chunk(chunk, validate_crc=True))
+    except DECODE_ERRORS:
+        return None
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -138,7 +138,7 @@ class TrajectoryCommanderNode(PeriodicNode):
             self.report("rejected", self.core.active, reason=str(exc))
             return
         self.counts["accepted"] += 1
-        self.get_logger().info(f"accepted trajectory command: {active}")
+        self.throttled("info", f"accepted trajectory command: {active}", key="accepted")
         self.report("accepted", active)
 
     def report(self, state: str, active: dict[str, Any] | None = None, reason: str = "") -> None:

@@ -106,10 +106,12 @@ class McapRecorderNode(LoopingNode):
                 if gid not in rec.publishers:
                     rec.publishers.add(gid)
                     if not matches(rec.qos, pub.qos_profile):
-                        self.get_logger().error(
+                        self.throttled(
+                            "error",
                             f"{topic}: new publisher {pub.node_namespace}/{pub.node_name} offers "
                             f"{_describe(pub.qos_profile)}, which the recording subscription "
-                            f"({_describe(rec.qos)}) does not match: its messages are missed")
+                            f"({_describe(rec.qos)}) does not match: its messages are missed",
+                            key="qos mismatch")
 
     def subscribe(self, topic: str, type_name: str, publishers: list[Any]) -> None:
         try:

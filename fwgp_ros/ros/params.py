@@ -37,6 +37,7 @@ from fwgp_ros.parameters import (
     declared_range,
     read_only,
 )
+from fwgp_ros.ros.runner import LoopingNode
 
 OnChange = Callable[[str, Any], None]
 
@@ -105,5 +106,6 @@ def _set_live(node: Node, changed: list[Parameter], live: dict[str, Param],
         values[name] = value
         if on_change is not None:
             on_change(name, value)
-        node.get_logger().info(f"{name} set to {value}")
+        if isinstance(node, LoopingNode):  # anyone on the domain may set it, at any rate
+            node.throttled("info", f"{name} set to {value}", key="parameter set")
     return SetParametersResult(successful=True)

@@ -26,11 +26,10 @@ drives several nodes in one process through the same pieces: :meth:`~PeriodicNod
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from contextlib import ExitStack
-from typing import Any, Literal
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.callback_groups import CallbackGroup
@@ -118,7 +117,6 @@ class PeriodicNode(LoopingNode):
         self.input_stamp: float | None = None  # node clock [s] of the newest driving input
         self.slot = 0.0  # time.monotonic() [s] of the current tick's slot (realtime: deadline)
         self._triggered = False
-        self._log_due: dict[str, float] = {}  # throttled() key → monotonic time it may log again
         self.outlets: list[Outlet] = []  # the loop topics it publishes (advertise)
         self._diag_due = self._serve_due = time.monotonic()
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -206,26 +204,6 @@ class PeriodicNode(LoopingNode):
         self.counts[counter] = self.counts.get(counter, 0) + 1
         self.rejected[counter] = self.rejected.get(counter, 0) + 1
         self.throttled("error", f"ignored {topic}: {reason}", key=counter)
-
-    def throttled(
-        self, level: Literal["info", "warning", "error"], message: str, period: float = 1.0,
-        key: str | None = None,
-    ) -> None:
-        """Log at ``level`` at most once per ``period`` wall s per ``key`` (default: the
-        message). rclpy's own throttle costs ≈ 0.2 ms per suppressed call (it inspects the
-        caller's frame): at 500 Hz a tenth of a core, spent exactly while a node is in trouble."""
-        key = message if key is None else key
-        now = time.monotonic()
-        if now < self._log_due.get(key, -math.inf):
-            return
-        self._log_due[key] = now + period
-        logger = self.get_logger()  # one call per severity: rclpy fixes it per calling line
-        if level == "error":
-            logger.error(message)
-        elif level == "warning":
-            logger.warning(message)
-        else:
-            logger.info(message)
 
     def _wait_for_deadline(
         self, executor: SingleThreadedExecutor, clock: DeadlineClock, stop: StopFlag

@@ -8,9 +8,11 @@ ends its current period, the node releases what it holds and the process exits w
 from __future__ import annotations
 
 import faulthandler
+import math
 import sys
+import time
 from collections.abc import Callable, Sequence
-from typing import Protocol
+from typing import Literal, Protocol
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
@@ -45,9 +47,30 @@ class LoopingNode(Node):
     def __init__(self, name: str) -> None:
         super().__init__(name)
         self.add_on_set_parameters_callback(_refuse_clock_switch)
+        self._log_due: dict[str, float] = {}  # throttled() key → monotonic time it may log again
 
     def loop_nodes(self) -> Sequence[Node]:
         return (self,)
+
+    def throttled(
+        self, level: Literal["info", "warning", "error"], message: str, period: float = 1.0,
+        key: str | None = None,
+    ) -> None:
+        """Log at ``level`` at most once per ``period`` wall s per ``key`` (default: the
+        message). rclpy's own throttle costs ≈ 0.2 ms per suppressed call (it inspects the
+        caller's frame): at 500 Hz a tenth of a core, spent exactly while a node is in trouble."""
+        key = message if key is None else key
+        now = time.monotonic()
+        if now < self._log_due.get(key, -math.inf):
+            return
+        self._log_due[key] = now + period
+        logger = self.get_logger()  # one call per severity: rclpy fixes it per calling line
+        if level == "error":
+            logger.error(message)
+        elif level == "warning":
+            logger.warning(message)
+        else:
+            logger.info(message)
 
     def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
         raise NotImplementedError

@@ -3,6 +3,8 @@ read them without rclpy."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from fwgp_ros.parameters import (
     BUILT,
     SAFETY,
@@ -10,6 +12,7 @@ from fwgp_ros.parameters import (
     Param,
     all_non_negative,
     all_positive,
+    each_at_least,
     each_at_most,
     length,
     non_negative,
@@ -23,8 +26,9 @@ PARAMS = (
     Param("kd", [60.0] * 7, "velocity gains [1/s]", (length(7), all_non_negative),
           live=True),
     Param("torque_limits", list(TORQUE_LIMITS), "torque bounds [N m], at most the "
-          "simulated WAM's own bounds", (length(7), all_positive, each_at_most(TORQUE_LIMITS)),
-          live=True),
+          "simulated WAM's own bounds and at least half of them (holding the arm against gravity "
+          "takes up to 23 %)", (length(7), all_positive, each_at_most(TORQUE_LIMITS),
+                                each_at_least(0.5 * np.array(TORQUE_LIMITS))), live=True),
     Param("mass_scale", [1.0] * 7, "scale of each link's mass and inertia in the model",
           (length(7), all_positive), fixed=BUILT),
     Param("disturbance_time_constant", 0.0, "low-pass time constant [s] of the disturbance "

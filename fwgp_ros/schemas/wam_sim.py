@@ -3,6 +3,8 @@ without rclpy."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from fwgp_ros.kinematics.wam_dh import THETA_REST
 from fwgp_ros.parameters import (
     BUILT,
@@ -15,6 +17,7 @@ from fwgp_ros.parameters import (
     all_finite,
     all_non_negative,
     all_positive,
+    each_at_most,
     length,
     non_negative,
     one_of,
@@ -22,6 +25,8 @@ from fwgp_ros.parameters import (
 )
 from sim_bridge.mjcf import STRING_DAMPING, TORQUE_LIMITS
 
+HOLD_STIFFNESS = np.array([100.0, 100.0, 30.0, 30.0, 3.0, 3.0, 0.5])
+HOLD_DAMPING = np.array([30.0, 30.0, 10.0, 10.0, 1.0, 1.0, 0.05])
 PARAMS = (
     Param("mode", "realtime", "realtime: step on the wall clock; lockstep: wait for each torque",
           (one_of("realtime", "lockstep"),), fixed=TIMING),
@@ -38,11 +43,12 @@ PARAMS = (
     Param("noise_seed", 0, "seed of the measurement noise", (non_negative,), fixed=SEED),
     Param("torque_limits", list(TORQUE_LIMITS), "per-joint torque bound [N m]; larger is clamped",
           (length(7), all_positive), fixed=SAFETY),
-    Param("hold_stiffness", [100.0, 100.0, 30.0, 30.0, 3.0, 3.0, 0.5],
-          "spring [N m/rad] of the hold to the posture where it began",
-          (length(7), all_non_negative), live=True),
-    Param("hold_damping", [30.0, 30.0, 10.0, 10.0, 1.0, 1.0, 0.05],
-          "viscous damping [N m s/rad] of the hold", (length(7), all_non_negative), live=True),
+    Param("hold_stiffness", HOLD_STIFFNESS.tolist(),
+          "spring [N m/rad] of the hold to the posture where it began (at most 10 × the default)",
+          (length(7), all_non_negative, each_at_most(10 * HOLD_STIFFNESS)), live=True),
+    Param("hold_damping", HOLD_DAMPING.tolist(),
+          "viscous damping [N m s/rad] of the hold (at most 10 × the default)",
+          (length(7), all_non_negative, each_at_most(10 * HOLD_DAMPING)), live=True),
     Param("joint_damping", [0.0] * 7, "joint viscous friction [N m s/rad] in the physics",
           (length(7), all_non_negative), fixed=BUILT),
     Param("joint_friction", [0.0] * 7, "joint Coulomb friction [N m] in the physics",
