@@ -218,7 +218,7 @@ def readme_claims() -> list[tuple[str, str]]:
          f"mm (ideal) and {eight['fwgp/realistic']['final_rmse_mm']:.1f} mm (realistic)"),
         ("README.md", f"Over {len(seeds) // 2} seeds the cycle 20–30 s spans {lo_i:.1f}–"
          f"{hi_i:.1f} mm (ideal) and {lo_r:.1f}–{hi_r:.1f} mm (realistic; "
-         f"{['no', 'one', 'two', 'three'][over_r]} seeds above 10 mm)"),
+         f"{['no', 'one', 'two', 'three'][over_r]} seed{'s' * (over_r != 1)} above 10 mm)"),
         ("README.md", f"spans {lo_i:.1f}–{hi_i:.1f} mm ideal (median {med_i:.1f}) and "
          f"{lo_r:.1f}–{hi_r:.1f} mm realistic (median {med_r:.1f})"),
         ("README.md", f"median {medians[0]:.2f} mm (ideal) and {medians[1]:.2f} mm (realistic), "
