@@ -149,6 +149,9 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node("fwgp_demo")
         monitor = Monitor(node, args.tracked)
+        print("live, as the demo's own subscriptions see it (t from its first tracked point); "
+              "the bag's report, which starts when the recorder does, follows at the end",
+              flush=True)
         try:
             shown = 0.0
             while not stop.is_set():
