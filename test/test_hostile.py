@@ -155,16 +155,20 @@ def test_a_model_not_finite_at_the_joints_makes_the_ik_hold_until_the_next_model
 
 STOP_AIM = 0.01  # rad past a stop (the issue's aim)
 # x the joint speed limits the arm may reach: the controller holds the arm alone at them, up to
-# what its one-period prediction misses of the physics' sub-steps (measured 1.0024 x); the
-# ball's string pulls the wrist (J6, J7) on where the wrist's torque runs out (measured 1.49 x)
-SPEED_BOUND = {"figure_eight": 1.005, "ball_slow": 1.5}
+# what its one-period prediction misses of the physics' sub-steps (measured 1.0024 x) and, in
+# the realistic world, of the arm with its model's 10 % mass errors (1.036 x, J7); the ball's
+# string pulls the wrist (J6, J7) on where the wrist's torque runs out (1.49 x; 1.01 x with the
+# realistic world's drive friction)
+SPEED_BOUND = {("figure_eight", "ideal"): 1.005, ("figure_eight", "realistic"): 1.04,
+               ("ball_slow", "ideal"): 1.5, ("ball_slow", "realistic"): 1.05}
 
 
+@pytest.mark.parametrize("world_name", ["ideal", "realistic"])
 @pytest.mark.parametrize("experiment", ["figure_eight", "ball_slow"])
 @pytest.mark.parametrize("per_period, stamp_step", [(20, 1e-4), (1, 0.9)],
                          ids=["flood_at_10_khz", "stamps_0.9_s_apart"])
 def test_joint_commands_beyond_the_stops_keep_the_arm_within_its_stops_and_speed_limits(
-        experiment: str, per_period: int, stamp_step: float) -> None:
+        experiment: str, per_period: int, stamp_step: float, world_name: str) -> None:
     """Before, joint_command at 1 kHz beyond the limits took J5 0.27 rad past its stop at 9.5x
     its speed limit, and stamps 0.9 s apart got 17.8x past the step limit. The controller's
     own core (JointTracker: speed guard, reference, computed torque) against the simulator:
@@ -177,7 +181,7 @@ def test_joint_commands_beyond_the_stops_keep_the_arm_within_its_stops_and_speed
     from fwgp_ros.timing import as_stamped
 
     exp = load_experiment(experiments_dir() / f"{experiment}.yaml")
-    world = next(w for w in exp.worlds if w.name == "ideal")
+    world = next(w for w in exp.worlds if w.name == world_name)
     e = exp.in_world(world)
     loop = build_loop(e, build_method(e, "analytic"), world)
     rng = np.random.default_rng(0)
@@ -199,7 +203,7 @@ def test_joint_commands_beyond_the_stops_keep_the_arm_within_its_stops_and_speed
         speed = max(speed, float((np.abs(loop.sim.velocities) / MAX_JOINT_SPEED).max()))
     assert past_stop <= STOP_AIM, past_stop
     assert commanded <= 1.0 + 1e-9, commanded
-    assert speed <= SPEED_BOUND[experiment], speed
+    assert speed <= SPEED_BOUND[experiment, world_name], speed
     assert speed > 0.3  # the attack did move the arm
 
 

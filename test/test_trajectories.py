@@ -82,11 +82,15 @@ def test_switching_never_jumps() -> None:
     ("{shape: hold, 1: 2, foo: 3}", "every key must be a name"),
     ("{shape: circle, period: 0.05}", "max_path_speed"),
     # The parse budget (issue 14): an alias bomb, a long list, deep nesting, endless blends.
-    ('{a: &a ["x","x"], b: &b [*a,*a], c: [*b,*b], shape: hold}', "aliases"),
-    ("{shape: hold, point: [" + "0.1, " * 1000 + "0.1]}", "at most 2000 characters"),
-    ("{shape: hold, point: [[[[0.1]]]]}", "nested more than 3 levels"),
-    ("{shape: circle, blend: 1.0e+9}", "'blend' must be at most"),
-    ("{shape: point, target: [0.3, 0.0, -0.5]}", "below the workspace floor"),
+    pytest.param('{a: &a ["x","x"], b: &b [*a,*a], c: [*b,*b], shape: hold}', "aliases",
+                 id="yaml_alias_bomb"),
+    pytest.param("{shape: hold, point: [" + "0.1, " * 1000 + "0.1]}", "at most 2000 characters",
+                 id="a_4_kb_list"),
+    pytest.param("{shape: hold, point: [[[[0.1]]]]}", "nested more than 3 levels",
+                 id="deep_nesting"),
+    pytest.param("{shape: circle, blend: 1.0e+9}", "'blend' must be at most", id="endless_blend"),
+    pytest.param("{shape: point, target: [0.3, 0.0, -0.5]}", "below the workspace floor",
+                 id="a_point_below_the_base"),
 ])
 def test_bad_commands_are_rejected_and_the_motion_goes_on(text: str, reason: str) -> None:
     cmd = TrajectoryCommander(REST_FLANGE)
