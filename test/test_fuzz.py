@@ -13,8 +13,10 @@ import json
 import time
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Path as NavPath
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
@@ -364,3 +366,38 @@ def test_learner_ignores_bad_samples_pairs_only_equal_stamps_and_publishes_finit
     assert "ignored joint_states" in log and "Traceback" not in log
     print(f"\nlearner: {counts['bad_states']} bad states, {counts['bad_points']} bad points, "
           f"{counts['updates']} updates of {sent} good pairs, dropped {dropped}")
+
+
+MALFORMED_CDR = b"\x00\x01\x00\x00" + b"\xff" * 40  # a CDR header, then a length past the end
+LOOP_INPUTS = {
+    "wam_sim": [("effort_controller/commands", Float64MultiArray)],
+    "torque_controller": [("joint_states", JointState), ("joint_command", JointState)],
+    "ik_optimizer": [("joint_states", JointState), ("task_space/desired", PointStamped),
+                     ("fwgp/model", Float64MultiArray)],
+    "forward_model_learner": [("joint_states", JointState), ("task_space/measured", PointStamped)],
+    "trajectory_commander": [("trajectory/command", String), ("trajectory/path", NavPath)],
+}
+
+
+@pytest.mark.parametrize("executable", list(LOOP_INPUTS))
+def test_malformed_cdr_on_every_loop_input_is_counted_and_logged(
+    probe, spawn, executable: str
+) -> None:
+    """Bytes that are no CDR of the topic's type (as any publisher on the domain can send)
+    are counted as ``malformed`` and logged, not dropped unseen below rclpy."""
+    proc = spawn("-m", EXECUTABLES[executable], "--ros-args", "-p", "diagnostics_period:=0.3")
+    node = probe.node
+    diags: list[DiagnosticArray] = []
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    inputs = LOOP_INPUTS[executable]
+    publishers = [node.create_publisher(kind, topic, LATCHED) for topic, kind in inputs]
+    assert probe.spin_until(
+        lambda: all(node.count_subscribers(topic) > 0 for topic, _ in inputs), 20)
+    probe.spin_for(0.2)
+    for publisher in publishers:
+        publisher.publish(MALFORMED_CDR)  # rclpy publishes bytes as they are
+        probe.spin_for(SETTLE)
+    wait_for_counts(probe, diags, executable, {"malformed": len(inputs)})
+    assert proc.poll() is None, proc.log.read_text()
+    log = proc.log.read_text()
+    assert "bytes that are no" in log and "Traceback" not in log, log

@@ -127,7 +127,7 @@ class ComposedLoop:
         outlets = {o.topic_name: o for node in self.nodes for o in node.outlets}
         handed = set()
         for node in self.nodes:
-            for sub, _ in node.loop_inputs():
+            for sub in node.loop_inputs():
                 topic = sub.topic_name
                 outlet = outlets.get(topic)
                 if outlet is None or outlet in node.outlets:

@@ -37,6 +37,7 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 
 from fwgp_ros.health import loop_problems, rejected_problems
@@ -107,8 +108,10 @@ class PeriodicNode(LoopingNode):
         self.drain_loop = loop["loop"] == "drain"
         self.max_stamp_ahead = loop["max_stamp_ahead"]
         self.lockstep = bool(self.get_parameter("use_sim_time").value)
-        # id(sub) → (sub, its callback) of every subscription the loop takes from itself
-        self._drained: dict[int, tuple[Subscription, Callable[[Any], None]]] = {}
+        # id(sub) → (sub, its bytes' decoder, its callback) of every subscription the loop
+        # takes from itself
+        self._drained: dict[int, tuple[Subscription, Callable[[bytes], None],
+                                       Callable[[Any], None]]] = {}
         self._drained_group = DrainedByOwner()
         self.stats = LoopStats(self.period)
         self.counts: dict[str, int] = {}  # the node's event counters, for its diagnostics
@@ -142,13 +145,29 @@ class PeriodicNode(LoopingNode):
     def subscribe(
         self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile
     ) -> Subscription:
-        """A subscription that the realtime drain loop empties itself, or a normal one."""
+        """A subscription that the realtime drain loop empties itself, or a normal one. Taken
+        as bytes and decoded here: rclpy drops a message it cannot deserialize without a
+        trace, so only this way is a malformed one counted (``malformed``)."""
+        decoded = self._decoding(msg_type, topic, callback)
         if not self.drain_loop:
-            return self.create_subscription(msg_type, topic, callback, qos)
-        sub = self.create_subscription(msg_type, topic, _never, qos,
+            return self.create_subscription(msg_type, topic, decoded, qos, raw=True)
+        sub = self.create_subscription(msg_type, topic, _never, qos, raw=True,
                                        callback_group=self._drained_group)
-        self._drained[id(sub)] = (sub, callback)
+        self._drained[id(sub)] = (sub, decoded, callback)
         return sub
+
+    def _decoding(
+        self, msg_type: Any, topic: str, callback: Callable[[Any], None]
+    ) -> Callable[[bytes], None]:
+        def decoded(data: bytes) -> None:
+            try:
+                msg = deserialize_message(data, msg_type)
+            except RuntimeError:  # rclpy's RMWError: the bytes are no CDR of msg_type
+                self.reject("malformed", topic, f"{len(data)} bytes that are no "
+                            f"{msg_type.__name__}")
+                return
+            callback(msg)
+        return decoded
 
     def advertise(self, msg_type: Any, topic: str, qos: QoSProfile) -> Outlet:
         """A publisher of a loop topic, which a composed loop may also hand to its nodes."""
@@ -156,14 +175,14 @@ class PeriodicNode(LoopingNode):
         self.outlets.append(outlet)
         return outlet
 
-    def loop_inputs(self) -> list[tuple[Subscription, Callable[[Any], None]]]:
-        """(subscription, callback) of every subscription the loop takes from DDS itself."""
-        return list(self._drained.values())
+    def loop_inputs(self) -> list[Subscription]:
+        """Every subscription the loop takes from DDS itself."""
+        return [sub for sub, _, _ in self._drained.values()]
 
     def take_locally(self, sub: Subscription) -> Callable[[Any], None]:
         """Stop taking ``sub`` from DDS (a composed loop hands its messages over in-process
         instead: no copy twice); return its callback."""
-        _, callback = self._drained.pop(id(sub))
+        _, _, callback = self._drained.pop(id(sub))
         self.destroy_subscription(sub)
         return callback
 
@@ -230,8 +249,8 @@ class PeriodicNode(LoopingNode):
         if self.lockstep:
             self._take_everything()
             return
-        for sub, callback in self._drained.values():
-            drain(sub, callback)
+        for sub, decoded, _ in self._drained.values():
+            drain(sub, decoded)
 
     def begin_tick(self, slot: float) -> float:
         """Start the tick of the slot beginning at ``slot`` [monotonic s]; return its start."""
@@ -320,7 +339,8 @@ class PeriodicNode(LoopingNode):
         """Lockstep drain loop: every queued message of every subscription to its callback."""
         for sub in list(self.subscriptions):
             try:
-                drain(sub, self._drained.get(id(sub), (sub, sub.callback))[1])
+                drained = self._drained.get(id(sub))
+                drain(sub, drained[1] if drained else sub.callback)
             except InvalidHandle:
                 continue
 
