@@ -10,6 +10,7 @@ command validation (test_trajectories.py) and the model layout checks (test_plum
 from __future__ import annotations
 
 import json
+import signal
 import time
 
 import numpy as np
@@ -311,6 +312,46 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
     print(f"\nIK: {counts['bad_states']} bad states, {counts['bad_desired']} bad desired, "
           f"{counts['bad_models']} bad models ignored; unreachable target: flange "
           f"{np.round(forward_kinematics(q[-1]), 3).tolist()} m, joints inside the limits")
+
+
+def test_a_burst_of_junk_models_after_a_good_one_does_not_displace_it(probe, spawn) -> None:
+    """Realtime: a good model, then junk models from another publisher before the IK's next
+    tick (the IK stopped meanwhile, so all of them are queued when it resumes): each is checked
+    on arrival, so the good one comes in force; before, the newest message won unread."""
+    def trained(n: int) -> SparseOnlineGP:
+        gp = SparseOnlineGP(7, 3, max_size=None)
+        rng = np.random.default_rng(n)
+        for _ in range(n):
+            theta = THETA_REST + rng.uniform(-0.15, 0.15, 7)
+            gp.update(theta, forward_kinematics(theta))
+        return gp
+
+    first, good = trained(5), trained(40)
+    assert first.size != good.size
+    node = probe.node
+    burst = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    models = node.create_publisher(Float64MultiArray, "fwgp/model", burst)
+    models.publish(model_to_msg(first))
+    diags: list[DiagnosticArray] = []
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    proc = spawn("-m", EXECUTABLES["ik_optimizer"], "--ros-args", "-p", "diagnostics_period:=0.3")
+    wait_for_counts(probe, diags, "ik_optimizer", {"basis_size": first.size})
+    proc.send_signal(signal.SIGSTOP)
+    try:
+        models.publish(model_to_msg(good))
+        junk = model_to_msg(good)
+        junk.data[0] = NAN
+        for _ in range(20):
+            models.publish(junk)
+    finally:
+        proc.send_signal(signal.SIGCONT)
+    counts = wait_for_counts(probe, diags, "ik_optimizer", {"bad_models": 20})
+    n_reports = len(diags)
+    probe.spin_until(lambda: len(diags) > n_reports, 10)  # a report after the last junk
+    counts = diag_counts(diags, "ik_optimizer")
+    assert int(counts["basis_size"]) == good.size, counts
+    assert proc.poll() is None, proc.log.read_text()
 
 
 def learner_under_test(probe, spawn):  # type: ignore[no-untyped-def]

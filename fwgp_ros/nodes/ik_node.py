@@ -23,6 +23,7 @@ from std_msgs.msg import Float64MultiArray
 from fwgp_ros import builders
 from fwgp_ros.ik.fwgp_solver import prepared
 from fwgp_ros.kinematics.wam_dh import plausible_point
+from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.nodes.ik_base import FloatArray, IkNode
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.array_blocks import LayoutError
@@ -47,11 +48,11 @@ class IkOptimizerNode(IkNode):
         self.wait_for_models = True  # lockstep; off after a wait timed out, until a model comes
         self.evals: list[int] = []
         self.residual = float("nan")
-        self.newest_model: Float64MultiArray | None = None  # realtime: prepared at the tick
+        # realtime: the newest checked (model, stamp), prepared at the tick
+        self.newest_model: tuple[SparseOnlineGP, float] | None = None
         self.counts.update(not_converged=0, bad_models=0, model_waits_expired=0,
                            models_superseded=0)
-        self.subscribe(Float64MultiArray, "fwgp/model", self.on_model,
-                       qos.model_qos(self.lockstep))
+        self.subscribe(Float64MultiArray, "fwgp/model", self.on_model, qos.MODEL_SUB)
         self.measured_stamp = -np.inf
         self.pending_measured: deque[tuple[float, FloatArray]] = deque(
             maxlen=MAX_PENDING_MEASURED)
@@ -88,30 +89,42 @@ class IkOptimizerNode(IkNode):
         self.maybe_trigger()
 
     def on_model(self, msg: Float64MultiArray) -> None:
-        """Lockstep: every model, prepared at once and used from its stamp on. Realtime: only
-        the newest of a period's models is prepared (an O(m³) decode and factorisation), at
-        the tick, so a flood of models costs one preparation a period, not one a message."""
+        """Every model is checked on arrival (layout, size, finite, stamp: O(m)), so junk never
+        displaces a good model. Lockstep: each is prepared at once and used from its stamp on.
+        Realtime: only the newest of a period's models is prepared (an O(m³) decode and
+        factorisation), at the tick, so a flood of models costs one preparation a period."""
+        checked = self.checked(msg)
+        if checked is None:
+            return
         if self.lockstep:
-            self.prepare(msg)
+            self.prepare(*checked)
             return
         if self.newest_model is not None:
             self.counts["models_superseded"] += 1
-        self.newest_model = msg
+        self.newest_model = checked
 
     def tick(self) -> None:
         if self.newest_model is not None:
-            msg, self.newest_model = self.newest_model, None
-            self.prepare(msg)
+            checked, self.newest_model = self.newest_model, None
+            self.prepare(*checked)
         while self.pending_measured and self.pending_measured[0][0] <= self.state_stamp:
             stamp, x = self.pending_measured.popleft()
             self.correction.measured(stamp, x, self.recent_desired.value_at(stamp))
         super().tick()
 
-    def prepare(self, msg: Float64MultiArray) -> None:
+    def checked(self, msg: Float64MultiArray) -> tuple[SparseOnlineGP, float] | None:
+        """(model, stamp) of a usable message, else None (counted and logged)."""
         try:
             model, stamp = msg_to_model(msg, 7, 3, self.p["max_model_size"], MAX_MODEL_MEAN)
-            if self.from_the_future("fwgp/model", stamp):
-                return  # dropped before its O(m³) preparation
+        except (LayoutError, MemoryError) as exc:
+            self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")
+            return None
+        if self.from_the_future("fwgp/model", stamp):
+            return None  # dropped before its O(m³) preparation
+        return model, stamp
+
+    def prepare(self, model: SparseOnlineGP, stamp: float) -> None:
+        try:
             inverted = prepared(model, self.beta)
         except (LayoutError, MemoryError) as exc:
             self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")

@@ -49,5 +49,10 @@ LATCHED_QUEUE = QoSProfile(
 
 
 def model_qos(lockstep: bool) -> QoSProfile:
-    """QoS of ``fwgp/model``, at both ends."""
+    """QoS of the learner's ``fwgp/model`` writer."""
     return LATCHED_QUEUE if lockstep else LATCHED
+
+
+# The IK's reader: it checks every model on arrival and keeps the newest good one, so a queue
+# lets a good model outlast a burst of junk from another publisher on the domain (realtime).
+MODEL_SUB = LATCHED_QUEUE
