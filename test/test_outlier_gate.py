@@ -49,3 +49,29 @@ def test_a_change_that_persists_is_learned_after_persist_refusals() -> None:
     assert gate.learn(gp, THETA_REST, x)  # the new world is the model's now
     off = OutlierGate(0.0, persist=1)  # chi2 = 0: learn everything
     assert off.learn(small_model(), THETA_REST, x) and off.refused == 0
+
+
+def test_scattered_refusals_never_open_the_test() -> None:
+    """A forger's wild pairs in every direction (or alternating offsets): however many in a row,
+    they are no steady change and the model stays as it was."""
+    gp, twin = small_model(), small_model()
+    gate = OutlierGate(400.0, persist=50)
+    x = forward_kinematics(THETA_REST)
+    rng = np.random.default_rng(1)
+    directions = rng.normal(size=(1000, 3))
+    wild = x + 0.5 * directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    flipped = [x + (OFFSET if i % 2 else -OFFSET) for i in range(1000)]
+    assert not any(gate.learn(gp, THETA_REST, w) for w in [*wild, *flipped])
+    assert gate.reopened == 0 and gate.refused == 2000
+    assert_identical(gp, twin, THETA_REST[None, :])
+
+
+def test_while_a_shift_is_learned_wild_samples_stay_refused() -> None:
+    gp = small_model()
+    gate = OutlierGate(400.0, persist=50)
+    x = forward_kinematics(THETA_REST) + OFFSET
+    for _ in range(50):
+        assert not gate.learn(gp, THETA_REST, x)
+    assert gate.reopened == 1
+    assert not gate.learn(gp, THETA_REST, x + np.array([0.0, 0.6, 0.0]))  # wild in the window
+    assert gate.learn(gp, THETA_REST, x)  # the shift itself is learned

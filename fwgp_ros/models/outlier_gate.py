@@ -8,16 +8,23 @@ or a forged sample, not the swinging ball. (chi2 = 50, 7 cm, refused samples of 
 it learned the slow circle and changed seed 0 from 7.6 to 10.6 mm; at 400 experiments A and B
 are bit-identical with and without the test.) A refused sample changes nothing.
 
-A steady change of the world (a new tool, a bumped sensor) looks like outliers at first; once
-``persist`` samples in a row have been refused, the next ``persist`` samples are learned
-without the test, so the model moves to the new world instead of refusing it for ever.
+A steady change of the world (a new tool, a bumped sensor) looks like outliers at first. Once
+``persist`` samples in a row have been refused *and their residuals agree* — their mean r̄ is at
+least ``STEADY`` times their RMS, a shift rather than scatter — the next ``persist`` samples are
+tested against the model shifted by r̄ instead (‖x − μ(θ) − r̄‖² against the same bound), so the
+model moves to the new world instead of refusing it for ever, while wild samples stay refused.
+Refusals that scatter (junk, or a forger's alternating offsets) start a new run: they never
+open the test.
 """
 
 from __future__ import annotations
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from fwgp_ros.models.sogp import SparseOnlineGP
+
+STEADY = 0.5  # |mean residual| / RMS residual of a run of refusals that is a shift
 
 
 class OutlierGate:
@@ -27,22 +34,38 @@ class OutlierGate:
             raise ValueError(f"chi2 must be >= 0 and persist >= 1, got {chi2}, {persist}")
         self.chi2, self.persist = chi2, persist
         self.refused = 0  # samples refused, in all
-        self.reopened = 0  # times persistent refusals opened the gate
-        self._in_a_row = 0
-        self._open_for = 0
+        self.reopened = 0  # times a steady run of refusals shifted the test
+        self._run: list[np.ndarray] = []  # residuals of the refusals in a row
+        self._shift: np.ndarray | None = None  # r̄ while the shifted test lasts
+        self._shifted_for = 0
 
     def learn(self, gp: SparseOnlineGP, theta: ArrayLike, x: ArrayLike) -> bool:
         """Update ``gp`` with (θ, x) unless refused; whether it learned. ValueError (from the
         GP) for invalid input."""
-        if self._open_for > 0:
-            self._open_for -= 1
-            return gp.update(theta, x)
+        if self._shifted_for > 0:
+            self._shifted_for -= 1
+            if self._agrees_with_shift(gp, theta, x):
+                return gp.update(theta, x)
         if gp.update(theta, x, self.chi2):
-            self._in_a_row = 0
+            self._run.clear()
             return True
         self.refused += 1
-        self._in_a_row += 1
-        if self._in_a_row >= self.persist:
-            self._in_a_row, self._open_for = 0, self.persist
-            self.reopened += 1
+        if self._shifted_for == 0:
+            self._refused_in_a_row(gp.predict(theta)[0], x)
         return False
+
+    def _agrees_with_shift(self, gp: SparseOnlineGP, theta: ArrayLike, x: ArrayLike) -> bool:
+        mu, var = gp.predict(theta)
+        r = np.asarray(x, dtype=float) - mu - self._shift
+        return float(r @ r) <= self.chi2 * (gp.noise_var + var)
+
+    def _refused_in_a_row(self, mu: np.ndarray, x: ArrayLike) -> None:
+        self._run.append(np.asarray(x, dtype=float) - mu)
+        if len(self._run) < self.persist:
+            return
+        run = np.array(self._run)
+        self._run.clear()
+        mean, rms = run.mean(axis=0), np.sqrt((run * run).sum(axis=1).mean())
+        if np.linalg.norm(mean) >= STEADY * rms:
+            self._shift, self._shifted_for = mean, self.persist
+            self.reopened += 1

@@ -49,8 +49,9 @@ PARAMS = (
           fixed=TIMING),
     Param("outlier_chi2", 400.0, "refuse a sample whose squared residual exceeds this times "
           "the model's predictive variance (0: learn every sample)", (non_negative,), fixed=LEARNT),
-    Param("outlier_persist", 250, "samples refused in a row after which the next as many are "
-          "learned regardless (a real change of the world)", (positive,), fixed=LEARNT),
+    Param("outlier_persist", 250, "samples refused in a row, their residuals a steady shift, "
+          "after which the next as many are tested against the shifted model (a real change "
+          "of the world)", (positive,), fixed=LEARNT),
     Param("pair_buffer", 50, "unmatched samples kept per stream while waiting for a partner",
           (positive,), fixed=BUILT),
 )
