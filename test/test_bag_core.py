@@ -426,3 +426,38 @@ def test_a_flipped_bit_in_a_finished_bag_is_found_and_the_original_kept(tmp_path
     assert lost is not None, out
     assert sum(int(n) for n in re.findall(r" (\d+)(?:,|$)", lost.group(1))) == total - recovered
     assert damaged_chunks(path) == 0
+
+
+def test_one_forged_message_in_a_bag_is_skipped_and_counted_not_fatal(tmp_path, capsys) -> None:
+    """The recorder keeps every message as it came, a forged one too: the offline tools skip
+    and count what does not decode, as the nodes do, instead of refusing the whole bag."""
+    from fwgp_ros.experiments import learn_offline, report
+    from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, THETA_REST, forward_kinematics
+    from fwgp_ros.ros.messages import joint_state, point_stamped, to_stamp
+
+    writer = BagWriter(tmp_path / "bag")
+    point, joints = "geometry_msgs/msg/PointStamped", "sensor_msgs/msg/JointState"
+    topics = {name: writer.add_topic(name, kind, RELIABLE) for name, kind in (
+        ("/joint_states", joints), ("/task_space/measured", point),
+        ("/task_space/desired", point), ("/task_space/end_effector", point))}
+    rng = np.random.default_rng(0)
+    for i in range(300):
+        t = 1.0 + 0.002 * i
+        q = THETA_REST + rng.uniform(-0.1, 0.1, 7)
+        x = forward_kinematics(q)
+        at = T0 + i * 2_000_000
+        for name, msg in (("/joint_states", joint_state(to_stamp(t), JOINT_NAMES, q)),
+                          ("/task_space/measured", point_stamped(to_stamp(t), "wam_base", x)),
+                          ("/task_space/desired", point_stamped(to_stamp(t), "wam_base", x)),
+                          ("/task_space/end_effector", point_stamped(to_stamp(t), "wam_base",
+                                                                     x))):
+            writer.write(topics[name], serialize(msg), at, at, i + 1)
+        if i == 100:  # 44 bytes of junk on two topics, as any publisher on the domain can send
+            junk = b"\x00\x01\x00\x00" + b"\xff" * 40
+            writer.write(topics["/joint_states"], junk, at + 1, at + 1, i + 1)
+            writer.write(topics["/task_space/desired"], junk, at + 1, at + 1, i + 1)
+    writer.close()
+    assert learn_offline.main([str(tmp_path / "bag"), "-o", str(tmp_path / "m.npz")]) == 0
+    assert "malformed 1," in capsys.readouterr().out
+    assert report.main([str(tmp_path / "bag"), "-o", str(tmp_path / "r")]) == 0
+    assert "skipped 1 messages that do not decode" in capsys.readouterr().err

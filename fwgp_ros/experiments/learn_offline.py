@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 
 from fwgp_ros import builders
-from fwgp_ros.bag.errors import BagError
+from fwgp_ros.bag.errors import BagError, CorruptBagError
 from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, plausible_joints, plausible_point
 from fwgp_ros.models.model_io import ModelFileError, load_model, save_model
@@ -76,6 +76,7 @@ class Counts:
     bad_states: int = 0
     bad_points: int = 0
     outliers: int = 0
+    malformed: int = 0  # messages that do not decode as their topic's type: skipped
     dropped: dict[str, int] = field(default_factory=dict)
 
 
@@ -87,7 +88,11 @@ def pairs_from_bag(
     reader.require(point_topic, "geometry_msgs/msg/PointStamped")
     decoder = JointStateDecoder(JOINT_NAMES)
     for m in reader.messages([joints_topic, point_topic]):
-        msg = decode(m.type, m.data)
+        try:
+            msg = decode(m.type, m.data)
+        except CorruptBagError:  # one forged message: skipped and counted, as the learner does
+            counts.malformed += 1
+            continue
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         if m.topic == joints_topic:
             try:
@@ -164,7 +169,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     print(f"fwgp_learn_offline: {counts.updates} updates from {counts.pairs} pairs "
           f"(rejected {counts.rejected_updates}, outliers {counts.outliers}, bad states "
-          f"{counts.bad_states}, bad points {counts.bad_points}, unpaired {counts.dropped}); "
+          f"{counts.bad_states}, bad points {counts.bad_points}, malformed {counts.malformed}, "
+          f"unpaired {counts.dropped}); "
           f"basis {gp.size}; saved {args.output}")
     return 0
 

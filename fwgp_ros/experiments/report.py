@@ -232,6 +232,10 @@ def main(argv: list[str] | None = None) -> int:
     except (BagError, OSError) as exc:
         print(f"fwgp_report: {exc}", file=sys.stderr)
         return 1
+    for run in runs:
+        if run.malformed:
+            print(f"fwgp_report: {run.label}: skipped {run.malformed} messages that do not "
+                  "decode as their topic's type", file=sys.stderr)
     for label, m in metrics.items():
         of = f" ({m['final_segment']})" if m["final_segment"] else ""
         print(f"{label}: final {mm_text(m['final_rmse_mm'])} mm{of}, whole span "

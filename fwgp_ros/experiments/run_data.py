@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from fwgp_ros.bag.errors import BagError
+from fwgp_ros.bag.errors import BagError, CorruptBagError
 from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
 from fwgp_ros.ros.message_types import decode
@@ -45,6 +45,7 @@ class RunData:
     commands: list[tuple[float, dict[str, Any]]] = field(default_factory=list)  # took over
     controlled: tuple[float, float] | None = None  # span under control [s]
     joints: np.ndarray = field(default_factory=lambda: np.empty((0, 8)))  # t, θ1…θ7 if loaded
+    malformed: int = 0  # messages skipped because they do not decode as their topic's type
 
     @property
     def duration(self) -> float:
@@ -79,12 +80,17 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
     diag_rows: dict[str, list[tuple[float, dict[str, str]]]] = defaultdict(list)
     by_topic = {v: k for k, v in topics.items()}
     joint_decoder = JointStateDecoder(JOINT_NAMES)
+    malformed = 0
     for m in reader.messages([t for t in topics.values() if t in reader.topics]):
         kind = by_topic[m.topic]
         if kind == "effort":  # only when torques flowed: no need to decode them
             rows["effort"].append(1e-9 * m.log_time)
             continue
-        msg = decode(m.type, m.data)
+        try:
+            msg = decode(m.type, m.data)
+        except CorruptBagError:  # one forged message: skipped and counted, as the nodes do
+            malformed += 1
+            continue
         if kind in ("desired", "actual", "flange"):
             rows[kind].append((from_stamp(msg.header.stamp), msg.point.x, msg.point.y,
                                msg.point.z))
@@ -147,7 +153,7 @@ def load_run(reader: BagReader, label: str, tracked: str = "end_effector",
     joint_rows = np.array(rows["joints"], dtype=float).reshape(-1, 8)
     joint_rows[:, 0] -= t0
     return RunData(label, desired, actual, model, diagnostics, last, flange, commands,
-                   controlled, joint_rows)
+                   controlled, joint_rows, malformed)
 
 
 def _controlled(commands: np.ndarray, torques: np.ndarray,
