@@ -231,6 +231,34 @@ def test_commander_rejects_every_malformed_command_with_a_reason_and_keeps_movin
     assert "Traceback" not in log
 
 
+def test_the_commander_starts_only_at_a_measured_point_inside_the_workspace(
+    probe, spawn
+) -> None:
+    """Realtime, start_at_measured: a forged first point below the base, or beyond the arm's
+    reach, would have become the held desired point; it is refused and counted, and the first
+    point inside the workspace is where the commander starts."""
+    proc = spawn("-m", EXECUTABLES["trajectory_commander"], "--ros-args",
+                 "-p", "diagnostics_period:=0.3")
+    node = probe.node
+    desired: list[PointStamped] = []
+    diags: list[DiagnosticArray] = []
+    node.create_subscription(PointStamped, "task_space/desired", desired.append, RELIABLE)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    measured = node.create_publisher(PointStamped, "task_space/measured", 10)
+    assert probe.spin_until(lambda: node.count_subscribers("task_space/measured") > 0, 20)
+    probe.spin_for(0.2)
+    for n, x in enumerate(([0.3, 0.0, -0.5], [2.0, 0.0, 0.2], [NAN, 0.0, 0.2]), 1):
+        measured.publish(point_stamped(to_stamp(time.time()), "wam_base", np.array(x)))
+        wait_for_counts(probe, diags, "trajectory_commander", {"bad_points": n})
+    assert not desired
+    good = np.array([0.55, 0.05, 0.2])
+    measured.publish(point_stamped(to_stamp(time.time()), "wam_base", good))
+    assert probe.spin_until(lambda: len(desired) > 10, 10)
+    held = np.array([[m.point.x, m.point.y, m.point.z] for m in desired])
+    np.testing.assert_allclose(held, np.tile(good, (len(held), 1)), atol=1e-12)
+    assert proc.poll() is None, proc.log.read_text()
+
+
 def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits(
     probe, spawn
 ) -> None:

@@ -36,6 +36,7 @@ CASES = [
     ("trajectory_commander", "size:=[0.4, -0.5]", "size"),
     ("trajectory_commander", "loop:=fast", "loop"),
     ("trajectory_commander", "workspace_floor:=-5.0", "workspace_floor"),
+    ("trajectory_commander", "start_point:=[0.3, 0.0, -0.5]", "start_point"),
     ("lwpr_ik", "init_lambda:=1.5", "init_lambda"),
     ("lwpr_ik", "max_reg:=0", "max_reg"),
     ("lwpr_ik", "max_reg:=11", "max_reg"),

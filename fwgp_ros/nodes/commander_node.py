@@ -55,7 +55,11 @@ class TrajectoryCommanderNode(PeriodicNode):
                            qos.TRIGGER_SUB)
         elif p["start_at_measured"]:  # once: the executor serves it, then it goes
             self._measured_sub = self.create_subscription(
-                PointStamped, "task_space/measured", self.on_measured, qos.STREAM_SUB)
+                PointStamped, "task_space/measured",
+                self.decoding(PointStamped, "task_space/measured", self.on_measured),
+                qos.STREAM_SUB, raw=True)
+        if problem := self.defaults.outside_workspace(np.array(p["start_point"])):
+            raise ParameterError(f"parameter 'start_point': {problem}")
         if not p["start_at_measured"]:
             self.start(np.array(p["start_point"]))
 
@@ -82,7 +86,10 @@ class TrajectoryCommanderNode(PeriodicNode):
             self.state_stamp = msg.header.stamp
             self.due.append(msg.header.stamp)
             self.trigger()
-        if self.core is None and np.all(np.isfinite(point)):  # only if start_at_measured
+        if self.core is None:  # only if start_at_measured
+            if problem := self.defaults.outside_workspace(point):
+                self.reject("bad_points", "task_space/measured", f"no start point: {problem}")
+                return
             if not self.lockstep:
                 self.destroy_subscription(self._measured_sub)
             self.get_logger().info(f"starting at the measured point {np.round(point, 4)}")

@@ -148,7 +148,7 @@ class PeriodicNode(LoopingNode):
         """A subscription that the realtime drain loop empties itself, or a normal one. Taken
         as bytes and decoded here: rclpy drops a message it cannot deserialize without a
         trace, so only this way is a malformed one counted (``malformed``)."""
-        decoded = self._decoding(msg_type, topic, callback)
+        decoded = self.decoding(msg_type, topic, callback)
         if not self.drain_loop:
             return self.create_subscription(msg_type, topic, decoded, qos, raw=True)
         sub = self.create_subscription(msg_type, topic, _never, qos, raw=True,
@@ -156,7 +156,7 @@ class PeriodicNode(LoopingNode):
         self._drained[id(sub)] = (sub, decoded, callback)
         return sub
 
-    def _decoding(
+    def decoding(
         self, msg_type: Any, topic: str, callback: Callable[[Any], None]
     ) -> Callable[[bytes], None]:
         def decoded(data: bytes) -> None:

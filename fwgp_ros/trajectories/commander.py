@@ -68,6 +68,18 @@ class ShapeDefaults:
     workspace_radius: float = 0.9  # m from the shoulder; the WAM reaches 0.91 m
     workspace_floor: float = -0.3  # m: lowest z; the WAM's mounting surface is at -0.346 m
 
+    def outside_workspace(self, point: FloatArray) -> str | None:
+        """Why ``point`` is no place to hold (a start point), or None if it is one."""
+        if not np.all(np.isfinite(point)):
+            return f"{np.asarray(point).tolist()} is not finite"
+        reach = float(np.linalg.norm(point))
+        if reach > self.workspace_radius:
+            return (f"{reach:.3f} m from the shoulder, beyond the workspace radius "
+                    f"{self.workspace_radius} m")
+        if point[2] < self.workspace_floor:
+            return f"z = {point[2]:.3f} m, below the workspace floor {self.workspace_floor} m"
+        return None
+
 
 def _vector(cmd: dict[str, Any], key: str, n: int) -> FloatArray:
     value = cmd[key]
