@@ -19,6 +19,7 @@ CASES = [
     ("wam_sim", "noise_seed:=-1", "noise_seed"),
     ("wam_sim", "model:=octopus", "model"),
     ("wam_sim", "hold_damping:=[1.0, 2.0]", "hold_damping"),
+    ("wam_sim", "measurement_noise_std:=1.0", "measurement_noise_std"),
     ("wam_sim", "initial_positions:=[0.0, 0.5, 0.0, 9.0, 0.0, 0.0, 0.0]", "initial_positions"),
     ("forward_model_learner", "kernel_width:=[0.7, 0.7]", "kernel_width"),
     ("forward_model_learner", "initial_model:=/nonexistent/model.npz", "initial_model"),

@@ -17,6 +17,7 @@ from fwgp_ros.parameters import (
     all_finite,
     all_non_negative,
     all_positive,
+    between,
     each_at_most,
     length,
     non_negative,
@@ -39,7 +40,9 @@ PARAMS = (
     Param("lockstep_timeout", 0.5, "wall s lockstep waits for a command before stepping anyway",
           (positive,), fixed=TIMING),
     Param("measurement_noise_std", 0.0,
-          "std [m] of Gaussian noise on task_space/measured", (non_negative,), live=True),
+          "std [m] of Gaussian noise on task_space/measured (at most 5 cm, 50 times the "
+          "realistic world's: a live value may not drown what the learner learns)",
+          (between(0.0, 0.05),), live=True),
     Param("noise_seed", 0, "seed of the measurement noise", (non_negative,), fixed=SEED),
     Param("torque_limits", list(TORQUE_LIMITS), "per-joint torque bound [N m]; larger is clamped",
           (length(7), all_positive), fixed=SAFETY),
