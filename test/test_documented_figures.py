@@ -200,8 +200,8 @@ def fwgp_range(runs: list[dict], world: str, at: str) -> tuple[float, float, flo
 
 
 def readme_claims() -> list[tuple[str, str]]:
-    """(page, sentence) for the figures the README's prose states, each sentence filled in
-    from the committed summaries."""
+    """(page, sentence) for the figures the README's (and some docs') prose states, each
+    sentence filled in from the committed summaries."""
     eight = summary("figure_eight")["runs"]
     seeds = summary("figure_eight_seeds")["runs"]
     general = summary("generalisation")["runs"]
@@ -213,6 +213,7 @@ def readme_claims() -> list[tuple[str, str]]:
                                  if r["method"] == "fwgp" and r["world"] == w)
                for w in ("ideal", "realistic")]
     lwpr_4min = [eight[f"lwpr/{w}"]["rmse_at_mm"]["240"] for w in ("ideal", "realistic")]
+    floor = summary("loop_floor")["third_cycle"]
     return [
         ("README.md", f"FWGP ends its sixth cycle at {eight['fwgp/ideal']['final_rmse_mm']:.1f} "
          f"mm (ideal) and {eight['fwgp/realistic']['final_rmse_mm']:.1f} mm (realistic)"),
@@ -226,9 +227,20 @@ def readme_claims() -> list[tuple[str, str]]:
         ("README.md", f"LWPR (seed 0, both worlds) ends at {min(lwpr):.1f}–{max(lwpr):.1f} mm"),
         ("README.md", f"`lwpr_ik` stays at {min(lwpr_4min):.1f}–{max(lwpr_4min):.1f} mm after "
          "4 min of the eight"),
+        ("docs/experiments.md", "on the default eight " + " / ".join(
+            f"{floor['default'][p]['rmse_mm']:.3f}" for p in ("4", "8", "10", "20"))
+         + " mm at periods 4 / 8 / 10 / 20 s"),
+        ("docs/experiments.md", f"the default eight at 2 s ({floor['default']['2']['rmse_mm']:.1f}"
+         f" mm, the controller's speed clamp acting in "
+         f"{floor['default']['2']['speed_limited_periods']} periods)"),
+        ("docs/experiments.md", f"at 2 and 4 s ({floor['tall']['2']['rmse_mm']:.1f} and "
+         f"{floor['tall']['4']['rmse_mm']:.1f} mm; {floor['tall']['2']['speed_limited_periods']}"
+         f" and {floor['tall']['4']['speed_limited_periods']} periods; "
+         f"{floor['tall']['8']['rmse_mm']:.3f} mm at 8 s)"),
+        ("docs/experiments.md", f"commit {summary('loop_floor')['code']}"),
     ]
 
 
 @pytest.mark.parametrize(("page", "sentence"), readme_claims())
-def test_the_readme_prose_says_what_the_summaries_say(page: str, sentence: str) -> None:
+def test_the_prose_says_what_the_summaries_say(page: str, sentence: str) -> None:
     assert sentence in flowing((REPO / page).read_text()), f"{page} lacks: {sentence}"
