@@ -1,11 +1,12 @@
 """Diagnostics levels from documented thresholds (docs/architecture.md, "Diagnostics").
 
-Why thresholds: a 500 Hz loop on two shared cores misses the odd deadline in most seconds
-(the VM stalls up to ~0.1 s) without tracking suffering, and "any miss = WARN" made
-``/diagnostics`` yellow in ~95 % of a healthy run's messages, so a monitor said nothing. Now:
+Why thresholds: a 500 Hz Python loop sharing its cores with the pipeline's other processes
+wakes late often without tracking suffering, and "any miss = WARN" (or even 1 %) made
+``/diagnostics`` yellow in most of a healthy run's messages, so a monitor said nothing (the
+measurement behind the default: docs/architecture.md). Now:
 
 - OK: nothing below applies.
-- WARN: more than ``diagnostics_miss_warn`` (default 1 %) of a realtime window's ticks missed
+- WARN: more than ``diagnostics_miss_warn`` (default 25 %) of a realtime window's ticks missed
   their deadline (lockstep ticks have none); or a node's own warning, such as a stale input
   it holds through (no recent command, no model yet).
 - ERROR: an input rejected as invalid in the window (a NaN, a wrong length, an unusable
@@ -19,7 +20,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
-DEFAULT_MISS_WARN = 0.01  # fraction of a window's ticks
+DEFAULT_MISS_WARN = 0.25  # fraction of a window's ticks: late in one period of four
 
 
 class Error(str):

@@ -177,8 +177,8 @@ def test_loop_stats_count_misses_and_report_input_age_only_when_there_is_one() -
 
 
 def test_diagnostics_levels_come_from_the_documented_thresholds() -> None:
-    """A second of 500 Hz with the odd miss is OK; over 1 % of the ticks (the default
-    ``diagnostics_miss_warn``) is WARN in realtime only; a rejected input is ERROR."""
+    """A second of 500 Hz with the odd miss is OK; over ``diagnostics_miss_warn`` of the ticks
+    (here 1 %) is WARN in realtime only; a rejected input is ERROR."""
     from diagnostic_msgs.msg import DiagnosticStatus
 
     from fwgp_ros.health import DEFAULT_MISS_WARN, ERROR, OK, WARN, Error, level
