@@ -136,17 +136,18 @@ def test_controller_ignores_bad_states_and_commands_and_its_torques_stay_bounded
     # One state and command stamped 1000 s ahead (dropped as from the future), then one 1000 s
     # behind (in realtime a state that old is dropped, not taken for a restarted source): the
     # normal ones after must still count.
-    for offset in (1000.0, -1000.0):
+    # Each is counted before the next, which would replace it in the depth-1 state queue.
+    for offset, want in ((1000.0, {"future_stamps": 2}), (-1000.0, {"old_states": 1})):
         far = to_stamp(time.time() + offset)
         states.publish(joint_state(far, JOINT_NAMES, THETA_REST, np.zeros(7)))
         commands.publish(joint_state(far, JOINT_NAMES, THETA_REST))
-        probe.spin_for(SETTLE)
-    probe.spin_for(SETTLE)
+        wait_for_counts(probe, diags, "torque_controller", want)
     n_before = len(torques)
     for _ in range(50):
         good()
         probe.spin_for(PERIOD)
-    assert len(torques) >= n_before + 25, "normal states after a far-ahead stamp were dropped"
+    assert probe.spin_until(lambda: len(torques) >= n_before + 25, 10), \
+        "normal states after a far-ahead stamp were dropped"
     counts = wait_for_counts(probe, diags, "torque_controller",
                              {"bad_states": 7, "bad_commands": 7, "limited_commands": 3,
                               "future_stamps": 2, "old_states": 1})
@@ -270,7 +271,7 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
     node = probe.node
     models = node.create_publisher(Float64MultiArray, "fwgp/model", LATCHED)
     models.publish(model_to_msg(gp))
-    proc = spawn("-m", EXECUTABLES["ik_optimizer"], "--ros-args", "-p", "diagnostics_period:=0.3")
+    proc = spawn("-m", EXECUTABLES["ik_optimizer"], "--ros-args", "-p", "diagnostics_period:=0.1")
     states = node.create_publisher(JointState, "joint_states", 10)
     desired = node.create_publisher(PointStamped, "task_space/desired", 10)
     targets: list[JointState] = []
@@ -296,9 +297,14 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
         models.publish(msg)  # latched, depth 1: the next only once the IK has counted this one
         wait_for_counts(probe, diags, "ik_optimizer", {"bad_models": n})
     k = 0
-    for _what, msg in bad_states(t):
-        states.publish(msg)  # (positions only are read: Inf velocity is fine)
-        probe.spin_for(SETTLE)
+    # Each bad input is counted before the next, which would replace it in the IK's depth-1
+    # queues when a loaded machine delays its loop.
+    n_bad = 0
+    for what, msg in bad_states(t):
+        states.publish(msg)
+        if what != "Inf velocity":  # positions only are read: Inf velocity is fine
+            n_bad += 1
+            wait_for_counts(probe, diags, "ik_optimizer", {"bad_states": n_bad})
     far = x_rest + np.array([10.0, 0.0, 0.0])  # beyond any reach: refused as bad_desired
     unreachable = np.array([1.1, 0.0, 0.0])  # within the tracked points' reach, past the arm's
     points = [np.full(3, NAN), np.array([INF, 0.0, 0.0]), far]
@@ -309,7 +315,10 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
         states.publish(joint_state(stamp, JOINT_NAMES, q))
         x = points[k % 3] if k < 30 else unreachable  # then a target out of reach, for a while
         desired.publish(point_stamped(stamp, "wam_base", x))
-        probe.spin_for(PERIOD)
+        if k < 30:
+            wait_for_counts(probe, diags, "ik_optimizer", {"bad_desired": k})
+        else:
+            probe.spin_for(PERIOD)
     # One state and one desired point stamped 1000 s ahead, then the normal streams again: the
     # IK must start over from them (a restarted source), not drop them as old.
     ahead = to_stamp(t + k * PERIOD + 1000.0)
@@ -322,7 +331,8 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
         states.publish(joint_state(stamp, JOINT_NAMES, np.array(targets[-1].position)))
         desired.publish(point_stamped(stamp, "wam_base", x_rest))
         probe.spin_for(PERIOD)
-    assert abs(from_stamp(targets[-1].header.stamp) - (t + k * PERIOD)) < 0.1, \
+    assert probe.spin_until(
+        lambda: abs(from_stamp(targets[-1].header.stamp) - (t + k * PERIOD)) < 0.1, 10), \
         "the IK stopped serving the normal streams after a stamp far ahead"
     counts = wait_for_counts(probe, diags, "ik_optimizer",
                              {"bad_states": 6, "bad_desired": 29, "bad_models": 5,

@@ -274,5 +274,8 @@ def test_a_flood_of_bad_commands_costs_one_log_line_a_second_and_no_desired_poin
     lines = proc.log.read_text().count("rejected trajectory command")
     assert 1 <= lines <= elapsed + 2, (lines, elapsed)
     during = np.array(stamps[n_before:])
-    # The desired stream went on at its rate: no gap of more than 0.1 s in its stamps.
-    assert during.size > 100 and np.diff(during).max() < 0.1, np.diff(during).max()
+    # The desired stream went on at its rate (before: 136 Hz, a 3.1 s gap), judged by its own
+    # stamps with room for a host's stalls (up to a few 0.1 s on a loaded 2-core VM).
+    rate = (during.size - 1) / (during[-1] - during[0])
+    assert during.size > 100 and rate > 400.0 and np.diff(during).max() < 1.0, \
+        (rate, np.diff(during).max())
