@@ -216,7 +216,10 @@ def readme_claims() -> list[tuple[str, str]]:
     floor = summary("loop_floor")["third_cycle"]
     return [
         ("README.md", f"FWGP ends its sixth cycle at {eight['fwgp/ideal']['final_rmse_mm']:.1f} "
-         f"mm (ideal) and {eight['fwgp/realistic']['final_rmse_mm']:.1f} mm (realistic)"),
+         f"mm (ideal) and {eight['fwgp/realistic']['final_rmse_mm']:.1f} mm (realistic)"
+         + (f", below {eight['fwgp/ideal']['switch']['threshold_mm']:g} mm from its first"
+            if all(eight[f"fwgp/{w}"]["switch"]["recovery_s"] == 0.0
+                   for w in ("ideal", "realistic")) else ", settling after")),
         ("README.md", f"Over {len(seeds) // 2} seeds the cycle 20–30 s spans {lo_i:.1f}–"
          f"{hi_i:.1f} mm (ideal) and {lo_r:.1f}–{hi_r:.1f} mm (realistic; "
          f"{['no', 'one', 'two', 'three'][over_r]} seed{'s' * (over_r != 1)} above 10 mm)"),
