@@ -149,7 +149,8 @@ def test_the_fast_ball_table_is_the_published_runs_output() -> None:
     seeds = json.loads((REPO / "docs" / "results" / "ball_fast_seeds.json").read_text())
     last = json.loads((REPO / "docs" / "results" / "ball_fast_seeds_last_turn.json").read_text())
     text = (REPO / "docs" / "ball.md").read_text()
-    section = text[text.index("## Results: the fast circle"):text.index("In the last turn of")]
+    section = text[text.index("## Results: the fast circle"):
+                   text.index("The analyses below are of the runs before")]
     rows = table_rows(section, unbold=True)
     for seed, summary in seeds.items():
         for run, r in summary["runs"].items():
