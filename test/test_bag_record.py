@@ -246,3 +246,30 @@ def test_cdr_of_the_test_samples_decodes_in_rosbags() -> None:
     for type_name in PIPELINE_TYPES:
         msg = STORE.deserialize_cdr(serialize_message(sample(type_name, 3)), type_name)
         assert index_of(type_name, msg) == 3
+
+
+def test_a_flood_of_topics_is_recorded_up_to_max_topics_and_logged_once_a_second(
+        probe, spawn, tmp_path) -> None:
+    """Anyone on the domain can create topics: the recorder takes at most ``max_topics`` of
+    them (its global /diagnostics among them), skips the rest with one log line a second, and
+    records what it took."""
+    started = time.monotonic()
+    rec = start_recorder(spawn, tmp_path / "bag", "-r", "__ns:=/flood", "-p", "max_topics:=4",
+                         "-p", "discovery_period:=0.1")
+    names = {f"/flood/t{i:02d}": "sensor_msgs/msg/JointState" for i in range(40)}
+    streams = Streams(probe.node, names)
+    assert probe.spin_until(
+        lambda: sum(p.get_subscription_count() > 0 for p in streams.pubs.values()) >= 3, 20)
+    probe.spin_for(1.0)  # several discoveries: the other 37 are seen and skipped
+    streams.publish(0.2, rate=50.0)
+    time.sleep(0.5)
+    assert stop(rec) == 0
+    ran = time.monotonic() - started
+    got = recorded_indices(tmp_path / "bag")
+    recorded = [t for t in got if t.startswith("/flood/t")]
+    topics = BagReader(tmp_path / "bag").topics
+    assert len(topics) == 4, topics  # the flood's first topics, and /diagnostics if it came first
+    assert len(recorded) >= 3 and all(got[t] == list(range(10)) for t in recorded), got
+    log = rec.log.read_text()
+    assert 1 <= log.count("not recording /flood/t") <= ran + 1, log  # of 37 skipped
+    assert "Traceback" not in log

@@ -95,11 +95,12 @@ class McapRecorderNode(LoopingNode):
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:
                 continue  # only subscribers so far: nothing to record, type may be unknown
-            if len(types) != 1:
-                self.get_logger().error(f"not recording {topic}: it carries {types}")
-                self.skipped.add(topic)
-                continue
-            self.subscribe(topic, types[0], publishers)
+            if len(self.recorded) >= self.p["max_topics"]:
+                self.skip(topic, f"already {len(self.recorded)} topics (max_topics)")
+            elif len(types) != 1:
+                self.skip(topic, f"it carries {types}")
+            else:
+                self.subscribe(topic, types[0], publishers)
         for topic, rec in self.recorded.items():
             for pub in self.get_publishers_info_by_topic(topic):
                 gid = bytes(pub.endpoint_gid)
@@ -113,14 +114,18 @@ class McapRecorderNode(LoopingNode):
                             f"({_describe(rec.qos)}) does not match: its messages are missed",
                             key="qos mismatch")
 
+    def skip(self, topic: str, reason: str) -> None:
+        """Never look at ``topic`` again; say why, at most once a second (a flood of topics)."""
+        self.skipped.add(topic)
+        self.throttled("error", f"not recording {topic}: {reason}", key="not recording")
+
     def subscribe(self, topic: str, type_name: str, publishers: list[Any]) -> None:
         try:
             cls = message_class(type_name)
             channel = self.writer.add_topic(topic, type_name,
                                             [offer_of(p.qos_profile) for p in publishers])
         except UnknownTypeError as exc:
-            self.get_logger().error(f"not recording {topic}: {exc}")
-            self.skipped.add(topic)
+            self.skip(topic, str(exc))
             return
         qos = recording_profile(publishers, self.p["queue_depth"])
         sub = self.create_subscription(cls, topic, _taken_by_drain, qos,
@@ -186,6 +191,7 @@ class McapRecorderNode(LoopingNode):
         gaps = sum(gapped.values())
         figures.update({
             "topics": len(self.recorded),
+            "topics_skipped": len(self.skipped),
             "messages": sum(r.messages for r in self.recorded.values()),
             "max_batch": self.max_batch,
             "sequence_gaps": gaps,

@@ -18,6 +18,9 @@ PARAMS = (
     Param("queue_depth", 2500, "messages queued per topic: >= rate x (worst stall + 3 s, "
           "Fast DDS's heartbeat, for a repair that comes late): 5 s at 500 Hz", (positive,),
           fixed=WIRING),
+    Param("max_topics", 256, "topics recorded at most: a flood of topic names on the domain "
+          "must not make the recorder subscribe to every one (more are skipped, logged once a "
+          "second)", (positive,), fixed=WIRING),
     Param("rate_hz", 100.0, "how often the queues are emptied into the bag [Hz]", (positive,),
           fixed=TIMING),
     Param("discovery_period", 0.5, "s between looks for new topics and publishers", (positive,),
