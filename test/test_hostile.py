@@ -91,13 +91,16 @@ def test_an_oversized_or_overflowing_model_is_refused_before_use() -> None:
 def test_a_flood_of_models_costs_the_realtime_ik_one_preparation_a_period(
         ros_domain_id: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """Before, every fwgp/model message was decoded and factorised on arrival (O(m³)): a flood
-    of them took the IK's period. Now only the newest of a period is prepared, at the tick."""
+    of them took the IK's period. Now each is only screened on arrival (O(m²)), and only the
+    newest of a period is built, checked and factorised, at the tick."""
     import rclpy
 
     from fwgp_ros.nodes import ik_node
 
     prepared: list[int] = []
-    real = ik_node.prepared
+    built, real_build, real = [], ik_node.model_of, ik_node.prepared
+    monkeypatch.setattr(ik_node, "model_of",
+                        lambda *args: built.append(1) or real_build(*args))
     monkeypatch.setattr(ik_node, "prepared",
                         lambda model, beta: prepared.append(model.size) or real(model, beta))
     gp = small_model()
@@ -110,9 +113,10 @@ def test_a_flood_of_models_costs_the_realtime_ik_one_preparation_a_period(
             for _ in range(50):
                 node.on_model(model_to_msg(gp, 0.0))
             node.on_model(model_to_msg(smaller, 0.0))  # the newest is the one used
-            assert prepared == []
+            assert prepared == [] and built == []  # nothing of O(m³) on arrival
             node.tick()
             assert prepared == [smaller.size] and node.solver.basis_size == smaller.size
+            assert len(built) == 1
             assert node.counts["models_superseded"] == 50
             node.tick()
             assert prepared == [smaller.size]  # nothing new: nothing prepared

@@ -23,18 +23,18 @@ from std_msgs.msg import Float64MultiArray
 from fwgp_ros import builders
 from fwgp_ros.ik.fwgp_solver import prepared
 from fwgp_ros.kinematics.wam_dh import plausible_point
-from fwgp_ros.models.sogp import SparseOnlineGP
 from fwgp_ros.nodes.ik_base import FloatArray, IkNode
 from fwgp_ros.ros import qos
 from fwgp_ros.ros.array_blocks import LayoutError
 from fwgp_ros.ros.messages import from_stamp
-from fwgp_ros.ros.model_msg import msg_to_model
+from fwgp_ros.ros.model_msg import model_of, screened
 from fwgp_ros.ros.runner import run_node
 from fwgp_ros.schemas.ik_optimizer import PARAMS
 from fwgp_ros.timing import restarted
 
 MAX_MODEL_MEAN = 10.0  # m: a model predicting beyond it at its own basis points is garbage
 MAX_PENDING_MEASURED = 100  # measured points waiting for their state to be solved
+MODELS_KEPT = 3  # realtime: screened models a tick tries, newest first
 
 
 class IkOptimizerNode(IkNode):
@@ -48,8 +48,9 @@ class IkOptimizerNode(IkNode):
         self.wait_for_models = True  # lockstep; off after a wait timed out, until a model comes
         self.evals: list[int] = []
         self.residual = float("nan")
-        # realtime: the newest checked (model, stamp), prepared at the tick
-        self.newest_model: tuple[SparseOnlineGP, float] | None = None
+        # realtime: the newest screened (state, stamp) of the period, prepared at the tick
+        self.waiting_models: deque[tuple[dict[str, np.ndarray], float]] = deque(
+            maxlen=MODELS_KEPT)
         self.counts.update(not_converged=0, bad_models=0, model_waits_expired=0,
                            models_superseded=0)
         self.subscribe(Float64MultiArray, "fwgp/model", self.on_model, qos.MODEL_SUB)
@@ -89,51 +90,56 @@ class IkOptimizerNode(IkNode):
         self.maybe_trigger()
 
     def on_model(self, msg: Float64MultiArray) -> None:
-        """Every model is checked on arrival (layout, size, finite, stamp: O(m)), so junk never
-        displaces a good model. Lockstep: each is prepared at once and used from its stamp on.
-        Realtime: only the newest of a period's models is prepared (an O(m³) decode and
-        factorisation), at the tick, so a flood of models costs one preparation a period."""
-        checked = self.checked(msg)
-        if checked is None:
+        """Every model is screened on arrival (layout, size, finite values, stamp: O(m²), no
+        factorisation), so junk never displaces a good model. Lockstep: each is prepared at
+        once and used from its stamp on. Realtime: the newest ``MODELS_KEPT`` screened models
+        of a period wait for the tick, which prepares the newest that is consistent (an O(m³)
+        check and factorisation), so a flood costs at most that many preparations a period."""
+        screened = self.screened(msg)
+        if screened is None:
             return
         if self.lockstep:
-            self.prepare(*checked)
+            self.prepare(*screened)
             return
-        if self.newest_model is not None:
+        if len(self.waiting_models) == MODELS_KEPT:
             self.counts["models_superseded"] += 1
-        self.newest_model = checked
+        self.waiting_models.append(screened)
 
     def tick(self) -> None:
-        if self.newest_model is not None:
-            checked, self.newest_model = self.newest_model, None
-            self.prepare(*checked)
+        while self.waiting_models and not self.prepare(*self.waiting_models.pop()):
+            pass  # newest first, until one is consistent
+        self.counts["models_superseded"] += len(self.waiting_models)
+        self.waiting_models.clear()
         while self.pending_measured and self.pending_measured[0][0] <= self.state_stamp:
             stamp, x = self.pending_measured.popleft()
             self.correction.measured(stamp, x, self.recent_desired.value_at(stamp))
         super().tick()
 
-    def checked(self, msg: Float64MultiArray) -> tuple[SparseOnlineGP, float] | None:
-        """(model, stamp) of a usable message, else None (counted and logged)."""
+    def screened(self, msg: Float64MultiArray) -> tuple[dict[str, np.ndarray], float] | None:
+        """(state arrays, stamp) of a message that may be a usable model, else None (counted
+        and logged)."""
         try:
-            model, stamp = msg_to_model(msg, 7, 3, self.p["max_model_size"], MAX_MODEL_MEAN)
+            state, stamp = screened(msg, 7, self.p["max_model_size"])
         except (LayoutError, MemoryError) as exc:
             self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")
             return None
         if self.from_the_future("fwgp/model", stamp):
             return None  # dropped before its O(m³) preparation
-        return model, stamp
+        return state, stamp
 
-    def prepare(self, model: SparseOnlineGP, stamp: float) -> None:
+    def prepare(self, state: dict[str, np.ndarray], stamp: float) -> bool:
+        """Build, check and factorise a screened model and put it in force; whether it was."""
         try:
-            inverted = prepared(model, self.beta)
+            inverted = prepared(model_of(state, 7, 3, MAX_MODEL_MEAN), self.beta)
         except (LayoutError, MemoryError) as exc:
             self.reject("bad_models", "fwgp/model", f"{exc}; keeping the last good model")
-            return
+            return False
         self.model_received = self.now()
         self.solver.add_model(stamp, inverted, by_stamp=self.lockstep)
         if self.lockstep:
             self.wait_for_models = True
             self.maybe_trigger()
+        return True
 
     def inputs_ready(self) -> bool:
         return self.model_ready() and self.measured_ready()

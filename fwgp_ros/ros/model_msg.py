@@ -25,13 +25,23 @@ def msg_to_model(
     max_abs_mean: float = math.inf,
 ) -> tuple[SparseOnlineGP, float]:
     """The GP a message carries and its stamp (-inf if it has none); LayoutError if it is
-    malformed, of other dimensions, of more than ``max_size`` basis points (checked before
-    the model is built: its consistency check costs m³) or has a mean at a basis point beyond
-    ``max_abs_mean`` (a finite model can still overflow when inverted)."""
+    malformed (:func:`screened`) or inconsistent (:func:`model_of`)."""
+    state, stamp = screened(msg, input_dim, max_size)
+    return model_of(state, input_dim, output_dim, max_abs_mean), stamp
+
+
+def screened(
+    msg: Float64MultiArray, input_dim: int, max_size: int | None = None
+) -> tuple[dict[str, np.ndarray], float]:
+    """The state arrays and stamp of a message whose layout, basis size (at most ``max_size``)
+    and values (finite) are a model's: the cheap checks, O(m²) with no factorisation, so a
+    receiver can screen every message it gets. LayoutError otherwise."""
     blocks = unpack(msg)
     if max_size is not None and "basis" in blocks and blocks["basis"].shape[0] > max_size:
         raise LayoutError(f"model of {blocks['basis'].shape[0]} basis points exceeds the "
                           f"receiver's limit of {max_size}")
+    if not all(np.isfinite(block).all() for block in blocks.values()):
+        raise LayoutError("model holds values that are not finite")
     stamp = float("-inf")
     if STAMP_BLOCK in blocks:
         if blocks[STAMP_BLOCK].size != 1:
@@ -47,6 +57,16 @@ def msg_to_model(
             state[name] = block.ravel()
         else:
             raise LayoutError(f"block {name!r} holds {block.size} values, expected one")
+    return state, stamp
+
+
+def model_of(
+    state: dict[str, np.ndarray], input_dim: int, output_dim: int,
+    max_abs_mean: float = math.inf,
+) -> SparseOnlineGP:
+    """The GP of screened ``state``: LayoutError if it is of other dimensions, inconsistent
+    (its check costs m³) or has a mean at a basis point beyond ``max_abs_mean`` (a finite
+    model can still overflow when inverted)."""
     try:
         gp = SparseOnlineGP.from_state(state)
     except (ValueError, TypeError) as exc:
@@ -58,4 +78,4 @@ def msg_to_model(
         )
     if gp.size and np.abs(gp.predict_batch(gp.basis)[0]).max() > max_abs_mean:
         raise LayoutError(f"model's mean exceeds {max_abs_mean:g} at a basis point")
-    return gp, stamp
+    return gp
