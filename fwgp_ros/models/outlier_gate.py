@@ -9,15 +9,16 @@ it learned the slow circle and changed seed 0 from 7.6 to 10.6 mm; at 400 experi
 are bit-identical with and without the test.) A refused sample changes nothing.
 
 A steady change of the world (a new tool, a bumped sensor) looks like outliers at first. Once
-``persist`` samples in a row have been refused *and their residuals agree* — their mean r̄ is at
+the last ``persist`` samples of a run of refusals *agree* — their residuals' mean r̄ is at
 least ``STEADY`` times their RMS, a shift rather than scatter — the next ``persist`` samples are
 tested against the model shifted by r̄ instead (‖x − μ(θ) − r̄‖² against the same bound), so the
 model moves to the new world instead of refusing it for ever, while wild samples stay refused.
-Refusals that scatter (junk, or a forger's alternating offsets) start a new run: they never
-open the test.
+Refusals that scatter (junk, or a forger's alternating offsets) never open the test.
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -35,14 +36,15 @@ class OutlierGate:
         self.chi2, self.persist = chi2, persist
         self.refused = 0  # samples refused, in all
         self.reopened = 0  # times a steady run of refusals shifted the test
-        self._run: list[np.ndarray] = []  # residuals of the refusals in a row
-        self._shift: np.ndarray | None = None  # r̄ while the shifted test lasts
+        self._run: deque[np.ndarray] = deque(maxlen=persist)  # residuals of refusals in a row
+        self._shift = np.zeros(0)  # r̄ while the shifted test lasts
         self._shifted_for = 0
 
     def learn(self, gp: SparseOnlineGP, theta: ArrayLike, x: ArrayLike) -> bool:
         """Update ``gp`` with (θ, x) unless refused; whether it learned. ValueError (from the
         GP) for invalid input."""
-        if self._shifted_for > 0:
+        shifted = self._shifted_for > 0
+        if shifted:
             self._shifted_for -= 1
             if self._agrees_with_shift(gp, theta, x):
                 return gp.update(theta, x)
@@ -50,7 +52,7 @@ class OutlierGate:
             self._run.clear()
             return True
         self.refused += 1
-        if self._shifted_for == 0:
+        if not shifted:
             self._refused_in_a_row(gp.predict(theta)[0], x)
         return False
 
@@ -60,12 +62,14 @@ class OutlierGate:
         return float(r @ r) <= self.chi2 * (gp.noise_var + var)
 
     def _refused_in_a_row(self, mu: np.ndarray, x: ArrayLike) -> None:
+        """Keep the last ``persist`` residuals of the run; once they are a shift, test
+        against it for the next ``persist`` samples."""
         self._run.append(np.asarray(x, dtype=float) - mu)
         if len(self._run) < self.persist:
             return
         run = np.array(self._run)
-        self._run.clear()
         mean, rms = run.mean(axis=0), np.sqrt((run * run).sum(axis=1).mean())
         if np.linalg.norm(mean) >= STEADY * rms:
             self._shift, self._shifted_for = mean, self.persist
+            self._run.clear()
             self.reopened += 1

@@ -46,10 +46,21 @@ def message_class(type_name: str) -> type[Any]:
         raise UnknownTypeError(f"message type {type_name} is not installed ({exc})") from exc
 
 
-def decode(type_name: str, data: bytes) -> Any:
-    """The message ``data`` (CDR) holds; CorruptBagError if it does not decode as that type."""
-    cls = message_class(type_name)
+class UndecodableError(ValueError):
+    """Bytes that are no CDR of the message type they came as."""
+
+
+def deserialized(data: bytes, cls: type[Any]) -> Any:
+    """The ``cls`` message ``data`` (CDR) holds; UndecodableError if it holds none."""
     try:
         return deserialize_message(data, cls)
     except Exception as exc:  # rclpy raises bare RuntimeErrors and more from C
+        raise UndecodableError(f"{len(data)} bytes that are no {cls.__name__}: {exc}") from exc
+
+
+def decode(type_name: str, data: bytes) -> Any:
+    """The message ``data`` (CDR) holds; CorruptBagError if it does not decode as that type."""
+    try:
+        return deserialized(data, message_class(type_name))
+    except UndecodableError as exc:
         raise CorruptBagError(f"a {type_name} message does not decode: {exc}") from exc

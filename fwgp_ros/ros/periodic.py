@@ -37,11 +37,11 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import QoSProfile
-from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 
 from fwgp_ros.health import loop_problems, rejected_problems
 from fwgp_ros.ros.handoff import Outlet
+from fwgp_ros.ros.message_types import UndecodableError, deserialized
 from fwgp_ros.ros.messages import diagnostic_status
 from fwgp_ros.ros.params import declare
 from fwgp_ros.ros.runner import LoopingNode, spin_until
@@ -161,10 +161,9 @@ class PeriodicNode(LoopingNode):
     ) -> Callable[[bytes], None]:
         def decoded(data: bytes) -> None:
             try:
-                msg = deserialize_message(data, msg_type)
-            except RuntimeError:  # rclpy's RMWError: the bytes are no CDR of msg_type
-                self.reject("malformed", topic, f"{len(data)} bytes that are no "
-                            f"{msg_type.__name__}")
+                msg = deserialized(data, msg_type)
+            except UndecodableError as exc:
+                self.reject("malformed", topic, exc)
                 return
             callback(msg)
         return decoded
