@@ -247,14 +247,21 @@ def test_the_commander_starts_only_at_a_measured_point_inside_the_workspace(
     node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
     measured = node.create_publisher(PointStamped, "task_space/measured", 10)
     assert probe.spin_until(lambda: node.count_subscribers("task_space/measured") > 0, 20)
-    probe.spin_for(0.2)
+    # Each sent until counted: the commander's best-effort reader may match late.
     for n, x in enumerate(([0.3, 0.0, -0.5], [2.0, 0.0, 0.2], [NAN, 0.0, 0.2]), 1):
-        measured.publish(point_stamped(to_stamp(time.time()), "wam_base", np.array(x)))
-        wait_for_counts(probe, diags, "trajectory_commander", {"bad_points": n})
+        def counted(x=x, n=n) -> bool:  # type: ignore[no-untyped-def]
+            measured.publish(point_stamped(to_stamp(time.time()), "wam_base", np.array(x)))
+            probe.spin_for(0.1)
+            return int(diag_counts(diags, "trajectory_commander").get("bad_points", 0)) >= n
+        assert probe.spin_until(counted, 20), diag_counts(diags, "trajectory_commander")
     assert not desired
     good = np.array([0.55, 0.05, 0.2])
-    measured.publish(point_stamped(to_stamp(time.time()), "wam_base", good))
-    assert probe.spin_until(lambda: len(desired) > 10, 10)
+
+    def started() -> bool:
+        measured.publish(point_stamped(to_stamp(time.time()), "wam_base", good))
+        probe.spin_for(0.05)
+        return len(desired) > 10
+    assert probe.spin_until(started, 20)
     held = np.array([[m.point.x, m.point.y, m.point.z] for m in desired])
     np.testing.assert_allclose(held, np.tile(good, (len(held), 1)), atol=1e-12)
     assert proc.poll() is None, proc.log.read_text()
@@ -472,11 +479,14 @@ def test_malformed_cdr_on_every_loop_input_is_counted_and_logged(
     publishers = [node.create_publisher(kind, topic, LATCHED) for topic, kind in inputs]
     assert probe.spin_until(
         lambda: all(node.count_subscribers(topic) > 0 for topic, _ in inputs), 20)
-    probe.spin_for(0.2)
-    for publisher in publishers:
-        publisher.publish(MALFORMED_CDR)  # rclpy publishes bytes as they are
-        probe.spin_for(SETTLE)
-    wait_for_counts(probe, diags, executable, {"malformed": len(inputs)})
+    # rclpy publishes bytes as they are. A best-effort reader not yet matched on its side
+    # misses a message, so each is sent again until counted (the count is "at least").
+    for n, publisher in enumerate(publishers, 1):
+        def counted(publisher=publisher, n=n) -> bool:  # type: ignore[no-untyped-def]
+            publisher.publish(MALFORMED_CDR)
+            probe.spin_for(0.1)
+            return int(diag_counts(diags, executable).get("malformed", 0)) >= n
+        assert probe.spin_until(counted, 20), diag_counts(diags, executable)
     assert proc.poll() is None, proc.log.read_text()
     log = proc.log.read_text()
     assert "bytes that are no" in log and "Traceback" not in log, log

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from test_fuzz import RELIABLE, diag_counts, learner_under_test, wait_for_counts
 
@@ -260,8 +261,10 @@ def test_a_flood_of_bad_commands_costs_one_log_line_a_second_and_no_desired_poin
                  "-p", "diagnostics_period:=0.5")
     node = probe.node
     stamps: list[float] = []
+    # A deep reader: the probe takes its queue only between bursts of commands.
+    deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
     node.create_subscription(PointStamped, "task_space/desired",
-                             lambda m: stamps.append(from_stamp(m.header.stamp)), RELIABLE)
+                             lambda m: stamps.append(from_stamp(m.header.stamp)), deep)
     pub = node.create_publisher(String, "trajectory/command", RELIABLE)
     assert probe.spin_until(lambda: node.count_subscribers("trajectory/command") > 0, 20)
     assert probe.spin_until(lambda: len(stamps) > 50, 20)

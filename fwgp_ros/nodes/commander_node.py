@@ -35,6 +35,8 @@ class TrajectoryCommanderNode(PeriodicNode):
         self.lookahead = p["lookahead"]
         self.initial_command = p["initial_command"]
         self.defaults = shape_defaults(p)
+        if problem := self.defaults.outside_workspace(np.array(p["start_point"])):
+            raise ParameterError(f"parameter 'start_point' {problem}")
         if p["initial_command"]:  # refuse a bad one now, not when the arm is found
             try:
                 TrajectoryCommander(np.array(p["start_point"]), self.defaults).command(
@@ -58,8 +60,6 @@ class TrajectoryCommanderNode(PeriodicNode):
                 PointStamped, "task_space/measured",
                 self.decoding(PointStamped, "task_space/measured", self.on_measured),
                 qos.STREAM_SUB, raw=True)
-        if problem := self.defaults.outside_workspace(np.array(p["start_point"])):
-            raise ParameterError(f"parameter 'start_point': {problem}")
         if not p["start_at_measured"]:
             self.start(np.array(p["start_point"]))
 
@@ -88,7 +88,7 @@ class TrajectoryCommanderNode(PeriodicNode):
             self.trigger()
         if self.core is None:  # only if start_at_measured
             if problem := self.defaults.outside_workspace(point):
-                self.reject("bad_points", "task_space/measured", f"no start point: {problem}")
+                self.reject("bad_points", "task_space/measured", f"no start point: it {problem}")
                 return
             if not self.lockstep:
                 self.destroy_subscription(self._measured_sub)

@@ -96,9 +96,9 @@ class McapRecorderNode(LoopingNode):
             if not publishers:
                 continue  # only subscribers so far: nothing to record, type may be unknown
             if len(self.recorded) >= self.p["max_topics"]:
-                self.skip(topic, f"already {len(self.recorded)} topics (max_topics)")
+                self.skip(topic, f"already {len(self.recorded)} topics (max_topics)", "max_topics")
             elif len(types) != 1:
-                self.skip(topic, f"it carries {types}")
+                self.skip(topic, f"it carries {types}", "types")
             else:
                 self.subscribe(topic, types[0], publishers)
         for topic, rec in self.recorded.items():
@@ -114,10 +114,11 @@ class McapRecorderNode(LoopingNode):
                             f"({_describe(rec.qos)}) does not match: its messages are missed",
                             key="qos mismatch")
 
-    def skip(self, topic: str, reason: str) -> None:
-        """Never look at ``topic`` again; say why, at most once a second (a flood of topics)."""
+    def skip(self, topic: str, reason: str, kind: str) -> None:
+        """Never look at ``topic`` again; say why, at most once a second per ``kind`` of
+        reason (a flood of topics must not hide another reason)."""
         self.skipped.add(topic)
-        self.throttled("error", f"not recording {topic}: {reason}", key="not recording")
+        self.throttled("error", f"not recording {topic}: {reason}", key=f"not recording {kind}")
 
     def subscribe(self, topic: str, type_name: str, publishers: list[Any]) -> None:
         try:
@@ -125,7 +126,7 @@ class McapRecorderNode(LoopingNode):
             channel = self.writer.add_topic(topic, type_name,
                                             [offer_of(p.qos_profile) for p in publishers])
         except UnknownTypeError as exc:
-            self.skip(topic, str(exc))
+            self.skip(topic, str(exc), "type")
             return
         qos = recording_profile(publishers, self.p["queue_depth"])
         sub = self.create_subscription(cls, topic, _taken_by_drain, qos,

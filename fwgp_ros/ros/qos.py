@@ -39,7 +39,8 @@ LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-# Lockstep: the IK picks the model in force by its stamp, so none may be overwritten unread.
+# Lockstep: the IK picks the model in force by its stamp, so none may be overwritten unread
+# (and the IK's reader in both modes: MODEL_SUB).
 LATCHED_QUEUE = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=MODEL_QUEUE,

@@ -68,18 +68,21 @@ class ShapeDefaults:
     workspace_radius: float = 0.9  # m from the shoulder; the WAM reaches 0.91 m
     workspace_floor: float = -0.3  # m: lowest z; the WAM's mounting surface is at -0.346 m
 
-    def outside_workspace(self, point: FloatArray) -> str | None:
-        """Why ``point`` is no place to hold (a start point), or None if it is one."""
-        if not np.all(np.isfinite(point)):
-            return f"{np.asarray(point).tolist()} is not finite"
-        reach = float(np.linalg.norm(point))
+    def outside_workspace(self, points: FloatArray) -> str | None:
+        """Why the point (3,) or any of the points (N×3) is outside the workspace, or None if
+        none is: the bound of every path and of the start point."""
+        points = np.atleast_2d(points)
+        if not np.all(np.isfinite(points)):
+            return "is not finite"
+        reach = float(np.linalg.norm(points, axis=1).max())
         if reach > self.workspace_radius:
-            return (f"{reach:.3f} m from the shoulder, beyond the workspace radius "
+            return (f"reaches {reach:.3f} m from the shoulder, beyond the workspace radius "
                     f"{self.workspace_radius} m")
-        if point[2] < self.workspace_floor:
-            return f"z = {point[2]:.3f} m, below the workspace floor {self.workspace_floor} m"
+        lowest = float(points[:, 2].min())
+        if lowest < self.workspace_floor:
+            return (f"goes down to z = {lowest:.3f} m, below the workspace floor "
+                    f"{self.workspace_floor} m")
         return None
-
 
 def _vector(cmd: dict[str, Any], key: str, n: int) -> FloatArray:
     value = cmd[key]
@@ -245,18 +248,8 @@ class TrajectoryCommander:
         if times is None:
             times = t + np.linspace(0.0, described.get("period", 1.0), 1001)
         samples = np.array([path.position(s) for s in times])
-        reach = float(np.linalg.norm(samples, axis=1).max())
-        if reach > self.defaults.workspace_radius:
-            raise CommandError(
-                f"{described['shape']} reaches {reach:.3f} m from the shoulder, beyond the "
-                f"workspace radius {self.defaults.workspace_radius} m"
-            )
-        lowest = float(samples[:, 2].min())
-        if lowest < self.defaults.workspace_floor:
-            raise CommandError(
-                f"{described['shape']} goes down to z = {lowest:.3f} m, below the workspace "
-                f"floor {self.defaults.workspace_floor} m"
-            )
+        if problem := self.defaults.outside_workspace(samples):
+            raise CommandError(f"{described['shape']} {problem}")
         steps = np.linalg.norm(np.diff(samples, axis=0), axis=1) / np.diff(times)
         speed = float(steps.max(initial=0.0))
         if speed > self.defaults.max_path_speed:
