@@ -320,7 +320,8 @@ def test_installed_experiment_runs_a_named_config(
 ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml",
                "matplotlib": "python3-matplotlib", "scipy": "python3-scipy", "PIL": "python3-pil"}
 PYPI_ONLY = {"mujoco": "mujoco", "mcap": "mcap", "numba": "numba", "zstandard": "mcap",
-             "glfw": "mujoco", "imageio_ffmpeg": "imageio-ffmpeg"}  # module → its requirement
+             "lz4": "mcap", "glfw": "mujoco",
+             "imageio_ffmpeg": "imageio-ffmpeg"}  # module → its requirement
 
 
 def _imported_top_level_modules() -> set[str]:

@@ -76,7 +76,8 @@ def test_lockstep_sim_streams_rejects_bad_commands_and_stops_on_sigterm(probe, s
     for stream in (measured, ee, ball):
         assert {m.header.frame_id for m in stream} == {"wam_base"}
     clock_times = np.array([from_stamp(c.clock) for c in clocks])
-    assert set(np.round(clock_times, 6)) <= set(np.round(stamps, 6))  # /clock: state stamps
+    # /clock: state stamps (a clock the probe took before the state of its tick: left out)
+    assert set(np.round(clock_times[clock_times <= stamps[-1]], 6)) <= set(np.round(stamps, 6))
     np.testing.assert_allclose(np.diff(clock_times), 0.01, atol=1e-6)  # every clock_period
     # Without noise the measured point is the flange, stamped like the state it belongs to.
     # Each subscription matches when discovery gets to it: compare the stamps both received.
