@@ -23,9 +23,9 @@ EXPERIMENT_DIR = experiments_dir()
 
 SUITE = EXPERIMENT_DIR / "generalisation.yaml"
 # The three cases an earlier release lost for good in the ideal world (202, 168 and 170 mm at
-# 20 s), run for their first 20 s, seed 0 (3.7, 8.8 and 10.4 mm; docs/results/generalisation.json).
-# Over the suite's 8 seeds, both worlds, they span 3.7-26.9, 2.4-10.9 and 8.4-75.9 mm (the
-# ideal world, which this test runs: 3.7-9.6, 3.7-9.2 and 10.4-75.9): each bound lies above
+# 20 s), run for their first 20 s, seed 0 (8.6, 8.7 and 10.4 mm; docs/results/generalisation.json).
+# Over the suite's 8 seeds, both worlds, they span 3.1-17.5, 1.7-10.9 and 9.9-67.1 mm (the
+# ideal world, which this test runs: 3.1-9.9, 3.7-9.3 and 10.4-67.1): each bound lies above
 # its case's worst seed, so another CPU's round-off, which moves a run like another seed, stays
 # inside it, and below half the lost figure, so a case lost again fails.
 REGRESSION_BOUNDS_MM = {"eight_xz_right": 60.0, "eight_xz_small_fast": 40.0,
@@ -203,7 +203,7 @@ SUITE_TARGET_MM = 5.0  # every case, every seed, both worlds, after 4 min (issue
 
 def test_the_run_a_budget_of_25_points_left_above_5_mm_ends_within_the_target() -> None:
     """eight_xz_right, realistic, seed 1, 4 min: 6.72 mm with a budget of 25 basis points
-    (commit c0dc89b), 1.64 mm with the default 40 (docs/generalisation.md, "The basis budget";
+    (commit c0dc89b), 2.17 mm with the default 40 (docs/generalisation.md, "The basis budget";
     docs/results/generalisation.json). The suite's worst run of its last draw, so a default that
     loses the budget's margin fails here."""
     exp = case_experiment(load_experiment(SUITE), case("eight_xz_right"), 1)
