@@ -242,6 +242,10 @@ def readme_claims() -> list[tuple[str, str]]:
          f" and {floor['tall']['4']['speed_limited_periods']} periods; "
          f"{floor['tall']['8']['rmse_mm']:.3f} mm at 8 s)"),
         ("docs/experiments.md", f"commit {summary('loop_floor')['code']}"),
+        ("README.md", "All results above come from the headless runner on commit " + " and ".join(
+            sorted({summary(name)["code"] for name in ("figure_eight", "figure_eight_seeds",
+                                                        "generalisation", "ball_slow_seeds")}
+                   | {s["code"] for s in summary("ball_fast_seeds").values()}))),
     ]
 
 
