@@ -163,9 +163,13 @@ def test_controller_ignores_bad_states_and_commands_and_its_torques_stay_bounded
     assert "ignored joint_states" in log and "limited" in log and "Traceback" not in log
     # Once the stream is stale, a state delivered 0.5 s after its stamp buys no torque, in the
     # controller's own count over the report that counted it and the one after; a fresh one does.
+    since = len(diags)  # only reports made after the last good state count
+
     def stopped_commanding() -> bool:
-        """Two reports in a row with the same torque count: the controller is stale now."""
-        reports = [d for d in (diag_counts([m], "torque_controller") for m in diags) if d][-2:]
+        """Two reports in a row, both after the last good state, with the same torque count:
+        the controller is stale now."""
+        reports = [d for d in (diag_counts([m], "torque_controller") for m in diags[since:])
+                   if d][-2:]
         return len(reports) == 2 and reports[0]["torques_sent"] == reports[1]["torques_sent"]
 
     assert probe.spin_until(stopped_commanding, 10)
