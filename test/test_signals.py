@@ -37,3 +37,40 @@ def test_every_sigterm_ends_a_tight_wait_loop() -> None:
         watchdog.cancel()
         child.kill()
         child.wait()
+
+
+# A node whose teardown hangs (as rcl's node destruction now and then does in Fast DDS).
+HANGING = """
+import time
+from rclpy.node import Node
+from fwgp_ros.ros.runner import run_node
+
+class Hanging(Node):
+    def loop_nodes(self):
+        return [self]
+
+    def run(self, executor, stop):
+        print("running", flush=True)
+        stop.wait(30.0)
+
+    def destroy_node(self):
+        time.sleep(60.0)
+
+raise SystemExit(run_node(lambda: Hanging("hanging"), "hanging", []))
+"""
+
+
+def test_a_node_whose_teardown_hangs_still_exits_before_a_bringups_sigkill(
+        ros_env: dict[str, str]) -> None:
+    from fwgp_ros.ros.runner import HUNG_EXIT_S
+
+    child = subprocess.Popen([sys.executable, "-c", HANGING], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, env=ros_env)
+    try:
+        assert child.stdout.readline() == "running\n"
+        child.send_signal(signal.SIGTERM)
+        assert child.wait(timeout=HUNG_EXIT_S + 5.0) == 0  # not the 60 s of the hang
+        assert "teardown hung" in child.stderr.read()
+    finally:
+        child.kill()
+        child.wait()

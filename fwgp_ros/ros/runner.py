@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import faulthandler
 import math
+import os
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from typing import Literal, Protocol
@@ -84,6 +86,17 @@ def _refuse_clock_switch(changed: list[Parameter]) -> SetParametersResult:
 
 
 SLOW_SHUTDOWN_S = 3.0  # s: a teardown this slow is a hang
+HUNG_EXIT_S = 4.0  # s: then the process ends without it, before a bring-up's SIGKILL at 5 s
+
+
+def _exit_hung(name: str) -> None:
+    """The middleware's teardown hung (rcl's node destruction, now and then, in Fast DDS):
+    the node's own work ended cleanly, so end the process rather than wait for a SIGKILL; the
+    OS releases what DDS held and peers drop the participant by its lease."""
+    sys.stderr.write(f"{name}: the middleware's teardown hung for {HUNG_EXIT_S:g} s (stacks "
+                     "above): exiting without it\n")
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def run_node(
@@ -113,10 +126,14 @@ def run_node(
         # A bring-up SIGKILLs a node still there 5 s after its SIGTERM: should the middleware's
         # teardown hang, say where first (every thread's stack, on stderr).
         faulthandler.dump_traceback_later(SLOW_SHUTDOWN_S)
+        hung = threading.Timer(HUNG_EXIT_S, _exit_hung, (name,))
+        hung.daemon = True
+        hung.start()
         executor.shutdown(timeout_sec=0.5)
         for node in loop.loop_nodes() if loop is not None else ():
             node.destroy_node()
         rclpy.try_shutdown()
+        hung.cancel()
         faulthandler.cancel_dump_traceback_later()
 
 
