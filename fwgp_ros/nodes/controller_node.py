@@ -56,7 +56,8 @@ class TorqueControllerNode(PeriodicNode):
                        "bad_states": 0, "old_states": 0, "bad_commands": 0, "limited_commands": 0,
                        "late_commands": 0, "stamp_restarts": 0, "torques_sent": 0}
         self.pub = self.advertise(Float64MultiArray, "effort_controller/commands", qos.COMMAND_PUB)
-        self.subscribe(JointState, "joint_states", self.on_state, qos.input_sub(self.lockstep))
+        self.state_sub = self.subscribe(JointState, "joint_states", self.on_state,
+                                        qos.input_sub(self.lockstep))
         self.subscribe(JointState, "joint_command", self.on_command, qos.COMMAND)
 
     def on_state(self, msg: JointState) -> None:
@@ -172,6 +173,10 @@ class TorqueControllerNode(PeriodicNode):
                 self.counts["state_stale_periods"] += 1
                 self.throttled("warning", "joint_states stale: not commanding")
                 self.tracker.law.reset()
+            else:
+                self.throttled("info", "waiting for the first joint_states "
+                               f"({self.state_sub.get_publisher_count()} publishers matched)",
+                               period=5.0, key="no state")
             return
         if self.lockstep and self.commanded_stamp == self.state_stamp:
             return  # one command per state, or the simulator would step on a stale one

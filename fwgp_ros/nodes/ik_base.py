@@ -87,7 +87,8 @@ class IkNode(PeriodicNode):
                        "stamp_restarts": 0, "state_stale_ticks": 0, "states_skipped": 0,
                        "repeat_ticks": 0}
         self.pub = self.advertise(JointState, "joint_command", qos.COMMAND_PUB)
-        self.subscribe(JointState, "joint_states", self.on_state, self.state_qos())
+        self.state_sub = self.subscribe(JointState, "joint_states", self.on_state,
+                                        self.state_qos())
         self.subscribe(PointStamped, "task_space/desired", self.on_desired,
                        qos.input_sub(self.lockstep))
 
@@ -245,7 +246,10 @@ class IkNode(PeriodicNode):
         return self.now() - self.desired_received > self.p["desired_timeout"]
 
     def tick(self) -> None:
-        if self.q is None:
+        if self.q is None:  # said, not silent: a node that never hears its simulator
+            self.throttled("info", "waiting for the first joint_states "
+                           f"({self.state_sub.get_publisher_count()} publishers matched)",
+                           period=5.0, key="no state")
             return
         if not self.lockstep and self.now() - self.state_received > self.p["state_timeout"]:
             self.counts["state_stale_ticks"] += 1
