@@ -163,8 +163,14 @@ class Watch:
         assert not died(), f"nodes died: {died()}"
         assert reached[0], f"reached only {self.seen_until():.3f} s of {sim_time:.3f} s"
 
-    def spin_until(self, done: Callable[[], bool], what: str) -> None:
-        assert self.probe.spin_until(done, WALL_LIMIT), f"timed out waiting for {what}"
+    def spin_until(self, done: Callable[[], bool], what: str,
+                   proc: subprocess.Popen[str] | None = None) -> None:
+        """Serve callbacks until ``done()``; on a timeout say what ``proc`` (the node waited
+        for) logged: whether it runs, and what it hears."""
+        if self.probe.spin_until(done, WALL_LIMIT):
+            return
+        said = proc.log.read_text()[-2000:] if proc is not None else ""  # type: ignore[attr-defined]
+        raise AssertionError(f"timed out waiting for {what}; it logged:\n{said}")
 
     def errors(self) -> tuple[np.ndarray, np.ndarray]:
         if not self.desired or not self.actual:  # a node still starting
@@ -297,12 +303,22 @@ def test_killed_ik_makes_the_controller_hold_and_a_restarted_one_tracks_again(
         killed = watch.sim_time()
         watch.run_until(pipeline, killed + 0.5, killed=("ik_optimizer",))
         held = watch.moved(killed + 0.2)
+        old_report = watch.last_report_stamp("ik_optimizer")
         replacement = restart(spawn, specs["ik_optimizer"])
         started = time.monotonic()
-        watch.spin_until(lambda: bool(watch.targets) and watch.targets[-1] > killed + 0.5,
-                         "the restarted IK's first joint_command")
+
+        def solving() -> list[dict[str, str]]:
+            return [d for d in watch.reports_after("ik_optimizer", old_report)
+                    if int(d["solves"]) > 0]
+
+        watch.spin_until(lambda: bool(solving()), "the restarted IK's first solve", replacement)
         wall_start = time.monotonic() - started
-        resumed = first_after(watch.targets, killed + 0.5)
+        # Tracking resumes once the IK inverts a model, not with its first (held) target: over
+        # UDP the learner's models can reach it seconds after the states do, while lockstep
+        # steps on after each expired wait. From the last report without a solve, if any.
+        idle = [float(d["stamp"]) for d in watch.reports_after("ik_optimizer", old_report)
+                if int(d["solves"]) == 0]
+        resumed = max([first_after(watch.targets, killed + 0.5), *idle])
         # How far the path went on while the IK was down depends on how long its restart took
         # (lockstep steps on after an expired wait); the arm gains on it at catch_up_speed.
         gap = watch.max_error(resumed - 0.1, resumed)
@@ -315,9 +331,10 @@ def test_killed_ik_makes_the_controller_hold_and_a_restarted_one_tracks_again(
     text = log.read_text()
     assert "joint_command stale: holding the current posture" in text
     print(f"\nIK killed at {killed:.3f} s (error before {1e3 * before:.1f} mm): held within "
-          f"{1e3 * held:.2f} mm from 0.2 s after; restarted IK commanding after {wall_start:.1f} s"
-          f" wall; tracking within {1e3 * RECOVERED:.0f} mm {recovery:.3f} s (sim) after it "
-          f"resumed; worst error after the kill {1e3 * watch.max_error(killed):.1f} mm")
+          f"{1e3 * held:.2f} mm from 0.2 s after; restarted IK solving after {wall_start:.1f} s"
+          f" wall, from {resumed:.3f} s (sim); tracking within {1e3 * RECOVERED:.0f} mm "
+          f"{recovery:.3f} s (sim) after it resumed; worst error after the kill "
+          f"{1e3 * watch.max_error(killed):.1f} mm")
     assert before < RECOVERED
     assert held < 1e-3
 
@@ -345,7 +362,7 @@ def test_killed_learner_leaves_the_ik_its_last_model_and_a_restarted_one_resumes
                               "-p", f"initial_model:={autosaved}")
         n_models = len(watch.model_stamps)
         watch.spin_until(lambda: any(s > killed + 1.0 for s in watch.model_stamps[n_models:]),
-                         "a model from the restarted learner")
+                         "a model from the restarted learner", replacement)
         resumed = first_after(watch.model_stamps[n_models:], killed + 1.0)
         watch.run_until(pipeline, resumed + 1.0, killed=("forward_model_learner",),
                         extra=(replacement,))
@@ -394,7 +411,7 @@ def test_killed_commander_makes_the_ik_hold_and_a_restarted_one_moves_on(
         ik_problem = holding_reports()[0]["message"]
         replacement = restart(spawn, specs["trajectory_commander"])
         watch.spin_until(lambda: watch.desired[-1][0] > last_desired + 0.01,
-                         "the restarted commander's desired points")
+                         "the restarted commander's desired points", replacement)
         resumed = first_after([d[0] for d in watch.desired], last_desired + 0.01)
         watch.run_until_recovered(pipeline, resumed, REJOIN, killed=("trajectory_commander",),
                                   extra=(replacement,))
@@ -443,7 +460,7 @@ def test_killed_controller_leaves_the_arm_to_the_sims_hold_and_a_restarted_one_t
         n_commands = len(watch.commands)
         replacement = restart(spawn, specs["torque_controller"])
         watch.spin_until(lambda: len(watch.commands) > n_commands,
-                         "the restarted controller's first torque")
+                         "the restarted controller's first torque", replacement)
         resumed = watch.sim_time()
         watch.run_until_recovered(pipeline, resumed, REJOIN, killed=("torque_controller",),
                                   extra=(replacement,))
@@ -546,7 +563,8 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
         reports = stale_reports()
         during = int(reports[-1]["torques_sent"]) - int(reports[0]["torques_sent"])
         replacement = restart(spawn, specs["wam_sim"])
-        watch.spin_until(lambda: watch.sim_time() > killed + 0.5, "the restarted sim's state")
+        watch.spin_until(lambda: watch.sim_time() > killed + 0.5, "the restarted sim's state",
+                         replacement)
         resumed = watch.sim_time()
         n_commands = len(watch.commands)
         watch.run_until_recovered(pipeline, resumed, REALTIME_LIMIT, killed=("wam_sim",),
