@@ -28,8 +28,11 @@ from fwgp_ros.signals import stop_on_signals
 from fwgp_ros.yaml_mapping import read_mapping
 
 PR_SET_PDEATHSIG = 1
-# Started first, each waited for until it prints its first line: a bag holds the run from its
-# start (rather than from when a recorder niced on two busy cores got round to subscribing).
+# Started first, each waited for until it prints its first line, so that it looks for topics
+# from the moment the loop's nodes create them: in lockstep a bag holds the run from t = 0 (time
+# starts once the whole loop is up), in realtime from about 0.2 s after the simulator's start,
+# before the commander's first point (measured on a quiet 2-core machine; a loaded one
+# discovers later). Started with the rest, a recorder niced on two busy cores lost seconds.
 RECORDERS = ("mcap_recorder",)
 READY_TIMEOUT = 60.0  # s
 
