@@ -1,8 +1,8 @@
 """The IK nodes as processes, fed by a kinematic arm in the probe: each publishes finite
 ``joint_command`` targets in ``wam_j1``…``wam_j7`` order within the joint limits, and a
 SIGTERM ends it with exit code 0. Each runs with its section of config/figure_eight.yaml;
-``ik_optimizer`` (no model yet, so holding) checks the shared base. Bad parameters:
-test_node_params.py."""
+``ik_optimizer`` (no model yet, so holding) checks the shared base; it and the controller say
+so while no state comes. Bad parameters: test_node_params.py."""
 
 from __future__ import annotations
 
@@ -79,6 +79,16 @@ def test_ik_node_publishes_finite_targets_and_stops_on_sigterm(probe, spawn,
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=5) == 0
     assert "Traceback" not in proc.log.read_text()
+
+
+@pytest.mark.parametrize("executable", ["ik_optimizer", "torque_controller"])
+def test_a_node_that_hears_no_joint_states_says_so(probe, spawn, executable: str) -> None:
+    """Not a silent wait: the line a user sees when the simulator is missing (or unmatched)."""
+    proc = spawn("-m", EXECUTABLES[executable], "--ros-args", "--params-file", str(CONFIG))
+    said = "waiting for the first joint_states (0 publishers matched)"
+    assert probe.spin_until(lambda: said in proc.log.read_text(), 30), proc.log.read_text()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=5) == 0
 
 
 def test_ik_optimizer_inverts_a_model_and_keeps_it_when_a_bad_one_arrives(probe, spawn) -> None:
