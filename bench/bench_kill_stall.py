@@ -19,10 +19,18 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-TRANSPORTS = {"shm": None, "udp": "UDPv4"}  # Fast DDS's default (shared memory + UDP), UDP only
+PROFILE = Path(__file__).resolve().parent.parent / "config" / "fastdds_udp_localhost.xml"
+# The environment of each: rmw_fastrtps's own on this host (shared memory + UDP); UDP on the
+# loopback only, through the profile (under LOCALHOST rmw_fastrtps would add shared memory)
+TRANSPORTS = {
+    "shm": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
+    "udp": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT",
+            "FASTRTPS_DEFAULT_PROFILES_FILE": str(PROFILE)},
+}
 STEADY_HZ = 200.0
 STALL = 0.5  # s: a gap in the steady stream this long counts as a stall
 
@@ -42,16 +50,14 @@ def publish(topic: str, rate: float) -> None:
             time.sleep(1.0 / rate)
 
 
-def measure(kills: int, transport: str | None, domain: int) -> list[float]:
+def measure(kills: int, transport: dict[str, str], domain: int) -> list[float]:
     """The longest gap [s] in the steady stream after each kill."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Float64MultiArray
 
     os.environ["ROS_DOMAIN_ID"] = str(domain)  # this process's participant, and its children
-    os.environ.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
-    if transport:
-        os.environ["FASTDDS_BUILTIN_TRANSPORTS"] = transport
+    os.environ.update(transport)
     env = dict(os.environ)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)

@@ -56,7 +56,11 @@ COMPARISONS = {
     "nice": (Variant("equal", nice=False), Variant("nice")),
     "publication": (Variant("synchronous"), Variant(
         "asynchronous", env=(("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS"),))),
-    "transport": (Variant("shm"), Variant("udp", env=(("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4"),))),
+    # UDP on the loopback: the profile, since under LOCALHOST discovery rmw_fastrtps adds shared
+    # memory whatever FASTDDS_BUILTIN_TRANSPORTS says
+    "transport": (Variant("shm"), Variant("udp", env=(
+        ("FASTRTPS_DEFAULT_PROFILES_FILE", str(REPO / "config" / "fastdds_udp_localhost.xml")),
+        ("ROS_AUTOMATIC_DISCOVERY_RANGE", "SYSTEM_DEFAULT")))),
     "pipelining": (Variant("sequential"), Variant(
         "pipelined", params=(("torque_controller", "lockstep_pipelined:=true"),))),
     "clock": (Variant("clock_500Hz", params=(("wam_sim", "clock_period:=0.0"),)),

@@ -585,3 +585,22 @@ def test_killed_sim_stops_the_controller_and_a_restarted_one_is_controlled_again
     assert "joint_states stale: not commanding" in reports[-1]["message"]
     assert during == 0, "the controller kept commanding a dead simulator"
     assert commanded_again > 500
+
+
+SHM_MAPPED = ("import rclpy, time; rclpy.init(); node = rclpy.create_node('transport_probe'); "
+              "time.sleep(0.3); print(sum('/dev/shm/fastrtps' in line "
+              "for line in open('/proc/self/maps')))")
+
+
+def test_the_kill_tests_run_without_shared_memory(ros_env) -> None:  # type: ignore[no-untyped-def]
+    """The tests above rely on it; under LOCALHOST discovery the obvious variable does not do it
+    (rmw_fastrtps sets its own transports, shared memory included)."""
+    def mapped(env: dict[str, str]) -> int:
+        out = subprocess.run([sys.executable, "-c", SHM_MAPPED], env=env, capture_output=True,
+                             text=True, timeout=60, check=True)
+        return int(out.stdout.split()[-1])
+
+    assert mapped(ros_env) == 0  # this module's fixture: over_udp
+    plain = {k: v for k, v in ros_env.items() if k != "FASTRTPS_DEFAULT_PROFILES_FILE"}
+    assert mapped({**plain, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                   "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}) > 0

@@ -27,7 +27,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-from transports import over_udp
 
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER
 from fwgp_ros.metrics import tracking_errors
@@ -179,9 +178,12 @@ class Hosts:
 
     def start(self, side: str, *argv: str) -> subprocess.Popen[str]:
         """A Python process in namespace ``side``, on UDP only (shared memory would bypass
-        the link), discovering the other side by multicast on the subnet and by address."""
+        the link; under SUBNET rmw_fastrtps leaves Fast DDS's builtin transports, so the
+        variable selects them), discovering the other side by multicast on the subnet and by
+        address."""
         other = "rest" if side == "sim" else "sim"
-        env = {**over_udp(self.env), "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
+        env = {**self.env, "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
+               "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
                "ROS_STATIC_PEERS": self.addr[other], "PYTHONUNBUFFERED": "1"}
         log = self.logs / f"{side}{len(self.procs)}.log"
         with log.open("w") as out:
