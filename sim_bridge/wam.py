@@ -38,6 +38,18 @@ def _within(qvel: FloatArray, qacc: FloatArray, change: FloatArray, period: floa
     return True
 
 
+@njit
+def _clip_speeds(qvel: FloatArray, limits: FloatArray) -> bool:
+    """Bring every arm joint's speed within ``limits`` (the drives' hard cap); whether any
+    was beyond."""
+    clipped = False
+    for i in range(limits.shape[0]):
+        if abs(qvel[i]) > limits[i]:
+            qvel[i] = limits[i] if qvel[i] > 0 else -limits[i]
+            clipped = True
+    return clipped
+
+
 def model_path(model: str) -> Path:
     """Path of the MJCF file for ``model`` ('end_effector' or 'ball')."""
     if model not in MODEL_FILES:
@@ -68,9 +80,11 @@ class WamSim:
     take a joint past its speed limit (predicted from the last accelerations), the period is
     stepped sub-step by sub-step and the torque changed, through the arm's exact inertia with
     the ball left free, so that the limited joints' accelerations just stop at the limit
-    (docs/robot.md has the measured envelope). In normal motion nothing is predicted near a
-    limit and the physics is the plain step. :attr:`speed_limited_steps` counts the periods
-    the drives limited.
+    (docs/robot.md has the measured envelope). What no prediction sees (a joint hitting its
+    stiff stop whips a light neighbour within a sub-step) the drives' hard cap takes: a speed
+    beyond the limit after a step is set to the limit, so no state the simulator reports has a
+    joint faster than it. In normal motion nothing comes near a limit and the physics is the
+    plain step. :attr:`speed_limited_steps` counts the periods the drives limited.
     """
 
     def __init__(
@@ -131,6 +145,7 @@ class WamSim:
         self._qacc, self._qvel = self.data.qacc, self.data.qvel  # views, valid for the model
         self._guard = SPEED_GUARD * self.speed_limits
         _within(self._qvel, self._qacc, self._dqacc[0], control_period, self._guard)  # compile now
+        _clip_speeds(np.zeros(7), self.speed_limits)
         self._lower = -self.torque_limits
         self._others = np.setdiff1d(np.arange(self.model.nv), self._vadr)  # the ball's dofs
         self._full_m = np.zeros((self.model.nv, self.model.nv))
@@ -165,11 +180,14 @@ class WamSim:
         mujoco.mj_solveM(self.model, d, self._dqacc, self._dtau)
         if _within(self._qvel, self._qacc, self._dqacc[0], self.control_period, self._guard):
             mujoco.mj_step(self.model, d, nstep=self.substeps)
+            # what no prediction sees: a joint hitting its stiff stop whips a light neighbour
+            self.speed_limited_steps += _clip_speeds(self._qvel, self.speed_limits)
         else:
             limited = False
             for _ in range(self.substeps):
                 limited |= self._limit_speed()
                 mujoco.mj_step(self.model, d)
+                limited |= _clip_speeds(self._qvel, self.speed_limits)
             self.speed_limited_steps += limited
             self.applied_torque[:] = d.ctrl
         # mj_step computes positions before it integrates: without this the tool and the

@@ -397,10 +397,13 @@ def test_killed_commander_makes_the_ik_hold_and_a_restarted_one_moves_on(
         watch.run_until(pipeline, SETTLE)
         kill(pipeline, "trajectory_commander")
         killed = watch.sim_time()
-        last_desired = watch.desired[-1][0]
         wall = time.monotonic()
         watch.run_until(pipeline, killed + 1.0, killed=("trajectory_commander",))
         wall = time.monotonic() - wall
+        # the killed commander's last point, read once all it sent has come (over UDP the
+        # probe gets its last points after the kill: taken at once, they passed for the
+        # replacement's first)
+        last_desired = watch.desired[-1][0]
         held = watch.moved(killed + 0.75)  # desired_timeout 0.5 s: then the IK holds
 
         def holding_reports() -> list[dict[str, str]]:  # lockstep: stamped in sim time

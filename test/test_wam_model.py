@@ -19,7 +19,8 @@ from sim_bridge.wam import WamSim
 
 G = 9.81
 STOP_BOUND = 0.01  # rad a joint may pass its stop, whatever the torque (issue 14's aim)
-SPEED_ENVELOPE = 1.25  # × the drives' speed limits, whatever the torque (measured 1.16)
+SPEED_ENVELOPE = 1.0 + 1e-12  # × the drives' speed limits, whatever the torque (their hard cap;
+# before it, a joint whipped by a neighbour's stop went 1.16× past)
 
 
 @pytest.mark.parametrize("model", ["end_effector", "ball"])
@@ -183,8 +184,7 @@ def test_no_torque_drives_a_joint_past_its_stop_or_speed_envelope(pattern: str,
                                                                   model: str) -> None:
     """Issue 14: full torque into the stops once took J7 1.26 rad past its stop at 159 times
     its planning speed (the ball model, whose string couples back into the wrist: 1196 times).
-    Bounds: the stops 0.01 rad; the drives' limits measured up to 1.16× (a joint that hits its
-    stiff stop whips a neighbour, docs/robot.md)."""
+    Bounds: the stops 0.01 rad; the drives' limits exactly (docs/robot.md)."""
     sim = WamSim(model)
     rng = np.random.default_rng(0)
     past_stop = speed = 0.0
