@@ -367,6 +367,25 @@ def test_package_xml_and_runtime_requirements_cover_every_import() -> None:
     assert "scipy" in wheels and "python3-scipy" in {d.name for d in package.exec_depends}
 
 
+@pytest.mark.skipif(not (Path(sys.prefix) / ".fwgp-requirements.sha256").is_file(),
+                    reason="only in the environment ./fwgp sets up from the lock")
+def test_the_lock_pins_every_distribution_of_the_environment_as_installed() -> None:
+    """requirements/constraints.txt is what a fresh machine resolves: it must be this
+    environment, every dependency of a dependency too, and agree with the requirement files."""
+    from importlib.metadata import distributions
+
+    def key(name: str) -> str:
+        return name.lower().replace("_", "-").replace(".", "-")
+
+    lock = {key(n): v for n, v in _pins("constraints.txt").items()}
+    installed = {key(d.metadata["Name"]): d.version for d in distributions()
+                 if key(d.metadata["Name"]) not in ("fwgp-ros", "pip", "setuptools", "wheel")}
+    assert lock == installed
+    for name in ("runtime.txt", "ros-wheels.txt", "test.txt"):
+        for package, version in _pins(name).items():
+            assert lock[key(package)] == version, f"requirements/{name}: {package}"
+
+
 def _calls(tree: Any, name: str) -> list[Any]:
     import ast
 
