@@ -241,27 +241,51 @@ def test_the_realtime_composed_loop_reports_every_node_in_a_namespace_and_stops_
     assert "Traceback" not in proc.log.read_text()  # type: ignore[attr-defined]
 
 
-def test_a_composed_lockstep_loop_that_cannot_step_waits_and_lets_its_nodes_time_out(
-    probe, spawn
-) -> None:  # type: ignore[no-untyped-def]
-    """Desired points less than the IK's lead ahead of their state (a commander configured
-    with a shorter lookahead) hold the start for ever unless the IK's lockstep_timeout adapts
-    the lead, as it does in its own process: the idle passes are paced (the initial state
-    republished at most every 10 ms, not as fast as the CPU allows) and the timeout acts."""
+def test_the_lockstep_ik_reads_its_lead_from_the_commanders_stamps(probe, spawn) -> None:  # type: ignore[no-untyped-def]
+    """A commander with a lookahead of two periods: the IK solves each state for the point
+    4 ms after it and stamps its target so, with no parameter set to match (before, a lead
+    parameter had to equal the commander's lookahead, or every start waited out a timeout)."""
     states: list[float] = []
+    targets: list[float] = []
     probe.node.create_subscription(
         JointState, "joint_states", lambda m: states.append(from_stamp(m.header.stamp)), ALL)
+    probe.node.create_subscription(
+        JointState, "joint_command", lambda m: targets.append(from_stamp(m.header.stamp)), ALL)
     proc = spawn("-m", "fwgp_ros.ros.composed", "--lockstep", "--nodes",
                  "wam_sim,trajectory_commander,analytic_ik,torque_controller",
-                 "--param", "trajectory_commander:lookahead=0.001",
-                 "--param", "analytic_ik:lockstep_timeout=1.0",
+                 "--param", "trajectory_commander:lookahead=0.004",
                  "--ros-args", "--params-file", str(config_dir() / "figure_eight.yaml"))
     probe.spin_until(lambda: proc.poll() is not None or max(states, default=0.0) >= 0.5, 90)
     log = proc.log.read_text()  # type: ignore[attr-defined]
     assert proc.poll() is None, log
     assert max(states) >= 0.5, f"sim time stuck at {max(states)} s"
-    assert "less than lockstep_desired_lead" in log, log
-    restarts = sum(1 for s in states if s == 0.0)  # the initial state while it could not step
-    assert restarts <= 300, f"{restarts} initial states: the idle loop was not paced"
+    assert "lockstep: desired points come 0.0040 s after their states" in log, log
+    stepped = sorted(set(states) - {0.0})
+    assert set(np.round(np.array(stepped[:100]) + 0.004, 6)) <= set(np.round(targets, 6))
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=10) == 0
+
+
+def test_a_composed_lockstep_loop_that_cannot_step_paces_its_idle_passes(probe, spawn) -> None:  # type: ignore[no-untyped-def]
+    """No commander: time cannot start, and the loop republishes the initial state at most
+    every 10 ms (of wall time, so a slow machine only sends fewer), not as fast as the CPU
+    allows; the IK says what it waits for."""
+    import time
+
+    states: list[float] = []
+    probe.node.create_subscription(
+        JointState, "joint_states", lambda m: states.append(from_stamp(m.header.stamp)), ALL)
+    proc = spawn("-m", "fwgp_ros.ros.composed", "--lockstep", "--nodes",
+                 "wam_sim,analytic_ik,torque_controller",
+                 "--ros-args", "--params-file", str(config_dir() / "figure_eight.yaml"))
+    assert probe.spin_until(lambda: proc.poll() is not None or bool(states), 60)
+    started = time.monotonic()
+    probe.spin_for(3.0)
+    elapsed = time.monotonic() - started
+    log = proc.log.read_text()  # type: ignore[attr-defined]
+    assert proc.poll() is None, log
+    assert set(states) == {0.0}, "time started without a commander"
+    assert len(states) <= 1 + (elapsed + 0.5) / 0.01, f"{len(states)} states in {elapsed:.1f} s"
+    assert "lockstep: waiting for every input before time starts" in log, log
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=10) == 0

@@ -4,12 +4,14 @@ drop-ins for one another: ``joint_states`` and ``task_space/desired`` in, ``join
 one, stamped with the desired point it serves; in lockstep never before the next state), the
 lockstep trigger, holding while the method cannot act, and the diagnostics of all that.
 
-Lockstep: the target solved at the state stamped t is for the desired point of t +
-``lockstep_desired_lead`` (one period, the commander's lookahead) and is stamped t + lead; the
-controller applies it at this state (or, with its ``lockstep_pipelined``, at the next, while
-the IK solves the next one). Which desired point, model and state a solve uses is fixed by
-stamps alone: every state is solved, in order, and the desired point is the newest stamped
-≤ t + lead, waited for.
+Lockstep: the target solved at the state stamped t is for the desired point of t + lead and
+is stamped t + lead; the controller applies it at this state (or, with its
+``lockstep_pipelined``, at the next, while the IK solves the next one). The lead is the
+commander's lookahead, read from the stamps: how far after the newest state the desired points
+come, the same twice in a row (before time starts the initial state and its desired point
+repeat; while it runs each state's point follows it). Which desired point, model and state a
+solve uses is fixed by stamps alone: every state is solved, in order, and the desired point is
+the newest stamped ≤ t + lead, waited for.
 
 A subclass adapts one IK core: :meth:`IkNode.solve` (the target for a desired point),
 :meth:`IkNode.hold`, :meth:`IkNode.target_velocity`, and optionally :meth:`IkNode.can_act`,
@@ -71,7 +73,8 @@ class IkNode(PeriodicNode):
         self.desired: FloatArray | None = None
         self.desired_stamp = -np.inf
         self.desired_received = -np.inf
-        self.lead = p["lockstep_desired_lead"]
+        self.lead: float | None = None  # lockstep: learnt from the stamps (learn_lead)
+        self.lead_seen: float | None = None  # the last desired point's offset from its state
         # to pick the desired point for a state (lockstep) or a measured point (correction)
         self.recent_desired: StampedHistory[FloatArray] = StampedHistory()
         self.queued_states: deque[tuple[JointState, float, FloatArray]] = deque()
@@ -187,6 +190,9 @@ class IkNode(PeriodicNode):
             self.stamps_restarted("task_space/desired", stamp, self.desired_stamp)
             self.desired_stamp = self.solved_desired = -np.inf
             self.recent_desired.clear()
+            self.lead = self.lead_seen = None  # a new commander: its lookahead may differ
+        if self.lockstep and self.lead is None:
+            self.learn_lead(stamp)  # repeated points too: before time starts only they come
         if stamp <= self.desired_stamp:
             return
         self.desired, self.desired_stamp = x, stamp
@@ -199,28 +205,34 @@ class IkNode(PeriodicNode):
         if self.ready():
             self.trigger()
 
-    def ready(self) -> bool:
-        """Lockstep: a state not solved from yet, and its desired point (stamped t + lead)."""
-        desired = self.desired_stamp >= self.state_stamp + self.lead - STAMP_TOLERANCE
-        return (self.state_stamp > self.solved_stamp and (desired or not self.wait_for_desired)
-                and self.inputs_ready())
+    def learn_lead(self, stamp: float) -> None:
+        """Lockstep: take the lead once two desired points in a row come the same time after
+        the newest state (one alone may have overtaken its state)."""
+        if self.q is None:
+            return
+        newest = self.queued_states[-1][1] if self.queued_states else self.state_stamp
+        offset = stamp - newest
+        seen, self.lead_seen = self.lead_seen, offset
+        if offset < -STAMP_TOLERANCE or seen is None or abs(offset - seen) > STAMP_TOLERANCE:
+            return
+        self.lead = max(offset, 0.0)
+        self.get_logger().info(f"lockstep: desired points come {self.lead:.4f} s after their "
+                               "states: solving each state for that lead")
+        if self.lead <= STAMP_TOLERANCE:
+            self.get_logger().error(
+                "a lead of 0: a lockstep torque_controller (unless lockstep_pipelined) waits "
+                "for a target stamped after its state and now waits out its lockstep_timeout "
+                "every step; give the commander a lookahead of a period")
 
-    def on_trigger_timeout(self) -> None:
-        """Lockstep, before time starts: desired points that come less than the lead ahead of
-        the state (the commander's lookahead is shorter) would hold the start for ever; solve
-        for the lead they have."""
-        ahead = self.desired_stamp - self.state_stamp
-        if not self.synced and self.inputs_ready() and 0.0 <= ahead < self.lead - STAMP_TOLERANCE:
-            self.get_logger().warning(
-                f"desired points come {ahead:.4f} s after their state's stamp, less than "
-                f"lockstep_desired_lead = {self.lead} s (set it to the commander's lookahead): "
-                f"using {ahead:.4f} s")
-            self.lead = ahead
-            if ahead <= STAMP_TOLERANCE:
-                self.get_logger().error(
-                    "a lead of 0: a lockstep torque_controller (unless lockstep_pipelined) "
-                    "waits for a target stamped after its state and now waits out its "
-                    "lockstep_timeout every step; give the commander a lookahead of a period")
+    def desired_due(self) -> bool:
+        """Lockstep: the desired point of the current state has come (stamped t + lead)."""
+        return (self.lead is not None
+                and self.desired_stamp >= self.state_stamp + self.lead - STAMP_TOLERANCE)
+
+    def ready(self) -> bool:
+        """Lockstep: a state not solved from yet, and its desired point."""
+        return (self.state_stamp > self.solved_stamp
+                and (self.desired_due() or not self.wait_for_desired) and self.inputs_ready())
 
     def desired_for_state(self) -> tuple[FloatArray | None, float]:
         """The desired point to solve for: the latest (realtime), or the newest stamped at or
@@ -228,8 +240,17 @@ class IkNode(PeriodicNode):
         the states the old timeline's points are all later)."""
         if not self.lockstep:
             return self.desired, self.desired_stamp
+        if self.lead is None:
+            return None, -np.inf
         found = self.recent_desired.at(self.state_stamp + self.lead)
         return (None, -np.inf) if found is None else (found[1], found[0])
+
+    def target_lead(self) -> float:
+        """How far after its state a target is stamped: in lockstep the lead (one period while
+        no desired point has shown it: a held target must still be after its state)."""
+        if not self.lockstep:
+            return 0.0
+        return self.period if self.lead is None else self.lead
 
     def period_share(self) -> float:
         """The periods the target being made covers, for a rate limit per period: in realtime
@@ -263,8 +284,7 @@ class IkNode(PeriodicNode):
                     self.throttled("info", "lockstep: waiting for every input before time starts",
                                    period=5.0)
                     return  # the simulator's time starts only when the whole loop is up
-                if (self.desired_stamp < self.state_stamp + self.lead - STAMP_TOLERANCE
-                        and self.wait_for_desired):
+                if not self.desired_due() and self.wait_for_desired:
                     self.wait_for_desired = False  # a dead commander must not stall the loop
                     self.get_logger().warning("lockstep: no desired point within "
                                               "lockstep_timeout; not waiting for one until it "
@@ -274,7 +294,7 @@ class IkNode(PeriodicNode):
             self.on_lockstep_step()
         desired, desired_stamp = self.desired_for_state()
         # never older than the state; in lockstep for the next one, even while holding
-        stamp = max(desired_stamp, self.state_stamp + (self.lead if self.lockstep else 0.0))
+        stamp = max(desired_stamp, self.state_stamp + self.target_lead())
         if not self.lockstep and stamp <= self.published_stamp:
             # a tick whose stamp (the newer of the desired point's and the state's) is not
             # newer than the last target's: solved again, the target would move on by a

@@ -31,7 +31,4 @@ SHARED_PARAMS = (
           (positive,), fixed=SAFETY),
     Param("lockstep_timeout", 0.2, "lockstep: wall s to wait for the desired point of a state",
           (positive,), fixed=TIMING),
-    Param("lockstep_desired_lead", 0.002, "lockstep: s after a state's stamp of the desired "
-          "point solved for (the commander's lookahead: one period)", (non_negative,),
-          fixed=TIMING),
 )
