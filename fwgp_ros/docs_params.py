@@ -17,7 +17,14 @@ from pathlib import Path
 from typing import Any
 
 from fwgp_ros.executables import EXECUTABLES
-from fwgp_ros.parameters import LARGEST, OPEN_BELOW, RANGES, Param, declared_range
+from fwgp_ros.parameters import (
+    LARGEST,
+    OPEN_BELOW,
+    RANGES,
+    Param,
+    declared_range,
+    element_constraints,
+)
 from fwgp_ros.schemas import SCHEMAS, list_params_of, params_of
 from fwgp_ros.schemas.loop import LOOP_PARAMS
 
@@ -51,7 +58,7 @@ def range_text(p: Param) -> str:
     """The declared range as ``ros2 param describe`` shows it, '' if none."""
     bounds = declared_range(p)
     if bounds is None:
-        return ""
+        return element_constraints(p)
     low, high = bounds
     open_below = any(c in OPEN_BELOW and RANGES[c][0] == low for c in p.checks)
     if high == LARGEST:

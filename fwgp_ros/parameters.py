@@ -75,6 +75,7 @@ def checked(p: Param, value: Any, where: str) -> Any:
 LARGEST = sys.float_info.max
 RANGES: dict[Check, tuple[float, float]] = {}  # a check → the closed interval it implies
 OPEN_BELOW: set[Check] = set()  # the checks whose interval excludes its lower end
+ELEMENTS: dict[Check, str] = {}  # an array's check → what it demands, as text
 
 
 def finite(v: Any) -> str | None:
@@ -114,6 +115,7 @@ def length(n: int) -> Check:
     def check(v: Any) -> str | None:
         return None if len(v) == n else f"must have {n} elements, has {len(v)}"
 
+    ELEMENTS[check] = f"{n} values"
     return check
 
 
@@ -148,6 +150,7 @@ def each_at_most(bounds: Sequence[float]) -> Check:
         return None if not over else (
             f"element(s) {over} above their bounds {[float(b) for b in bounds]}")
 
+    ELEMENTS[check] = f"each ≤ {_listed(bounds)}"
     return check
 
 
@@ -158,9 +161,22 @@ def each_at_least(bounds: Sequence[float]) -> Check:
         return None if not under else (
             f"element(s) {under} below their floors {[float(b) for b in bounds]}")
 
+    ELEMENTS[check] = f"each ≥ {_listed(bounds)}"
     return check
 
 
+def _listed(bounds: Sequence[float]) -> str:
+    return "[" + ", ".join(f"{float(b):.4g}" for b in bounds) + "]"
+
+
+def element_constraints(p: Param) -> str:
+    """What an array parameter's checks demand of its elements ('' for a scalar): rclpy
+    declares ranges for scalars only, so ``ros2 param describe`` shows this text instead."""
+    return ", ".join(ELEMENTS[c] for c in p.checks if c in ELEMENTS)
+
+
+ELEMENTS.update({all_finite: "each finite", all_non_negative: "each ≥ 0",
+                 all_positive: "each > 0"})
 RANGES.update({
     positive: (0.0, LARGEST), non_negative: (0.0, LARGEST), at_least_one: (1.0, LARGEST),
     fraction: (0.0, 1.0),

@@ -155,9 +155,14 @@ def test_live_gains_are_checked_like_at_startup_and_the_rest_is_read_only(ros_do
                 refused = node.set_parameters([Parameter(name, value=value)])[0]
                 assert not refused.successful and "read-only" in refused.reason, name
                 descriptor = node.describe_parameter(name)
-                assert descriptor.read_only and descriptor.additional_constraints == \
-                    f"read-only: {READ_ONLY_REASONS[why]}; restart the node to change it"
+                assert descriptor.read_only and descriptor.additional_constraints.endswith(
+                    f"read-only: {READ_ONLY_REASONS[why]}; restart the node to change it")
             assert not node.describe_parameter("kp").read_only
+            # An array's element constraints, as text: rclpy declares ranges for scalars only.
+            assert node.describe_parameter("mass_scale").additional_constraints.startswith(
+                "7 values, each > 0; read-only")
+            assert node.describe_parameter("kd").additional_constraints == \
+                "7 values, each ≥ 0; settable at runtime"
             # Scalar ranges are declared, as ros2 param describe shows them.
             rate = node.describe_parameter("rate_hz").floating_point_range
             assert len(rate) == 1 and rate[0].from_value == 0.0 and rate[0].to_value > 1e300

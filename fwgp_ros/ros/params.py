@@ -35,6 +35,7 @@ from fwgp_ros.parameters import (
     ParameterError,
     checked,
     declared_range,
+    element_constraints,
     read_only,
 )
 from fwgp_ros.ros.runner import LoopingNode
@@ -49,9 +50,11 @@ def declare(node: Node, params: Sequence[Param],
     value)`` is called; the others are read-only."""
     values: dict[str, Any] = {}
     for p in params:
+        settable = "settable at runtime" if p.live else read_only(p.fixed)
+        elements = element_constraints(p)
         descriptor = ParameterDescriptor(
             description=p.description, read_only=not p.live,
-            additional_constraints="settable at runtime" if p.live else read_only(p.fixed))
+            additional_constraints=f"{elements}; {settable}" if elements else settable)
         _add_range(descriptor, p)
         try:
             value = node.declare_parameter(p.name, p.default, descriptor).value
