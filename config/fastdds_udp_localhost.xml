@@ -5,8 +5,8 @@
   process killed holding a peer's shared-memory port lock stalls that peer for Fast DDS's 1 s
   lock timeout). Use it with
       FASTRTPS_DEFAULT_PROFILES_FILE=<this file> ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT
-  (LOCALHOST or SUBNET make rmw_fastrtps set transports of its own; LOCALHOST then adds shared
-  memory whatever FASTDDS_BUILTIN_TRANSPORTS says). docs/architecture.md, "Topics".
+  (under LOCALHOST rmw_fastrtps sets transports of its own, shared memory included, whatever
+  this profile or FASTDDS_BUILTIN_TRANSPORTS say). docs/architecture.md, "Topics".
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>

@@ -219,14 +219,15 @@ class WamSimNode(PeriodicNode):
         figures: dict[str, float | int | str] = {
             "real_time_factor": rtf, "command_age_s": age if np.isfinite(age) else -1.0,
             "sim_time_s": self.sim.time, "speed_limited_periods": self.sim.speed_limited_steps,
-            **self.counts,
+            "speed_capped_steps": self.sim.speed_capped_steps, **self.counts,
         }
         problems = []
         if not np.isfinite(age) or age > self.p["command_timeout"]:
             problems.append("no recent effort command: holding")
-        if self.sim.speed_limited_steps > self.speed_limited_reported:
+        limited = self.sim.speed_limited_steps + self.sim.speed_capped_steps
+        if limited > self.speed_limited_reported:
             problems.append("the drives limited a joint's speed (torques beyond the envelope)")
-        self.speed_limited_reported = self.sim.speed_limited_steps
+        self.speed_limited_reported = limited
         return figures, problems
 
 

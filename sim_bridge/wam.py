@@ -39,15 +39,12 @@ def _within(qvel: FloatArray, qacc: FloatArray, change: FloatArray, period: floa
 
 
 @njit
-def _clip_speeds(qvel: FloatArray, limits: FloatArray) -> bool:
-    """Bring every arm joint's speed within ``limits`` (the drives' hard cap); whether any
-    was beyond."""
-    clipped = False
+def _fastest(qvel: FloatArray, limits: FloatArray) -> float:
+    """The largest ratio of an arm joint's speed to its limit."""
+    ratio = 0.0
     for i in range(limits.shape[0]):
-        if abs(qvel[i]) > limits[i]:
-            qvel[i] = limits[i] if qvel[i] > 0 else -limits[i]
-            clipped = True
-    return clipped
+        ratio = max(ratio, abs(qvel[i]) / limits[i])
+    return ratio
 
 
 def model_path(model: str) -> Path:
@@ -84,7 +81,8 @@ class WamSim:
     stiff stop whips a light neighbour within a sub-step) the drives' hard cap takes: a speed
     beyond the limit after a step is set to the limit, so no state the simulator reports has a
     joint faster than it. In normal motion nothing comes near a limit and the physics is the
-    plain step. :attr:`speed_limited_steps` counts the periods the drives limited.
+    plain step. :attr:`speed_limited_steps` counts the periods the drives limited by torque,
+    :attr:`speed_capped_steps` the steps the cap acted in.
     """
 
     def __init__(
@@ -145,12 +143,14 @@ class WamSim:
         self._qacc, self._qvel = self.data.qacc, self.data.qvel  # views, valid for the model
         self._guard = SPEED_GUARD * self.speed_limits
         _within(self._qvel, self._qacc, self._dqacc[0], control_period, self._guard)  # compile now
-        _clip_speeds(np.zeros(7), self.speed_limits)
+        _fastest(self._qvel, self.speed_limits)
         self._lower = -self.torque_limits
         self._others = np.setdiff1d(np.arange(self.model.nv), self._vadr)  # the ball's dofs
         self._full_m = np.zeros((self.model.nv, self.model.nv))
         self.applied_torque = np.zeros(7)
         self.speed_limited_steps = 0
+        self.speed_capped_steps = 0  # sub-steps or periods the hard cap acted in
+        self.fastest_before_cap = 0.0  # the largest speed / limit it met
         self.reset()
 
     def reset(self, q0: FloatArray = THETA_REST) -> None:
@@ -180,20 +180,36 @@ class WamSim:
         mujoco.mj_solveM(self.model, d, self._dqacc, self._dtau)
         if _within(self._qvel, self._qacc, self._dqacc[0], self.control_period, self._guard):
             mujoco.mj_step(self.model, d, nstep=self.substeps)
-            # what no prediction sees: a joint hitting its stiff stop whips a light neighbour
-            self.speed_limited_steps += _clip_speeds(self._qvel, self.speed_limits)
+            self._cap_speeds()  # what no prediction sees: a stop's impulse whips a neighbour
         else:
             limited = False
             for _ in range(self.substeps):
                 limited |= self._limit_speed()
                 mujoco.mj_step(self.model, d)
-                limited |= _clip_speeds(self._qvel, self.speed_limits)
+                self._cap_speeds()
             self.speed_limited_steps += limited
             self.applied_torque[:] = d.ctrl
         # mj_step computes positions before it integrates: without this the tool and the
         # ball would be those of one sub-step ago (0.5 ms; 0.05 mm at 0.1 m/s), inconsistent
         # with the joints, in every pair the learner learns from and every error measured.
         mujoco.mj_kinematics(self.model, d)
+
+    def _cap_speeds(self) -> None:
+        """The drives' hard cap: an arm joint beyond its speed limit is set to the limit, by an
+        impulse that leaves the ball's dofs their momentum (M_oa Δq̇_a + M_oo Δq̇_o = 0)."""
+        fastest = _fastest(self._qvel, self.speed_limits)
+        if fastest <= 1.0:
+            return
+        self.speed_capped_steps += 1
+        self.fastest_before_cap = max(self.fastest_before_cap, fastest)
+        a, o = self._vadr, self._others
+        qvel = self.data.qvel
+        change = np.clip(qvel[a], -self.speed_limits, self.speed_limits) - qvel[a]
+        qvel[a] += change
+        if o.size:
+            mujoco.mj_fullM(self.model, self.data, self._full_m)
+            qvel[o] -= np.linalg.solve(self._full_m[np.ix_(o, o)],
+                                       self._full_m[np.ix_(o, a)] @ change)
 
     def _limit_speed(self) -> bool:
         """Change ``ctrl`` so that no joint ends the next sub-step beyond its speed limit;

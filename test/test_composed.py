@@ -260,8 +260,12 @@ def test_the_lockstep_ik_reads_its_lead_from_the_commanders_stamps(probe, spawn)
     assert proc.poll() is None, log
     assert max(states) >= 0.5, f"sim time stuck at {max(states)} s"
     assert "lockstep: desired points come 0.0040 s after their states" in log, log
-    stepped = sorted(set(states) - {0.0})
-    assert set(np.round(np.array(stepped[:100]) + 0.004, 6)) <= set(np.round(targets, 6))
+    # every target is stamped 4 ms after a state: those of the states the probe got (it may
+    # have matched either writer a little later than the other)
+    solved_for = np.round(np.array(targets) - 0.004, 6)
+    solved_for = solved_for[solved_for >= min(states)]
+    assert len(solved_for) > 100
+    assert set(solved_for) <= set(np.round(states, 6))
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=10) == 0
 

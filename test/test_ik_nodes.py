@@ -131,3 +131,49 @@ def test_ik_optimizer_inverts_a_model_and_keeps_it_when_a_bad_one_arrives(probe,
 
     assert any(s.level == DiagnosticStatus.ERROR and "1 bad_models" in s.message
                for d in diags for s in d.status if "ik_optimizer" in s.name)
+
+
+def test_the_lockstep_lead_is_the_commanders_lookahead_whatever_the_arrival_order(
+    ros_domain_id,
+) -> None:
+    """The lead the IK reads from the stamps (the commander's lookahead, here 4 ms): before
+    time starts from the repeated initial state and point; restarted into a running loop
+    from three points in a row that agree, though one overtook its state."""
+    import rclpy
+
+    from fwgp_ros.nodes.analytic_node import AnalyticIkNode
+
+    lookahead = 0.004
+    start = forward_kinematics(THETA_REST)
+
+    def state(t: float) -> JointState:
+        return joint_state(to_stamp(t), JOINT_NAMES, THETA_REST, np.zeros(7))
+
+    def point(t: float) -> PointStamped:
+        return point_stamped(to_stamp(t + lookahead), "wam_base", start)
+
+    rclpy.init(args=["--ros-args", "-p", "use_sim_time:=true"], domain_id=ros_domain_id)
+    nodes = []
+    try:
+        before_start = AnalyticIkNode()
+        nodes.append(before_start)
+        for _ in range(2):  # the simulator republishes t = 0, the commander its point
+            before_start.on_state(state(0.0))
+            assert before_start.lead is None
+            before_start.on_desired(point(0.0))
+        assert before_start.lead == pytest.approx(lookahead)
+
+        joining = AnalyticIkNode()
+        nodes.append(joining)
+        t = [10.0 + 0.002 * k for k in range(6)]
+        order = [state(t[0]), point(t[0]), point(t[1]), state(t[1]),  # a point overtakes
+                 state(t[2]), point(t[2]), state(t[3]), point(t[3]), state(t[4]), point(t[4])]
+        for k, msg in enumerate(order):
+            (joining.on_state if isinstance(msg, JointState) else joining.on_desired)(msg)
+            if k < len(order) - 1:
+                assert joining.lead is None, k  # two agreeing are not enough once time runs
+        assert joining.lead == pytest.approx(lookahead)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown()

@@ -19,8 +19,9 @@ from sim_bridge.wam import WamSim
 
 G = 9.81
 STOP_BOUND = 0.01  # rad a joint may pass its stop, whatever the torque (issue 14's aim)
-SPEED_ENVELOPE = 1.0 + 1e-12  # × the drives' speed limits, whatever the torque (their hard cap;
-# before it, a joint whipped by a neighbour's stop went 1.16× past)
+SPEED_ENVELOPE = 1.0 + 1e-12  # × the drives' speed limits, whatever the torque (their hard cap)
+TORQUE_ENVELOPE = 1.25  # × them the torque envelope alone allows, before the cap (measured 1.16:
+# a joint whipped by a neighbour's stop), so that a broken envelope cannot hide behind the cap
 
 
 @pytest.mark.parametrize("model", ["end_effector", "ball"])
@@ -184,7 +185,8 @@ def test_no_torque_drives_a_joint_past_its_stop_or_speed_envelope(pattern: str,
                                                                   model: str) -> None:
     """Issue 14: full torque into the stops once took J7 1.26 rad past its stop at 159 times
     its planning speed (the ball model, whose string couples back into the wrist: 1196 times).
-    Bounds: the stops 0.01 rad; the drives' limits exactly (docs/robot.md)."""
+    Bounds: the stops 0.01 rad; the drives' limits exactly, and the torque envelope before
+    their hard cap within 1.25× (docs/robot.md)."""
     sim = WamSim(model)
     rng = np.random.default_rng(0)
     past_stop = speed = 0.0
@@ -195,4 +197,5 @@ def test_no_torque_drives_a_joint_past_its_stop_or_speed_envelope(pattern: str,
         speed = max(speed, float((np.abs(sim.velocities) / sim.speed_limits).max()))
     assert past_stop <= STOP_BOUND, past_stop
     assert speed <= SPEED_ENVELOPE, speed
+    assert sim.fastest_before_cap <= TORQUE_ENVELOPE, sim.fastest_before_cap
     assert sim.speed_limited_steps > 0

@@ -174,9 +174,7 @@ class TorqueControllerNode(PeriodicNode):
                 self.throttled("warning", "joint_states stale: not commanding")
                 self.tracker.law.reset()
             else:
-                self.throttled("info", "waiting for the first joint_states "
-                               f"({self.state_sub.get_publisher_count()} publishers matched)",
-                               period=5.0, key="no state")
+                self.say_waiting_for("joint_states", self.state_sub)
             return
         if self.lockstep and self.commanded_stamp == self.state_stamp:
             return  # one command per state, or the simulator would step on a stale one

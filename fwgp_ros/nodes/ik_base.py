@@ -8,10 +8,9 @@ Lockstep: the target solved at the state stamped t is for the desired point of t
 is stamped t + lead; the controller applies it at this state (or, with its
 ``lockstep_pipelined``, at the next, while the IK solves the next one). The lead is the
 commander's lookahead, read from the stamps: how far after the newest state the desired points
-come, the same twice in a row (before time starts the initial state and its desired point
-repeat; while it runs each state's point follows it). Which desired point, model and state a
-solve uses is fixed by stamps alone: every state is solved, in order, and the desired point is
-the newest stamped ≤ t + lead, waited for.
+come, the same several times in a row (:meth:`IkNode.learn_lead`). Which desired point, model
+and state a solve uses is fixed by stamps alone: every state is solved, in order, and the
+desired point is the newest stamped ≤ t + lead, waited for.
 
 A subclass adapts one IK core: :meth:`IkNode.solve` (the target for a desired point),
 :meth:`IkNode.hold`, :meth:`IkNode.target_velocity`, and optionally :meth:`IkNode.can_act`,
@@ -48,6 +47,8 @@ FloatArray = NDArray[np.float64]
 MAX_QUEUED_STATES = 50  # lockstep: states waiting to be solved (more: a stalled IK skips)
 MAX_SHARE = 2.0  # realtime: periods of motion one target may cover (a tick with nothing newer
 # between two targets; more after a stall would be a jump)
+LEAD_AGREEING = {True: 2, False: 3}  # lockstep: offsets in a row that fix the lead, before time
+# starts (the state cannot move) and once it runs (a point may overtake its state)
 
 
 class IkNode(PeriodicNode):
@@ -74,7 +75,8 @@ class IkNode(PeriodicNode):
         self.desired_stamp = -np.inf
         self.desired_received = -np.inf
         self.lead: float | None = None  # lockstep: learnt from the stamps (learn_lead)
-        self.lead_seen: float | None = None  # the last desired point's offset from its state
+        self.lead_offsets: deque[float] = deque(maxlen=max(LEAD_AGREEING.values()))
+        self.state_moved = False  # lockstep: two states with different stamps have come
         # to pick the desired point for a state (lockstep) or a measured point (correction)
         self.recent_desired: StampedHistory[FloatArray] = StampedHistory()
         self.queued_states: deque[tuple[JointState, float, FloatArray]] = deque()
@@ -157,6 +159,7 @@ class IkNode(PeriodicNode):
         newest = self.queued_states[-1][1] if self.queued_states else self.state_stamp
         if stamp <= newest:
             return
+        self.state_moved = self.state_moved or bool(np.isfinite(newest))
         if self.lockstep and not self.synced and np.isfinite(newest):
             self.synced = True  # time runs without us (we were restarted): no start to wait for
         if self.lockstep and self.state_stamp > self.solved_stamp:
@@ -190,7 +193,6 @@ class IkNode(PeriodicNode):
             self.stamps_restarted("task_space/desired", stamp, self.desired_stamp)
             self.desired_stamp = self.solved_desired = -np.inf
             self.recent_desired.clear()
-            self.lead = self.lead_seen = None  # a new commander: its lookahead may differ
         if self.lockstep and self.lead is None:
             self.learn_lead(stamp)  # repeated points too: before time starts only they come
         if stamp <= self.desired_stamp:
@@ -206,16 +208,22 @@ class IkNode(PeriodicNode):
             self.trigger()
 
     def learn_lead(self, stamp: float) -> None:
-        """Lockstep: take the lead once two desired points in a row come the same time after
-        the newest state (one alone may have overtaken its state)."""
+        """Lockstep: take the lead once desired points come the same time after the newest
+        state, twice in a row before time starts (the simulator repeats its initial state and
+        the commander its point), three times once it runs (an IK restarted into a running
+        loop: the loop steps once per controller timeout without it, each state followed by
+        its point, which may overtake it now and then). Kept for the rest of the run: a
+        restarted simulator or commander has the same lookahead."""
         if self.q is None:
             return
         newest = self.queued_states[-1][1] if self.queued_states else self.state_stamp
-        offset = stamp - newest
-        seen, self.lead_seen = self.lead_seen, offset
-        if offset < -STAMP_TOLERANCE or seen is None or abs(offset - seen) > STAMP_TOLERANCE:
+        self.lead_offsets.append(stamp - newest)
+        needed = LEAD_AGREEING[not self.state_moved]
+        recent = list(self.lead_offsets)[-needed:]
+        if (len(recent) < needed or recent[-1] < -STAMP_TOLERANCE
+                or max(recent) - min(recent) > STAMP_TOLERANCE):
             return
-        self.lead = max(offset, 0.0)
+        self.lead = max(recent[-1], 0.0)
         self.get_logger().info(f"lockstep: desired points come {self.lead:.4f} s after their "
                                "states: solving each state for that lead")
         if self.lead <= STAMP_TOLERANCE:
@@ -267,10 +275,8 @@ class IkNode(PeriodicNode):
         return self.now() - self.desired_received > self.p["desired_timeout"]
 
     def tick(self) -> None:
-        if self.q is None:  # said, not silent: a node that never hears its simulator
-            self.throttled("info", "waiting for the first joint_states "
-                           f"({self.state_sub.get_publisher_count()} publishers matched)",
-                           period=5.0, key="no state")
+        if self.q is None:
+            self.say_waiting_for("joint_states", self.state_sub)
             return
         if not self.lockstep and self.now() - self.state_received > self.p["state_timeout"]:
             self.counts["state_stale_ticks"] += 1

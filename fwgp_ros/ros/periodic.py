@@ -188,6 +188,17 @@ class PeriodicNode(LoopingNode):
     def trigger(self) -> None:
         self._triggered = True
 
+    def say_waiting_for(self, topic: str, sub: Subscription) -> None:
+        """Log, every 5 s, that no message has come on ``topic`` yet and how many publishers
+        DDS has matched: a node waiting for its simulator says so instead of waiting silently."""
+        if not self.log_due(f"waiting for {topic}", 5.0):
+            return
+        try:
+            matched = f"{sub.get_publisher_count()} publishers matched"
+        except InvalidHandle:  # taken locally: a composed loop hands it over in-process
+            matched = "handed over in this process"
+        self.get_logger().info(f"waiting for the first {topic} ({matched})")
+
     def now(self) -> float:
         """The node's clock [s]: wall time, or sim time under use_sim_time. Read as
         ``Clock.now`` reads it, without building a ``Time`` (5 µs instead of 12, at a dozen

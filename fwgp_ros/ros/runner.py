@@ -54,6 +54,14 @@ class LoopingNode(Node):
     def loop_nodes(self) -> Sequence[Node]:
         return (self,)
 
+    def log_due(self, key: str, period: float) -> bool:
+        """Whether a line of ``key`` may be logged now (then not again for ``period`` s)."""
+        now = time.monotonic()
+        if now < self._log_due.get(key, -math.inf):
+            return False
+        self._log_due[key] = now + period
+        return True
+
     def throttled(
         self, level: Literal["info", "warning", "error"], message: str, period: float = 1.0,
         key: str | None = None,
@@ -61,11 +69,8 @@ class LoopingNode(Node):
         """Log at ``level`` at most once per ``period`` wall s per ``key`` (default: the
         message). rclpy's own throttle costs ≈ 0.2 ms per suppressed call (it inspects the
         caller's frame): at 500 Hz a tenth of a core, spent exactly while a node is in trouble."""
-        key = message if key is None else key
-        now = time.monotonic()
-        if now < self._log_due.get(key, -math.inf):
+        if not self.log_due(message if key is None else key, period):
             return
-        self._log_due[key] = now + period
         logger = self.get_logger()  # one call per severity: rclpy fixes it per calling line
         if level == "error":
             logger.error(message)
