@@ -255,7 +255,9 @@ def test_the_lockstep_ik_reads_its_lead_from_the_commanders_stamps(probe, spawn)
                  "wam_sim,trajectory_commander,analytic_ik,torque_controller",
                  "--param", "trajectory_commander:lookahead=0.004",
                  "--ros-args", "--params-file", str(config_dir() / "figure_eight.yaml"))
-    probe.spin_until(lambda: proc.poll() is not None or max(states, default=0.0) >= 0.5, 90)
+    # by counts: the probe may match the targets' writer after the loop has run a while
+    probe.spin_until(lambda: proc.poll() is not None or (
+        max(states, default=0.0) >= 0.5 and len(targets) > 200), 90)
     log = proc.log.read_text()  # type: ignore[attr-defined]
     assert proc.poll() is None, log
     assert max(states) >= 0.5, f"sim time stuck at {max(states)} s"

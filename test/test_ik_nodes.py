@@ -136,20 +136,19 @@ def test_ik_optimizer_inverts_a_model_and_keeps_it_when_a_bad_one_arrives(probe,
 def test_the_lockstep_lead_is_the_commanders_lookahead_whatever_the_arrival_order(
     ros_domain_id,
 ) -> None:
-    """The lead the IK reads from the stamps (the commander's lookahead, here 4 ms): before
-    time starts from the repeated initial state and point; restarted into a running loop
-    from three points in a row that agree, though one overtook its state."""
+    """The lead the IK reads from the stamps: before time starts from the repeated initial
+    state and point (any lookahead: 4 ms here); restarted into a running loop from the
+    period's grid, whichever stream is ahead (the default lookahead of one period)."""
     import rclpy
 
     from fwgp_ros.nodes.analytic_node import AnalyticIkNode
 
-    lookahead = 0.004
     start = forward_kinematics(THETA_REST)
 
     def state(t: float) -> JointState:
         return joint_state(to_stamp(t), JOINT_NAMES, THETA_REST, np.zeros(7))
 
-    def point(t: float) -> PointStamped:
+    def point(t: float, lookahead: float) -> PointStamped:
         return point_stamped(to_stamp(t + lookahead), "wam_base", start)
 
     rclpy.init(args=["--ros-args", "-p", "use_sim_time:=true"], domain_id=ros_domain_id)
@@ -160,19 +159,18 @@ def test_the_lockstep_lead_is_the_commanders_lookahead_whatever_the_arrival_orde
         for _ in range(2):  # the simulator republishes t = 0, the commander its point
             before_start.on_state(state(0.0))
             assert before_start.lead is None
-            before_start.on_desired(point(0.0))
-        assert before_start.lead == pytest.approx(lookahead)
+            before_start.on_desired(point(0.0, 0.004))
+        assert before_start.lead == pytest.approx(0.004)
 
-        joining = AnalyticIkNode()
-        nodes.append(joining)
-        t = [10.0 + 0.002 * k for k in range(6)]
-        order = [state(t[0]), point(t[0]), point(t[1]), state(t[1]),  # a point overtakes
-                 state(t[2]), point(t[2]), state(t[3]), point(t[3]), state(t[4]), point(t[4])]
-        for k, msg in enumerate(order):
-            (joining.on_state if isinstance(msg, JointState) else joining.on_desired)(msg)
-            if k < len(order) - 1:
-                assert joining.lead is None, k  # two agreeing are not enough once time runs
-        assert joining.lead == pytest.approx(lookahead)
+        t = [10.0 + 0.002 * k for k in range(4)]
+        for order in ([state(t[0]), state(t[1]), point(t[1], 0.002)],  # the state ahead
+                      [state(t[0]), state(t[1]), state(t[2]), point(t[0], 0.002)],  # two ahead
+                      [state(t[0]), state(t[1]), point(t[2], 0.002)]):  # the point ahead
+            joining = AnalyticIkNode()
+            nodes.append(joining)
+            for msg in order:
+                (joining.on_state if isinstance(msg, JointState) else joining.on_desired)(msg)
+            assert joining.lead == pytest.approx(0.002, abs=1e-9)
     finally:
         for node in nodes:
             node.destroy_node()

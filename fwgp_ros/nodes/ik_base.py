@@ -7,8 +7,7 @@ lockstep trigger, holding while the method cannot act, and the diagnostics of al
 Lockstep: the target solved at the state stamped t is for the desired point of t + lead and
 is stamped t + lead; the controller applies it at this state (or, with its
 ``lockstep_pipelined``, at the next, while the IK solves the next one). The lead is the
-commander's lookahead, read from the stamps: how far after the newest state the desired points
-come, the same several times in a row (:meth:`IkNode.learn_lead`). Which desired point, model
+commander's lookahead, read from the stamps (:meth:`IkNode.learn_lead`). Which desired point, model
 and state a solve uses is fixed by stamps alone: every state is solved, in order, and the
 desired point is the newest stamped ≤ t + lead, waited for.
 
@@ -47,8 +46,6 @@ FloatArray = NDArray[np.float64]
 MAX_QUEUED_STATES = 50  # lockstep: states waiting to be solved (more: a stalled IK skips)
 MAX_SHARE = 2.0  # realtime: periods of motion one target may cover (a tick with nothing newer
 # between two targets; more after a stall would be a jump)
-LEAD_AGREEING = {True: 2, False: 3}  # lockstep: offsets in a row that fix the lead, before time
-# starts (the state cannot move) and once it runs (a point may overtake its state)
 
 
 class IkNode(PeriodicNode):
@@ -75,7 +72,7 @@ class IkNode(PeriodicNode):
         self.desired_stamp = -np.inf
         self.desired_received = -np.inf
         self.lead: float | None = None  # lockstep: learnt from the stamps (learn_lead)
-        self.lead_offsets: deque[float] = deque(maxlen=max(LEAD_AGREEING.values()))
+        self.lead_seen: float | None = None  # lockstep, before time starts: the last offset
         self.state_moved = False  # lockstep: two states with different stamps have come
         # to pick the desired point for a state (lockstep) or a measured point (correction)
         self.recent_desired: StampedHistory[FloatArray] = StampedHistory()
@@ -208,22 +205,31 @@ class IkNode(PeriodicNode):
             self.trigger()
 
     def learn_lead(self, stamp: float) -> None:
-        """Lockstep: take the lead once desired points come the same time after the newest
-        state, twice in a row before time starts (the simulator repeats its initial state and
-        the commander its point), three times once it runs (an IK restarted into a running
-        loop: the loop steps once per controller timeout without it, each state followed by
-        its point, which may overtake it now and then). Kept for the rest of the run: a
-        restarted simulator or commander has the same lookahead."""
+        """Lockstep: the lead from a desired point's stamp and the newest state's. Before time
+        starts the simulator repeats its initial state and the commander its point: their
+        offset, seen twice, is the lead. An IK (re)started into a running loop cannot tell
+        which state a point was made for (the loop runs on without it, and the two streams
+        come in any order), but both lie on the period's grid: the offset modulo the period,
+        in (0, period], is the lead of any lookahead up to one period (the default). Kept for
+        the rest of the run: a restarted simulator or commander has the same lookahead."""
         if self.q is None:
             return
         newest = self.queued_states[-1][1] if self.queued_states else self.state_stamp
-        self.lead_offsets.append(stamp - newest)
-        needed = LEAD_AGREEING[not self.state_moved]
-        recent = list(self.lead_offsets)[-needed:]
-        if (len(recent) < needed or recent[-1] < -STAMP_TOLERANCE
-                or max(recent) - min(recent) > STAMP_TOLERANCE):
+        offset = stamp - newest
+        if self.state_moved:
+            offset %= self.period
+            if offset <= STAMP_TOLERANCE or offset >= self.period - STAMP_TOLERANCE:
+                offset = self.period  # a whole number of periods: one
+            self.lead = offset
+            self.get_logger().info(
+                f"lockstep: joined a running loop: desired points come {self.lead:.4f} s "
+                "after their states, modulo a period (a commander lookahead of more than a "
+                "period is not seen this way)")
             return
-        self.lead = max(recent[-1], 0.0)
+        seen, self.lead_seen = self.lead_seen, offset
+        if offset < -STAMP_TOLERANCE or seen is None or abs(offset - seen) > STAMP_TOLERANCE:
+            return
+        self.lead = max(offset, 0.0)
         self.get_logger().info(f"lockstep: desired points come {self.lead:.4f} s after their "
                                "states: solving each state for that lead")
         if self.lead <= STAMP_TOLERANCE:
