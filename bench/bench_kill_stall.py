@@ -19,18 +19,14 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-PROFILE = Path(__file__).resolve().parent.parent / "config" / "fastdds_udp_localhost.xml"
+from fwgp_ros.share import udp_loopback_env
+
 # The environment of each: rmw_fastrtps's own on this host (shared memory + UDP); UDP on the
-# loopback only, through the profile (under LOCALHOST rmw_fastrtps would add shared memory)
-TRANSPORTS = {
-    "shm": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
-    "udp": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT",
-            "FASTRTPS_DEFAULT_PROFILES_FILE": str(PROFILE)},
-}
+# loopback only
+TRANSPORTS = {"shm": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}, "udp": udp_loopback_env()}
 STEADY_HZ = 200.0
 STALL = 0.5  # s: a gap in the steady stream this long counts as a stall
 

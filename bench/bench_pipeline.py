@@ -32,6 +32,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.signals import SignalHandlerOptions
 
 from fwgp_ros.bringup import Pipeline, load_pipeline
+from fwgp_ros.share import udp_loopback_env
 
 WARMUP = 5.0  # s: skip start-up (model files, discovery, lockstep: the loop closing)
 TICKS = os.sysconf("SC_CLK_TCK")
@@ -56,11 +57,7 @@ COMPARISONS = {
     "nice": (Variant("equal", nice=False), Variant("nice")),
     "publication": (Variant("synchronous"), Variant(
         "asynchronous", env=(("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS"),))),
-    # UDP on the loopback: the profile, since under LOCALHOST discovery rmw_fastrtps adds shared
-    # memory whatever FASTDDS_BUILTIN_TRANSPORTS says
-    "transport": (Variant("shm"), Variant("udp", env=(
-        ("FASTRTPS_DEFAULT_PROFILES_FILE", str(REPO / "config" / "fastdds_udp_localhost.xml")),
-        ("ROS_AUTOMATIC_DISCOVERY_RANGE", "SYSTEM_DEFAULT")))),
+    "transport": (Variant("shm"), Variant("udp", env=tuple(udp_loopback_env().items()))),
     "pipelining": (Variant("sequential"), Variant(
         "pipelined", params=(("torque_controller", "lockstep_pipelined:=true"),))),
     "clock": (Variant("clock_500Hz", params=(("wam_sim", "clock_period:=0.0"),)),

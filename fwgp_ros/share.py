@@ -60,3 +60,13 @@ def models_dir() -> Path:
     (where ``python -m sim_bridge.mjcf`` writes them)."""
     root = share_dir()
     return root / "sim_bridge" / "models" if root == SOURCE_ROOT else root / "models"
+
+
+def udp_loopback_env() -> dict[str, str]:
+    """Environment variables that put a process's Fast DDS on UDP over the loopback only, no
+    shared memory (``config/fastdds_udp_localhost.xml``), for nodes that may be killed while
+    their peers run on. Discovery is left to the profile (``SYSTEM_DEFAULT``): under
+    ``LOCALHOST`` rmw_fastrtps sets transports of its own, shared memory included, whatever
+    the profile or ``FASTDDS_BUILTIN_TRANSPORTS`` say."""
+    return {"FASTRTPS_DEFAULT_PROFILES_FILE": str(config_dir() / "fastdds_udp_localhost.xml"),
+            "ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT"}

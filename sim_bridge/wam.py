@@ -202,8 +202,7 @@ class WamSim:
             return
         self.speed_capped_steps += 1
         self.fastest_before_cap = max(self.fastest_before_cap, fastest)
-        a, o = self._vadr, self._others
-        qvel = self.data.qvel
+        a, o, qvel = self._vadr, self._others, self._qvel
         change = np.clip(qvel[a], -self.speed_limits, self.speed_limits) - qvel[a]
         qvel[a] += change
         if o.size:

@@ -84,6 +84,7 @@ class ShapeDefaults:
                     f"{self.workspace_floor} m")
         return None
 
+
 def _vector(cmd: dict[str, Any], key: str, n: int) -> FloatArray:
     value = cmd[key]
     if not isinstance(value, list | tuple) or len(value) != n:
