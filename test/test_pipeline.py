@@ -44,6 +44,7 @@ class Recorder:
         self.effort: list[list[float]] = []
         self.commands: list[list[float]] = []
         self.status: list[dict] = []  # type: ignore[type-arg]
+        self.targets: list[float] = []  # joint_command stamps
         self.learner: list[dict[str, str]] = []
         self.learner_time = -1.0  # the learner's clock at its latest report (sim time here)
         node = probe.node
@@ -54,6 +55,8 @@ class Recorder:
         node.create_subscription(JointState, "joint_states", self.on_state, ALL)
         node.create_subscription(Float64MultiArray, "effort_controller/commands",
                                  lambda m: self.commands.append(list(m.data)), ALL)
+        node.create_subscription(JointState, "joint_command",
+                                 lambda m: self.targets.append(from_stamp(m.header.stamp)), ALL)
         node.create_subscription(String, "trajectory/status",
                                  lambda m: self.status.append(json.loads(m.data)), LATCHED)
         node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diag, 100)
@@ -168,7 +171,10 @@ def test_bad_command_is_rejected_and_killing_the_ik_makes_the_arm_hold(probe, ro
         assert np.ptp(d[d[:, 0] > moving_from, 1:], axis=0).max() > 0.05
 
         pipeline.procs["ik_optimizer"].send_signal(signal.SIGKILL)
-        killed = rec.sim_time()
+        run_until(probe, rec, pipeline, rec.sim_time() + 1.0, killed=("ik_optimizer",))
+        # from the IK's last target, by its stamp: the probe's view of the sim at the kill can
+        # lag (over UDP by enough that the hold had not yet settled 0.5 s after it)
+        killed = max(rec.targets)
         run_until(probe, rec, pipeline, killed + 1.0, killed=("ik_optimizer",))
         a = np.array(rec.actual)
         after = a[a[:, 0] >= killed + 0.5]
