@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -30,10 +31,15 @@ from bench_pipeline import checkout  # noqa: E402
 WARM_UP = 0.5  # s of sim time before the timed run
 
 
-def one_run(method: str, world_name: str, duration: float) -> dict[str, Any]:
-    """Time one run in this process (the tree on sys.path[0] is the one measured)."""
+def one_run(tree: Path, method: str, world_name: str, duration: float) -> dict[str, Any]:
+    """Time one run in this process, of ``tree``'s code (its process has it first on the path:
+    imported before, the installed package would be measured whatever the tree)."""
+    import fwgp_ros
     from fwgp_ros.experiments.experiment import build_loop, build_method, load_experiment
     from fwgp_ros.share import experiments_dir
+
+    if not Path(fwgp_ros.__file__).resolve().is_relative_to(tree.resolve()):
+        raise RuntimeError(f"measuring {fwgp_ros.__file__}, not the tree {tree}")
 
     exp = load_experiment(experiments_dir() / "figure_eight.yaml")
     world = next(w for w in exp.worlds if w.name == world_name)
@@ -50,9 +56,10 @@ def one_run(method: str, world_name: str, duration: float) -> dict[str, Any]:
 
 def in_process(tree: Path, method: str, world: str, duration: float) -> dict[str, Any]:
     out = subprocess.run(
-        [sys.executable, str(Path(__file__).resolve()), "--one", method, world,
+        [sys.executable, "-P", str(Path(__file__).resolve()), "--one", method, world,
          "--duration", str(duration), "--tree", str(tree)],
-        check=True, capture_output=True, text=True, cwd=tree)
+        check=True, capture_output=True, text=True, cwd=tree,
+        env={**os.environ, "PYTHONPATH": str(tree)})
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -68,8 +75,7 @@ def main() -> int:
     parser.add_argument("--tree", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
-        sys.path.insert(0, str(args.tree))
-        print(json.dumps(one_run(*args.one, args.duration)))
+        print(json.dumps(one_run(args.tree, *args.one, args.duration)))
         return 0
     results: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:

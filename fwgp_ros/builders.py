@@ -84,6 +84,7 @@ def fwgp_solver(p: Params, period: float, lower: FloatArray, upper: FloatArray) 
 def joint_tracker(p: Params, period: float, mass_errors: FloatArray | None = None) -> JointTracker:
     """``torque_controller``'s rule per state; ``mass_errors`` scale its model's link masses
     further (the headless realistic world's, which the node gets in ``mass_scale``)."""
+    warm_up()
     scale = np.array(p["mass_scale"]) * (np.ones(7) if mass_errors is None else mass_errors)
     law = ComputedTorque(model_path("end_effector"), np.array(p["kp"]), np.array(p["kd"]),
                          np.array(p["torque_limits"]), scale, p["disturbance_time_constant"],

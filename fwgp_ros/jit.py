@@ -29,10 +29,13 @@ if not numba.config.CACHE_DIR:  # numba was imported before this module: tell it
 F = TypeVar("F", bound=Callable[..., Any])
 
 objmode = numba.objmode
+KERNELS: list[Any] = []  # every kernel made by njit, for the test that warm_up loads them all
 
 
 def njit(function: F) -> F:
     """Compile ``function`` in nopython mode, cached on disk. No fastmath: the kernels must
     round like the numpy references they are tested against; numpy's error model, so that a
     division by zero gives inf/NaN (handled by the callers) instead of raising."""
-    return numba.njit(cache=True, error_model="numpy")(function)  # type: ignore[return-value]
+    kernel = numba.njit(cache=True, error_model="numpy")(function)
+    KERNELS.append(kernel)
+    return kernel  # type: ignore[no-any-return]

@@ -1,4 +1,5 @@
-"""Compiled tests on small vectors, for the checks every control period makes.
+"""Compiled tests on small vectors, for the checks every control period makes (and the clip
+of one value that the compiled control arithmetic shares).
 
 On a 7-vector a numpy reduction (``.all()``, ``.any()``, ``.max()``, ``v @ v``) costs 3–6 µs of
 dispatch, a compiled loop about 1 µs; the headless loop makes about fifteen such tests a
@@ -18,6 +19,12 @@ from numpy.typing import NDArray
 from fwgp_ros.jit import njit
 
 FloatArray = NDArray[np.float64]
+
+
+@njit
+def clipped(x: float, lo: float, hi: float) -> float:
+    """np.clip of one value, NaN staying NaN (as np.minimum(np.maximum(x, lo), hi))."""
+    return lo if x < lo else hi if x > hi else x
 
 
 @njit
@@ -74,6 +81,7 @@ def _compile() -> None:
     """Compile (or load from the disk cache) every test at import, so that the first control
     period does not pay for it (an empty cache costs seconds, beyond every input timeout)."""
     v = np.zeros(3)
+    clipped(0.0, 0.0, 0.0)
     all_finite(v)
     all_within(v, v, v)
     any_abs_above(v, v)

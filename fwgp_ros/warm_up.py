@@ -16,7 +16,14 @@ import numpy as np
 
 @cache
 def warm_up() -> None:
-    """One GP update, prediction and inversion of every model kind, on a throwaway model."""
+    """One GP update, prediction and inversion of every model kind, on a throwaway model; a
+    few periods of the controller's rule (targets with and without velocity, the observer)
+    and of the simulator."""
+    _learn_and_invert()
+    _control_and_step()
+
+
+def _learn_and_invert() -> None:
     from fwgp_ros.ik.cg_inverse import CGInverse, true_kinematics
     from fwgp_ros.ik.variance_penalty import inverted_model
     from fwgp_ros.kinematics.wam_dh import THETA_REST, forward_kinematics
@@ -33,3 +40,23 @@ def warm_up() -> None:
         CGInverse().solve(model, target, THETA_REST, penalties, trust_radius=0.1)
     CGInverse().solve(true_kinematics, target, THETA_REST)
     CGInverse().solve(lambda theta: true_kinematics(theta), target, np.array(THETA_REST))
+
+
+def _control_and_step() -> None:
+    from fwgp_ros.control.computed_torque import ComputedTorque
+    from fwgp_ros.control.joint_tracker import JointTracker
+    from fwgp_ros.control.reference import JointReference
+    from fwgp_ros.control.speed_guard import SpeedGuard
+    from fwgp_ros.kinematics.wam_dh import THETA_REST
+    from sim_bridge.mjcf import TORQUE_LIMITS
+    from sim_bridge.wam import CONTROL_PERIOD, WamSim, model_path
+
+    sim = WamSim("end_effector")
+    law = ComputedTorque(model_path("end_effector"), np.full(7, 900.0), np.full(7, 60.0),
+                         np.array(TORQUE_LIMITS), disturbance_time_constant=0.05)
+    tracker = JointTracker(law, JointReference(0.01, 0.02, 0.02, 0.1), SpeedGuard(CONTROL_PERIOD))
+    for k, velocity in enumerate((None, None, np.ones(7), None)):
+        t = k * CONTROL_PERIOD
+        q, qd = sim.positions, sim.velocities
+        tracker.add_target(t, q, t + CONTROL_PERIOD, THETA_REST + 1e-4 * k, velocity)
+        sim.step(tracker.torque(t, q, qd, hold=k == 3)[0])

@@ -12,6 +12,8 @@ velocity within its limit by the end of the period, (±v_max − q̇)/T. A torqu
 is scaled down as a whole, from the torque of no acceleration, rather than clipped joint by
 joint: a clipped joint would change the acceleration's direction, and through the arm's inertia
 coupling speed up the joints that are not saturated.
+
+The acceleration's arithmetic is compiled, in numpy's order of operations: it runs every period.
 """
 
 from __future__ import annotations
@@ -23,8 +25,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwgp_ros.control.disturbance_observer import DisturbanceObserver
+from fwgp_ros.jit import njit
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, MAX_JOINT_SPEED
-from fwgp_ros.vector_checks import all_within, any_abs_above
+from fwgp_ros.vector_checks import any_abs_above, clipped
 
 FloatArray = NDArray[np.float64]
 DISTURBANCE_BOUND = 0.2  # of each torque limit: the most the observer may add (the realistic
@@ -58,6 +61,9 @@ class ComputedTorque:
             self.model.body_inertia[bodies] *= np.asarray(mass_scale)[:, None]
         self.kp = np.asarray(kp, dtype=float)
         self.kd = np.asarray(kd, dtype=float)
+        if self.kp.shape != (7,) or self.kd.shape != (7,):
+            raise ValueError(f"kp and kd need one gain per joint, got {self.kp.shape}, "
+                             f"{self.kd.shape}")
         self.torque_limits = np.asarray(torque_limits, dtype=float)
         self.period = period
         self.speed_limited_periods = 0  # periods whose acceleration the speed limits clamped
@@ -105,12 +111,9 @@ class ComputedTorque:
     ) -> tuple[FloatArray, bool]:
         """Clamped torque [N m] for the state stamped ``stamp`` [s] and whether any joint
         saturated."""
-        accel = qdd_des + self.kd * (qd_des - qd) + self.kp * (q_des - q)
-        lowest = (-MAX_JOINT_SPEED - qd) / self.period
-        highest = (MAX_JOINT_SPEED - qd) / self.period
-        if not all_within(accel, lowest, highest):
-            self.speed_limited_periods += 1
-            accel = np.minimum(np.maximum(accel, lowest), highest)
+        accel = np.empty(7)
+        self.speed_limited_periods += _commanded_acceleration(
+            q, qd, q_des, qd_des, qdd_des, self.kp, self.kd, MAX_JOINT_SPEED, self.period, accel)
         tau = self.inverse_dynamics(q, qd, accel)
         disturbance = (self.observer.update(stamp, qd, DISTURBANCE_BOUND * self.torque_limits)
                        if self.observer is not None else None)
@@ -123,3 +126,20 @@ class ComputedTorque:
         if self.observer is not None:
             self.observer.sent(stamp, q, qd, tau)
         return tau, saturated
+
+
+@njit
+def _commanded_acceleration(q: FloatArray, qd: FloatArray, q_des: FloatArray,
+                            qd_des: FloatArray, qdd_des: FloatArray, kp: FloatArray,
+                            kd: FloatArray, speed: FloatArray, period: float,
+                            out: FloatArray) -> bool:
+    """q̈_d + K_d (q̇_d − q̇) + K_p (q_d − q) into ``out``, clamped to (±speed − q̇)/period if
+    it is beyond that anywhere (NaN counts as beyond); whether it was."""
+    beyond = False
+    for i in range(q.shape[0]):
+        out[i] = qdd_des[i] + kd[i] * (qd_des[i] - qd[i]) + kp[i] * (q_des[i] - q[i])
+        beyond |= not ((-speed[i] - qd[i]) / period <= out[i] <= (speed[i] - qd[i]) / period)
+    if beyond:
+        for i in range(q.shape[0]):
+            out[i] = clipped(out[i], (-speed[i] - qd[i]) / period, (speed[i] - qd[i]) / period)
+    return beyond

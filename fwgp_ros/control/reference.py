@@ -15,6 +15,9 @@ last target's stamp (a target is made one period ahead; a late one is behind): t
 drives toward q_d(t), not q_d(t + lead). The filters' own lag (the velocity trails by
 dt/2 + ``velocity_tau``) is not carried forward along the acceleration: exact on a smooth path,
 it amplified a learned target stream's roughness (docs/algorithms.md, "The joint reference").
+
+The filters and the evaluation are compiled, in numpy's order of operations (as the speed
+guard's arithmetic is): the controller runs them every period.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from fwgp_ros.jit import njit
 from fwgp_ros.timing import restarted
 
 FloatArray = NDArray[np.float64]
@@ -60,13 +64,14 @@ class JointReference:
             self.accel = np.zeros_like(target)
         else:
             dt = stamp - self.stamp
+            target = np.asarray(target, dtype=float)
             if velocity is None:
-                raw = (target - self.target) / dt
-                new_velocity = self.velocity + dt / (self.velocity_tau + dt) * (raw - self.velocity)
+                new_velocity = _low_passed_rate(self.velocity, target, self.target, dt,
+                                                dt / (self.velocity_tau + dt))
             else:
                 new_velocity = np.array(velocity, dtype=float)
-            raw_accel = (new_velocity - self.velocity) / dt
-            self.accel = self.accel + dt / (self.accel_tau + dt) * (raw_accel - self.accel)
+            self.accel = _low_passed_rate(self.accel, new_velocity, self.velocity, dt,
+                                          dt / (self.accel_tau + dt))
             self.velocity = new_velocity
         self.stamp = stamp
         self.target = np.array(target, dtype=float)
@@ -78,6 +83,26 @@ class JointReference:
         if self.stamp is None:
             raise RuntimeError("JointReference.at() before the first target")
         h = min(max(t - self.stamp, -self.max_extrapolation), self.max_extrapolation)
-        velocity = self.velocity + h * self.accel
-        position = self.target + h * (velocity - 0.5 * h * self.accel)
+        position, velocity = np.empty(self.target.shape[0]), np.empty(self.target.shape[0])
+        _extrapolated(self.target, self.velocity, self.accel, h, position, velocity)
         return position, velocity, self.accel.copy()
+
+
+@njit
+def _low_passed_rate(filtered: FloatArray, value: FloatArray, previous: FloatArray, dt: float,
+                     gain: float) -> FloatArray:
+    """filtered + gain · ((value − previous) / dt − filtered): a new array."""
+    out = np.empty(filtered.shape[0])
+    for i in range(filtered.shape[0]):
+        out[i] = filtered[i] + gain * ((value[i] - previous[i]) / dt - filtered[i])
+    return out
+
+
+@njit
+def _extrapolated(target: FloatArray, velocity: FloatArray, accel: FloatArray, h: float,
+                  position_out: FloatArray, velocity_out: FloatArray) -> None:
+    """The reference ``h`` s after the last target's stamp, at constant acceleration."""
+    half_h = 0.5 * h
+    for i in range(target.shape[0]):
+        velocity_out[i] = velocity[i] + h * accel[i]
+        position_out[i] = target[i] + h * (velocity_out[i] - half_h * accel[i])

@@ -7,15 +7,24 @@ stamps' step, paid out of a bank that the clock fills and that holds at most ``B
 periods: a regular stream at the control rate never notices it, a flood of targets in one
 period shares one period's motion, and stamps 0.9 s apart buy no more than the clock has seen
 pass. The velocity a target comes with (:func:`guard_velocity`) is held to the same limits.
+
+The arithmetic on the 7-vectors is compiled (:mod:`fwgp_ros.jit`), in numpy's order of
+operations, so a run rounds as it did with numpy: every control period of both the controller
+node and the headless loop goes through it, and numpy's per-call dispatch was a fifth of the
+headless period.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from fwgp_ros.control.reference import JointReference
+from fwgp_ros.jit import njit
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, FloatArray
 from fwgp_ros.timing import STAMP_TOLERANCE, restarted
+from fwgp_ros.vector_checks import clipped
 
 BURST_PERIODS = 5  # the bank's size: the IK's jitter, the pipelined start's early targets
 
@@ -33,7 +42,6 @@ class SpeedGuard:
         """``target`` clipped into the joint limits and to a step from ``start`` that the
         speed limits allow in the time it may use. ``stamp_step`` None: a first target (after a
         start or a restart of the reference), one period's step, and a full bank."""
-        limited = np.clip(target, JOINT_LOWER, JOINT_UPPER)
         if stamp_step is None or self.banked_at is None:
             dt = self.period
             self.bank = BURST_PERIODS * self.period
@@ -46,8 +54,7 @@ class SpeedGuard:
             # a clock that steps back (forged states in lockstep) pays nothing and buys
             # nothing: only time beyond the latest it has shown fills the bank again
             self.banked_at = max(self.banked_at, now)
-        step = self.speed * dt
-        return start + np.clip(limited - start, -step, step)
+        return _stepped_toward(start, target, self.speed, dt, JOINT_LOWER, JOINT_UPPER)
 
     def sent_in_time(self, target: FloatArray, stamp_step: float | None) -> bool:
         """Whether ``target``, as it came, is within the joint limits and, from the last one
@@ -56,20 +63,17 @@ class SpeedGuard:
         not too fast. Remembers it as the last one."""
         previous, self.sent = self.sent, target
         return (previous is not None and stamp_step is not None
-                and bool(np.all((JOINT_LOWER <= target) & (target <= JOINT_UPPER)))
-                and bool(np.all(np.abs(target - previous)
-                                <= self.speed * (stamp_step + STAMP_TOLERANCE))))
+                and _inside_and_within(target, previous, self.speed,
+                                       stamp_step + STAMP_TOLERANCE, JOINT_LOWER, JOINT_UPPER))
 
 
 def guard_velocity(target: FloatArray, velocity: FloatArray, speed: FloatArray) -> FloatArray:
     """A target's velocity scaled down as a whole to the joint speed limits, and not pushing a
     joint that sits at its limit further out (the reference carries the target along it); a
     velocity that is not finite is none (zeros)."""
-    if not np.all(np.isfinite(velocity)):
-        return np.zeros_like(target)
-    ratio = float(np.max(np.abs(velocity) / speed))
-    guarded = velocity / ratio if ratio > 1.0 else velocity.copy()
-    guarded[_outward(target, guarded)] = 0.0
+    guarded = np.zeros(target.shape[0])
+    _guarded_velocity(target, np.asarray(velocity, dtype=float), speed, guarded, JOINT_LOWER,
+                      JOINT_UPPER)
     return guarded
 
 
@@ -99,22 +103,80 @@ def add_guarded(guard: SpeedGuard, reference: JointReference, now: float, q: Flo
         limited = guard.limit(now, start, target, step)
     # late, not forged: a burst's stamps lie behind the clock; stamps forged far apart run ahead
     late = guard.sent_in_time(target, step) and stamp <= now + BURST_PERIODS * guard.period
-    moved = not np.array_equal(limited, target)
-    if velocity is not None:
-        velocity = None if moved else guard_velocity(limited, velocity, guard.speed)
     # what is reported: a move beyond the stamps' round-off (a stream at the limits is clipped
     # by an ulp now and then)
-    reported = moved and bool(np.any(np.abs(limited - target) > guard.speed * STAMP_TOLERANCE))
+    moved, reported = _moved(limited, target, guard.speed, STAMP_TOLERANCE)
+    if velocity is not None:
+        velocity = None if moved else guard_velocity(limited, velocity, guard.speed)
     return reference.add(stamp, limited, velocity), reported and not late, reported and late
 
 
 def within_limits(q_des: FloatArray, qd_des: FloatArray) -> None:
     """Clip a reference into the joint limits in place, and stop it at a limit it runs into:
     carried along its velocity it could be driven past the stop by the velocity term."""
-    np.minimum(np.maximum(q_des, JOINT_LOWER, out=q_des), JOINT_UPPER, out=q_des)
-    qd_des[_outward(q_des, qd_des)] = 0.0
+    _within_limits(q_des, qd_des, JOINT_LOWER, JOINT_UPPER)
 
 
-def _outward(q: FloatArray, qd: FloatArray) -> np.ndarray:
-    """Where ``qd`` drives a joint at or past its limit further out."""
-    return ((q <= JOINT_LOWER) & (qd < 0)) | ((q >= JOINT_UPPER) & (qd > 0))
+@njit
+def _stepped_toward(start: FloatArray, target: FloatArray, speed: FloatArray, dt: float,
+                    lower: FloatArray, upper: FloatArray) -> FloatArray:
+    """start + clip(clip(target, lower, upper) − start, ±speed · dt)."""
+    out = np.empty(start.shape[0])
+    for i in range(start.shape[0]):
+        limited = clipped(target[i], lower[i], upper[i])
+        step = speed[i] * dt
+        out[i] = start[i] + clipped(limited - start[i], -step, step)
+    return out
+
+
+@njit
+def _inside_and_within(target: FloatArray, previous: FloatArray, speed: FloatArray, dt: float,
+                       lower: FloatArray, upper: FloatArray) -> bool:
+    """``target`` within [lower, upper] and within ``speed`` · ``dt`` of ``previous``."""
+    for i in range(target.shape[0]):
+        if not (lower[i] <= target[i] <= upper[i]
+                and abs(target[i] - previous[i]) <= speed[i] * dt):
+            return False
+    return True
+
+
+@njit
+def _moved(limited: FloatArray, target: FloatArray, speed: FloatArray,
+           tolerance: float) -> tuple[bool, bool]:
+    """(the guard changed the target, by more than ``speed`` · ``tolerance`` on some joint)."""
+    moved, beyond = False, False
+    for i in range(target.shape[0]):
+        if limited[i] != target[i]:
+            moved = True
+            beyond |= abs(limited[i] - target[i]) > speed[i] * tolerance
+    return moved, beyond
+
+
+@njit
+def _guarded_velocity(target: FloatArray, velocity: FloatArray, speed: FloatArray,
+                      out: FloatArray, lower: FloatArray, upper: FloatArray) -> None:
+    """:func:`guard_velocity` into ``out`` (zeros: a velocity not finite)."""
+    ratio = 0.0
+    for i in range(velocity.shape[0]):
+        if not math.isfinite(velocity[i]):
+            return
+        ratio = max(ratio, abs(velocity[i]) / speed[i])
+    for i in range(velocity.shape[0]):
+        out[i] = velocity[i] / ratio if ratio > 1.0 else velocity[i]
+    _stop_outward(target, out, lower, upper)
+
+
+@njit
+def _within_limits(q: FloatArray, qd: FloatArray, lower: FloatArray, upper: FloatArray) -> None:
+    """:func:`within_limits` (the limits passed: a cached kernel does not see a changed global)."""
+    for i in range(q.shape[0]):
+        q[i] = clipped(q[i], lower[i], upper[i])
+    _stop_outward(q, qd, lower, upper)
+
+
+@njit
+def _stop_outward(q: FloatArray, qd: FloatArray, lower: FloatArray, upper: FloatArray) -> None:
+    """qd 0 where it drives a joint at or past its limit further out."""
+    for i in range(q.shape[0]):
+        if (q[i] <= lower[i] and qd[i] < 0) or (q[i] >= upper[i] and qd[i] > 0):
+            qd[i] = 0.0
