@@ -16,15 +16,17 @@ import numpy as np
 
 @cache
 def warm_up() -> None:
-    """One GP update, prediction and inversion of every model kind, on a throwaway model; a
-    few periods of the controller's rule (targets with and without velocity, the observer)
-    and of the simulator."""
+    """One GP update, prediction and (rate-limited) inversion of every model kind, on a
+    throwaway model, and two steps of the analytic IK; a few periods of the controller's
+    rule (targets with and without velocity, the observer) and of the simulator."""
     _learn_and_invert()
     _control_and_step()
 
 
 def _learn_and_invert() -> None:
+    from fwgp_ros.ik.analytic import AnalyticIK
     from fwgp_ros.ik.cg_inverse import CGInverse, true_kinematics
+    from fwgp_ros.ik.rate_limited import RateLimitedIK
     from fwgp_ros.ik.variance_penalty import inverted_model
     from fwgp_ros.kinematics.wam_dh import THETA_REST, forward_kinematics
     from fwgp_ros.models.sogp import SparseOnlineGP
@@ -38,8 +40,14 @@ def _learn_and_invert() -> None:
     for beta in (0.0, 1e-4):
         model, penalties = inverted_model(gp, beta)
         CGInverse().solve(model, target, THETA_REST, penalties, trust_radius=0.1)
+        limited = RateLimitedIK(CGInverse(), np.full(7, 0.002), THETA_REST - 1, THETA_REST + 1,
+                                0.002, catch_up_speed=0.1)
+        limited.step(model, target, THETA_REST, penalties)
     CGInverse().solve(true_kinematics, target, THETA_REST)
     CGInverse().solve(lambda theta: true_kinematics(theta), target, np.array(THETA_REST))
+    analytic = AnalyticIK(np.ones(7))
+    for k in range(2):
+        analytic.step(target, THETA_REST, 0.002 * k)
 
 
 def _control_and_step() -> None:

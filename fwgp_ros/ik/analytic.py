@@ -21,10 +21,12 @@ feedback as well would count the step ẋ_d·dt twice).
 **Damped least squares** near singularities (Nakamura & Hanafusa 1986, with Chiaverini's
 variable damping): J⁺ = Jᵀ(JJᵀ + ρ²I)⁻¹ with ρ² = ρ_max²(1 − (σ_min/ε)²) when the smallest
 singular value σ_min of J falls below ε, else ρ = 0 (the exact pseudo-inverse). Computed from
-the SVD of the 3×7 J, which also gives I − J⁺J.
+the SVD of the 3×7 J, which also gives I − J⁺J. The law is one compiled call a period.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,22 +34,49 @@ from numpy.typing import NDArray
 from fwgp_ros.ik.cg_inverse import ForwardModel, true_kinematics
 from fwgp_ros.ik.joint_target import JointTarget
 from fwgp_ros.ik.stamped_difference import StampedDifference
+from fwgp_ros.jit import njit
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, THETA_REST
 
 FloatArray = NDArray[np.float64]
 
 
+@njit
 def damped_pseudo_inverse(
     jac: FloatArray, epsilon: float, rho_max: float
 ) -> tuple[FloatArray, FloatArray, float]:
-    """(J⁺, I − J⁺J, σ_min) for J (p×n) with the variable damping above."""
+    """(J⁺, I − J⁺J, σ_min) for J (p×n, p ≤ n) with the variable damping above."""
     u, sigma, vt = np.linalg.svd(jac, full_matrices=False)
-    smallest = float(sigma[-1])
+    p, n = jac.shape
+    smallest = sigma[p - 1]
     rho2 = rho_max**2 * (1.0 - (smallest / epsilon) ** 2) if smallest < epsilon else 0.0
     gain = sigma / (sigma**2 + rho2)
-    pinv = (vt.T * gain) @ u.T
-    null = np.eye(jac.shape[1]) - (vt.T * (sigma * gain)) @ vt
+    pinv, null = np.zeros((n, p)), np.eye(n)
+    for k in range(p):
+        for i in range(n):
+            for j in range(p):
+                pinv[i, j] += vt[k, i] * gain[k] * u[j, k]
+            for j in range(n):
+                null[i, j] -= vt[k, i] * (sigma[k] * gain[k]) * vt[k, j]
     return pinv, null, smallest
+
+
+@njit
+def _resolved_rate(x: FloatArray, jac: FloatArray, theta: FloatArray, x_desired: FloatArray,
+                   velocity: FloatArray, dt: float, gain: float, nullspace_gain: float,
+                   rest: FloatArray, epsilon: float,
+                   rho_max: float) -> tuple[FloatArray, float, float]:
+    """(θ̇, ‖x_d − velocity·dt − x‖, σ_min) of the law at θ, x = g(θ), J = ∂g/∂θ."""
+    error = (x_desired - velocity * dt) - x
+    pinv, null, smallest = damped_pseudo_inverse(jac, epsilon, rho_max)
+    task = velocity + gain * error
+    posture = nullspace_gain * (rest - theta)
+    qdot = np.zeros(theta.shape[0])
+    for i in range(theta.shape[0]):
+        for j in range(task.shape[0]):
+            qdot[i] += pinv[i, j] * task[j]
+        for j in range(theta.shape[0]):
+            qdot[i] += null[i, j] * posture[j]
+    return qdot, math.sqrt(error @ error), smallest
 
 
 class AnalyticIK:
@@ -92,14 +121,11 @@ class AnalyticIK:
             if dt == 0.0:
                 self.target.stop()  # the desired stream (re)starts from rest
             return theta
-        velocity = self.desired.velocity
         x, jac = self.kinematics(theta)
-        error = (x_desired - velocity * dt) - x
-        pinv, null, self.sigma_min = damped_pseudo_inverse(jac, self.epsilon, self.rho_max)
+        qdot, self.error, self.sigma_min = _resolved_rate(
+            x, jac, theta, np.asarray(x_desired, dtype=float), self.desired.velocity, dt,
+            self.gain, self.nullspace_gain, self.theta_rest, self.epsilon, self.rho_max)
         self.damped += int(self.sigma_min < self.epsilon)
-        self.error = float(np.linalg.norm(error))
-        qdot = pinv @ (velocity + self.gain * error)
-        qdot += null @ (self.nullspace_gain * (self.theta_rest - theta))
         return self.target.integrate(qdot, dt)
 
     def velocity(self) -> FloatArray:

@@ -4,13 +4,19 @@ A step θ̇·dt faster than ``max_speed`` on some joint is scaled down as a whol
 joint), so the target still moves in the commanded direction and the task-space path keeps its
 shape, only slower; the feedback term of the IK makes up the lag afterwards. A non-finite
 velocity leaves the target where it is. :attr:`velocity` is the velocity the target last moved
-with (the step taken over its interval): what the controller feeds forward.
+with (the step taken over its interval): what the controller feeds forward. The step is one
+compiled call, in numpy's order of operations.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
+
+from fwgp_ros.jit import njit
+from fwgp_ros.vector_checks import clipped
 
 FloatArray = NDArray[np.float64]
 
@@ -41,16 +47,37 @@ class JointTarget:
     def integrate(self, qdot: FloatArray, dt: float) -> FloatArray:
         """Move the target by ``qdot``·``dt`` within the speed and joint limits."""
         assert self.value is not None, "integrate() before hold()"
-        step = qdot * dt
-        if not np.all(np.isfinite(step)):
+        moved, velocity = np.empty(self.value.shape), np.zeros(self.value.shape)
+        outcome = _integrated(self.value, np.asarray(qdot, dtype=float), dt, self.max_speed,
+                              self.lower, self.upper, moved, velocity)
+        self.velocity = velocity
+        if outcome == NON_FINITE:
             self.non_finite += 1
-            self.velocity = np.zeros(self.value.shape)
             return self.value
-        ratio = float(np.max(np.abs(step) / (self.max_speed * dt)))
-        if ratio > 1.0:
-            step /= ratio
-            self.speed_limited += 1
-        moved = np.clip(self.value + step, self.lower, self.upper)
-        self.velocity = (moved - self.value) / dt
+        self.speed_limited += outcome == SPEED_LIMITED
         self.value = moved
         return self.value
+
+
+MOVED, SPEED_LIMITED, NON_FINITE = 0, 1, 2
+
+
+@njit
+def _integrated(value: FloatArray, qdot: FloatArray, dt: float, max_speed: FloatArray,
+                lower: FloatArray, upper: FloatArray, moved: FloatArray,
+                velocity: FloatArray) -> int:
+    """The step into ``moved`` and its velocity into ``velocity``; MOVED, SPEED_LIMITED or
+    NON_FINITE (nothing written)."""
+    n = value.shape[0]
+    step = qdot * dt
+    ratio = 0.0
+    for i in range(n):
+        if not math.isfinite(step[i]):
+            return NON_FINITE
+        ratio = max(ratio, abs(step[i]) / (max_speed[i] * dt))
+    for i in range(n):
+        if ratio > 1.0:
+            step[i] /= ratio
+        moved[i] = clipped(value[i] + step[i], lower[i], upper[i])
+        velocity[i] = (moved[i] - value[i]) / dt
+    return SPEED_LIMITED if ratio > 1.0 else MOVED

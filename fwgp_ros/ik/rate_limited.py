@@ -21,6 +21,10 @@ its targets it is off and costs no accuracy. The next inversion starts from the 
 the excitation applied, so it never accumulates into a random walk of the null space
 (measured: 32 bases added in 30 s instead of 1993). It also moves the untrained arm off its
 single basis point, the stationary point where CG cannot start.
+
+The elementwise arithmetic around the solve is compiled, in numpy's order of operations; the
+products that numpy hands to BLAS (the catch-up's J·step) stay numpy's, so runs repeat to the
+bit across the change.
 """
 
 from __future__ import annotations
@@ -31,7 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel, IKResult
-from fwgp_ros.vector_checks import max_abs_difference
+from fwgp_ros.jit import njit
+from fwgp_ros.vector_checks import clipped, max_abs_difference
 
 FloatArray = NDArray[np.float64]
 NORMALS_BLOCK = 500  # the excitation's white noise drawn this many periods at a time (the same
@@ -105,7 +110,7 @@ class RateLimitedIK:
         nominal = start - self.applied if self.nominal is None else self.nominal
         result = self.solver.solve(model, x_desired, q - self.applied, penalties,
                                    self.trust_radius)
-        step = _clip(result.theta - nominal, -max_step, max_step)
+        step = _clipped_difference(result.theta, nominal, max_step)
         if math.isfinite(self.catch_up):
             allowed = self.catch_up if share == 1.0 else self.catch_up * share
             if self.x_previous is not None:
@@ -117,16 +122,12 @@ class RateLimitedIK:
             if moved > allowed:
                 step *= allowed / moved
         self.x_previous = np.array(x_desired, dtype=float)
-        self.nominal = nominal + step
-        self.noise *= self.rho
-        self.noise += self.drive * self._white_noise()
-        self.excitation *= self.rho
-        self.excitation += (1.0 - self.rho) * self.noise
         gain = min(max(result.residual / self.residual_on - 1.0, 0.0), self.max_gain)
-        self.applied = gain * self.excitation
         self.excited_steps += gain > 0.0
-        goal = _clip(self.nominal + self.applied, self.lower, self.upper)
-        self.target = start + _clip(goal - start, -max_step, max_step)
+        self.nominal, self.applied, self.target = (np.empty(start.shape[0]) for _ in range(3))
+        _advance(nominal, step, self.noise, self.excitation, self._white_noise(), self.rho,
+                 self.drive, gain, start, max_step, self.lower, self.upper, self.nominal,
+                 self.applied, self.target)
         return result
 
     def _white_noise(self) -> FloatArray:
@@ -138,6 +139,28 @@ class RateLimitedIK:
         return self.normals[self.next_normal - 1]
 
 
-def _clip(x: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
-    """np.clip's result without its dispatch overhead (a third of this step's time)."""
-    return np.minimum(np.maximum(x, lo), hi)
+@njit
+def _clipped_difference(theta: FloatArray, nominal: FloatArray,
+                        max_step: FloatArray) -> FloatArray:
+    """clip(θ − nominal, −max_step, max_step)."""
+    out = np.empty(theta.shape[0])
+    for i in range(theta.shape[0]):
+        out[i] = clipped(theta[i] - nominal[i], -max_step[i], max_step[i])
+    return out
+
+
+@njit
+def _advance(nominal: FloatArray, step: FloatArray, noise: FloatArray, excitation: FloatArray,
+             white: FloatArray, rho: float, drive: float, gain: float, start: FloatArray,
+             max_step: FloatArray, lower: FloatArray, upper: FloatArray,
+             nominal_out: FloatArray, applied_out: FloatArray, target_out: FloatArray) -> None:
+    """The nominal target moved by ``step``; the excitation's two lags one period on (in
+    place); the target: the nominal one plus ``gain`` times the excitation, within the limits
+    and ``max_step`` of ``start``."""
+    for i in range(nominal.shape[0]):
+        nominal_out[i] = nominal[i] + step[i]
+        noise[i] = noise[i] * rho + drive * white[i]
+        excitation[i] = excitation[i] * rho + (1.0 - rho) * noise[i]
+        applied_out[i] = gain * excitation[i]
+        goal = clipped(nominal_out[i] + applied_out[i], lower[i], upper[i])
+        target_out[i] = start[i] + clipped(goal - start[i], -max_step[i], max_step[i])
