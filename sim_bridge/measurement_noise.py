@@ -12,12 +12,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from fwgp_ros.normals import BlockNormals
+
 FloatArray = NDArray[np.float64]
 
 
 class MeasurementNoise:
     def __init__(self, seed: int) -> None:
-        self.rng = np.random.default_rng(seed)
+        self.normals = BlockNormals(seed, 3)
         self.noise = np.zeros(3)
         self.time = float("nan")
         self.std = 0.0
@@ -25,6 +27,6 @@ class MeasurementNoise:
     def of_state(self, sim_time: float, std: float) -> FloatArray:
         """The noise [m] of the state at ``sim_time`` [s], drawn with ``std`` [m] (> 0)."""
         if self.time != sim_time or self.std != std:
-            self.noise = self.rng.normal(0.0, std, 3)
+            self.noise = std * self.normals.draw()  # what rng.normal(0, std, 3) gives
             self.time, self.std = sim_time, std
         return self.noise

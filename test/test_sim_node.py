@@ -190,3 +190,14 @@ def test_a_republished_state_keeps_its_measurement_noise() -> None:
     assert 0.0 < np.abs(first).max() < 0.01
     assert not np.array_equal(noise.of_state(0.002, 0.001), first)
     np.testing.assert_array_equal(MeasurementNoise(seed=0).of_state(7.0, 0.001), first)
+
+
+def test_the_measurement_noise_in_blocks_is_one_normal_draw_a_state() -> None:
+    """Drawn in blocks for speed, the noise is the sequence one ``rng.normal`` a state gave, to
+    the bit, also across a live change of its std."""
+    from sim_bridge.measurement_noise import MeasurementNoise
+
+    noise, rng = MeasurementNoise(5), np.random.default_rng(5)
+    for k in range(1201):  # past two blocks
+        std = 0.001 if k < 700 else 0.003
+        np.testing.assert_array_equal(noise.of_state(k * 0.002, std), rng.normal(0.0, std, 3))

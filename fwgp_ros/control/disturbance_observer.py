@@ -6,15 +6,20 @@ figure eight in the realistic world even with the true kinematics (docs/algorith
 observer compares the torque sent over the last period with the torque the model says the
 measured motion took (inverse dynamics at the last state, with the acceleration
 differentiated from the two velocities), low-passes the difference with ``time_constant``
-and the law adds the estimate, within a fraction of the torque limits.
+and the law adds the estimate, within a fraction of the torque limits. The filter is compiled,
+in numpy's order of operations: it runs every period.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
+
+from fwgp_ros.jit import njit
+from fwgp_ros.vector_checks import clipped
 
 FloatArray = NDArray[np.float64]
 
@@ -42,17 +47,35 @@ class DisturbanceObserver:
     def update(self, stamp: float, qd: FloatArray, bound: FloatArray) -> FloatArray:
         """The estimate [N m] for the state stamped ``stamp`` with velocities ``qd``, within
         ``±bound`` whatever the measurements do (a copy)."""
+        sent = explained = self.estimate
+        gain = math.nan  # no update (a step that is not finite), only the clip
         if self._last is not None:
             last_stamp, last_q, last_qd, last_tau = self._last
             dt = stamp - last_stamp
             if 0.0 < dt <= self.max_gap:
+                sent = last_tau
                 explained = self.inverse_dynamics(last_q, last_qd, (qd - last_qd) / dt)
-                step = dt / (self.time_constant + dt) * (last_tau - explained - self.estimate)
-                if np.isfinite(step).all():
-                    self.estimate += step
-        np.clip(self.estimate, -bound, bound, out=self.estimate)  # also after a live change
-        return self.estimate.copy()
+                gain = dt / (self.time_constant + dt)
+        _filtered(self.estimate, sent, explained, gain, bound)  # clipped: also after a live
+        return self.estimate.copy()  # change of the bound
 
     def sent(self, stamp: float, q: FloatArray, qd: FloatArray, tau: FloatArray) -> None:
         """The torque commanded for that state, held until the next."""
         self._last = (stamp, q.copy(), qd.copy(), tau.copy())
+
+
+@njit
+def _filtered(estimate: FloatArray, sent: FloatArray, explained: FloatArray, gain: float,
+              bound: FloatArray) -> None:
+    """estimate += gain · (sent − explained − estimate) if that is finite everywhere, then
+    estimate clipped into ±bound, in place."""
+    n = estimate.shape[0]
+    step = np.empty(n)
+    finite = True
+    for i in range(n):
+        step[i] = gain * ((sent[i] - explained[i]) - estimate[i])
+        finite &= math.isfinite(step[i])
+    for i in range(n):
+        if finite:
+            estimate[i] += step[i]
+        estimate[i] = clipped(estimate[i], -bound[i], bound[i])

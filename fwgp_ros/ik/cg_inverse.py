@@ -40,7 +40,7 @@ import math
 import threading
 from dataclasses import dataclass, field
 from functools import cache
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -109,12 +109,12 @@ true_kinematics = KernelModel(DH_KINEMATICS, 3, table=DH_TABLE)
 """The analytic WAM flange position and Jacobian as a :class:`ForwardModel`."""
 
 
-@dataclass(frozen=True)
-class IKResult:
+class IKResult(NamedTuple):
     """Outcome of one inversion; ``residual`` = ‖x_d − μ(θ)‖ [m] at the returned θ [rad].
 
     ``converged`` means a stopping test held (residual ≤ tol, or a stationary point of F on the
-    box, e.g. for an unreachable target) before the evaluation budget ran out.
+    box, e.g. for an unreachable target) before the evaluation budget ran out. A named tuple:
+    made every period, a quarter of a frozen dataclass's cost.
     """
 
     theta: FloatArray

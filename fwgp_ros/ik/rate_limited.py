@@ -36,11 +36,10 @@ from numpy.typing import NDArray
 
 from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel, IKResult
 from fwgp_ros.jit import njit
+from fwgp_ros.normals import BlockNormals
 from fwgp_ros.vector_checks import clipped, max_abs_difference
 
 FloatArray = NDArray[np.float64]
-NORMALS_BLOCK = 500  # the excitation's white noise drawn this many periods at a time (the same
-# sequence as one draw a period, at a fraction of the generator's per-call cost)
 
 
 class RateLimitedIK:
@@ -78,9 +77,7 @@ class RateLimitedIK:
         self.catch_up = catch_up_speed * period  # m per period beyond the desired point's step
         self.x_previous: FloatArray | None = None
         self.nominal: FloatArray | None = None  # the target without the excitation
-        self.rng = np.random.default_rng(seed)
-        self.normals = np.empty((0, self.max_step.shape[0]))
-        self.next_normal = 0
+        self.white_noise = BlockNormals(seed, self.max_step.shape[0])
         self.noise = np.zeros(self.max_step.shape)  # the first lag's state
         self.excitation = np.zeros(self.max_step.shape)  # the second lag's state [rad]
         self.applied = np.zeros(self.max_step.shape)  # what the last target carried [rad]
@@ -125,18 +122,10 @@ class RateLimitedIK:
         gain = min(max(result.residual / self.residual_on - 1.0, 0.0), self.max_gain)
         self.excited_steps += gain > 0.0
         self.nominal, self.applied, self.target = (np.empty(start.shape[0]) for _ in range(3))
-        _advance(nominal, step, self.noise, self.excitation, self._white_noise(), self.rho,
+        _advance(nominal, step, self.noise, self.excitation, self.white_noise.draw(), self.rho,
                  self.drive, gain, start, max_step, self.lower, self.upper, self.nominal,
                  self.applied, self.target)
         return result
-
-    def _white_noise(self) -> FloatArray:
-        """The next period's standard normal draws."""
-        if self.next_normal == self.normals.shape[0]:
-            self.normals = self.rng.standard_normal((NORMALS_BLOCK, self.noise.shape[0]))
-            self.next_normal = 0
-        self.next_normal += 1
-        return self.normals[self.next_normal - 1]
 
 
 @njit
