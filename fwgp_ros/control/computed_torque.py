@@ -122,7 +122,7 @@ class ComputedTorque:
         saturated = any_abs_above(tau, self.torque_limits)
         if saturated:
             tau = self._scaled_into_limits(q, qd, tau, disturbance)
-        tau = np.minimum(np.maximum(tau, -self.torque_limits), self.torque_limits)
+        _clip_symmetric(tau, self.torque_limits)
         if self.observer is not None:
             self.observer.sent(stamp, q, qd, tau)
         return tau, saturated
@@ -143,3 +143,10 @@ def _commanded_acceleration(q: FloatArray, qd: FloatArray, q_des: FloatArray,
         for i in range(q.shape[0]):
             out[i] = clipped(out[i], (-speed[i] - qd[i]) / period, (speed[i] - qd[i]) / period)
     return beyond
+
+
+@njit
+def _clip_symmetric(tau: FloatArray, limits: FloatArray) -> None:
+    """τ clipped into ±limits in place."""
+    for i in range(tau.shape[0]):
+        tau[i] = clipped(tau[i], -limits[i], limits[i])

@@ -35,6 +35,8 @@ _SPEED_BOUND = np.full(7, DIVERGED_SPEED)
 _LOWEST, _HIGHEST = JOINT_LOWER - DIVERGED_PAST_LIMIT, JOINT_UPPER + DIVERGED_PAST_LIMIT
 COLUMNS = {"t": 1, "desired": 3, "actual": 3, "end_effector": 3, "measured": 3, "q": 7,
            "qd": 7, "effort": 7, "target": 7, "torque": 7, "ik_seconds": 1}
+RECORDED = ("t", "desired", "actual", "end_effector", "measured", "q", "qd", "effort", "target",
+            "torque")  # the columns but the IK's timing, in the order run() fills them
 
 
 @dataclass(frozen=True)
@@ -105,6 +107,8 @@ class ClosedLoop:
         n = round(duration / self.sim.control_period)
         rows = {k: np.full((n, d), np.nan) for k, d in COLUMNS.items()}
         trace = Trace(rows, lookahead=self.lookahead, period=self.sim.control_period)
+        recorded = [rows[k] for k in RECORDED]  # filled in this order each period
+        ik_seconds = rows["ik_seconds"]
         pending = sorted(commands)
         next_figures = 0.0
         started = time.perf_counter()
@@ -123,20 +127,17 @@ class ClosedLoop:
             tic = time.perf_counter()
             target = self.method.step(x_d, q, t_d)
             velocity = self.method.velocity()
-            rows["ik_seconds"][k] = time.perf_counter() - tic
+            ik_seconds[k] = time.perf_counter() - tic
             # the guard on sim time, the controller node's clock in lockstep
             if not self.pipelined:
                 self.tracker.add_target(t, q, t_d, target, velocity)
             tau, _ = self.tracker.torque(t, q, qd, hold=False)
             if self.pipelined:  # the first target is for the next state
                 self.tracker.add_target(t, q, t_d, target, velocity)
-            for key, value in (("t", t), ("desired", x_d), ("actual", actual),
-                               ("end_effector", actual if self.tracked == "end_effector"
-                                else self.sim.tool_position()),
-                               ("measured", measured), ("q", q), ("qd", qd),
-                               ("effort", self.sim.applied_torque), ("target", target),
-                               ("torque", tau)):
-                rows[key][k] = value
+            tool = actual if self.tracked == "end_effector" else self.sim.tool_position()
+            for column, value in zip(recorded, (t, x_d, actual, tool, measured, q, qd,
+                                                self.sim.applied_torque, target, tau)):
+                column[k] = value
             if t >= next_figures - 1e-9:
                 trace.figures.append((t, dict(self.method.figures())))
                 next_figures += figures_period
