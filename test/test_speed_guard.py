@@ -4,8 +4,10 @@ faster than the joint speed limits on the controller's clock, plus its burst."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from fwgp_ros.control.speed_guard import BURST_PERIODS, SpeedGuard, guard_velocity
+from fwgp_ros.control.reference import JointReference
+from fwgp_ros.control.speed_guard import BURST_PERIODS, SpeedGuard, add_guarded, guard_velocity
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, THETA_REST
 
 PERIOD = 0.002
@@ -71,8 +73,7 @@ def test_a_guarded_target_loses_its_velocity_and_a_restart_steps_from_the_joints
     """The velocity belongs to the IK's motion: a target the guard moved is added without it
     (the reference estimates it); a stamp far behind the reference's steps from the joints, not
     from the old timeline's target; a non-finite velocity is none."""
-    from fwgp_ros.control.reference import JointReference
-    from fwgp_ros.control.speed_guard import add_guarded, within_limits
+    from fwgp_ros.control.speed_guard import within_limits
 
     def fresh() -> JointReference:
         return JointReference(0.01, 0.02, 0.02, max_gap=0.1)
@@ -117,8 +118,6 @@ def test_a_clock_stepping_back_and_forth_refills_no_bank() -> None:
 def test_a_target_not_newer_is_dropped_before_the_guard_counts_it() -> None:
     """An IK that ticks twice on one stamp sends a second target with that stamp, a little
     further along: not taken, it is not a target too fast either."""
-    from fwgp_ros.control.reference import JointReference
-    from fwgp_ros.control.speed_guard import add_guarded
 
     guard, reference = SpeedGuard(PERIOD), JointReference(0.01, 0.02, 0.02, max_gap=0.1)
     assert add_guarded(guard, reference, 10.0, THETA_REST, 10.0, THETA_REST, None) == (
@@ -134,8 +133,6 @@ def test_a_burst_after_a_stall_is_late_not_too_fast_and_still_limited() -> None:
     """Targets a period apart in their stamps, within the speed limits over each step, that
     arrive at once after a stall (20 periods): the reference still moves no faster than the
     bank allows, but the sender did nothing wrong, so they are late, not limited."""
-    from fwgp_ros.control.reference import JointReference
-    from fwgp_ros.control.speed_guard import add_guarded
 
     guard, reference = SpeedGuard(PERIOD), JointReference(0.01, 0.02, 0.02, max_gap=0.1)
     add_guarded(guard, reference, 10.0, THETA_REST, 10.0, THETA_REST, None)
@@ -161,3 +158,12 @@ def test_a_burst_after_a_stall_is_late_not_too_fast_and_still_limited() -> None:
         verdict = add_guarded(guard, reference, float(stamp), THETA_REST, float(stamp),
                               THETA_REST + min(k, 100) * step, None)
         assert verdict[1:] == (False, False), (k, verdict)
+
+
+def test_a_target_or_velocity_of_the_wrong_length_is_an_error_not_a_read_past_its_end() -> None:
+    """The guard's kernels check no bounds: the shapes are checked before them."""
+    guard, reference = SpeedGuard(PERIOD), JointReference(0.01, 0.02, 0.02, max_gap=0.1)
+    with pytest.raises(ValueError, match="shape"):
+        add_guarded(guard, reference, 0.0, THETA_REST, 0.0, THETA_REST[:6], None)
+    with pytest.raises(ValueError, match="shape"):
+        guard_velocity(THETA_REST, np.ones(6), MAX_JOINT_SPEED)
