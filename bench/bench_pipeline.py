@@ -32,7 +32,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.signals import SignalHandlerOptions
 
 from fwgp_ros.bringup import Pipeline, load_pipeline
-from fwgp_ros.share import udp_loopback_env
+from fwgp_ros.share import python_path_first, udp_loopback_env
 
 WARMUP = 5.0  # s: skip start-up (model files, discovery, lockstep: the loop closing)
 TICKS = os.sysconf("SC_CLK_TCK")
@@ -86,8 +86,8 @@ def run_variant(variant: Variant, duration: float, lockstep: bool, domain: int) 
             specs = [dataclasses.replace(s, nice=0) for s in specs]
         env = {**os.environ, "ROS_DOMAIN_ID": str(domain),
                "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **dict(variant.env)}
-        if variant.tree != REPO:  # python -m imports from its cwd first, then PYTHONPATH
-            env["PYTHONPATH"] = str(variant.tree)
+        if variant.tree != REPO:
+            env = python_path_first(variant.tree, env)
         windows: dict[str, list[dict[str, str]]] = defaultdict(list)
         context = rclpy.Context()
         rclpy.init(context=context, domain_id=domain,
@@ -227,7 +227,7 @@ def compile_kernels(tree: Path) -> Path:
     node of the first run compiles them at once, ~30 s of both cores, and that run measures
     the compiler (1.98 cores, the IK silent), not the pipeline."""
     subprocess.run([sys.executable, "-P", "-c", "from fwgp_ros.warm_up import warm_up; warm_up()"],
-                   check=True, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)})
+                   check=True, cwd=tree, env=python_path_first(tree))
     return tree
 
 

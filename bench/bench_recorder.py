@@ -30,6 +30,8 @@ from typing import Any
 import yaml
 from mcap.reader import make_reader
 
+from fwgp_ros.share import python_path_first
+
 REPO = Path(__file__).resolve().parent.parent
 TICK = os.sysconf("SC_CLK_TCK")
 
@@ -103,9 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     params["/**/mcap_recorder"]["ros__parameters"]["output"] = str(bag)
     params_file = work / "params.yaml"
     params_file.write_text(yaml.safe_dump(params))
-    env = {**os.environ, "ROS_DOMAIN_ID": str(args.domain_id),
-           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-           "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+    env = {**python_path_first(REPO), "ROS_DOMAIN_ID": str(args.domain_id),
+           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     log = (work / "pipeline.log").open("w")
     proc = subprocess.Popen([sys.executable, "-m", "fwgp_ros.bringup", "figure_eight",
                              "--params", str(params_file)], env=env, stdout=log,

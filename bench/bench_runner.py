@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -25,9 +24,6 @@ from statistics import median
 from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_pipeline import checkout  # noqa: E402
-
 WARM_UP = 0.5  # s of sim time before the timed run
 
 
@@ -55,11 +51,14 @@ def one_run(tree: Path, method: str, world_name: str, duration: float) -> dict[s
 
 
 def in_process(tree: Path, method: str, world: str, duration: float) -> dict[str, Any]:
+    """One run in a process of its own, ``tree`` first on its path."""
+    from fwgp_ros.share import python_path_first
+
     out = subprocess.run(
         [sys.executable, "-P", str(Path(__file__).resolve()), "--one", method, world,
          "--duration", str(duration), "--tree", str(tree)],
         check=True, capture_output=True, text=True, cwd=tree,
-        env={**os.environ, "PYTHONPATH": str(tree)})
+        env=python_path_first(tree))
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -80,7 +79,10 @@ def main() -> int:
     results: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
         trees = {"this": REPO}
-        if args.against:
+        if args.against:  # not at the top: a --one run may be of a tree without it
+            sys.path.insert(0, str(Path(__file__).resolve().parent))
+            from bench_pipeline import checkout
+
             trees = {args.against: checkout(args.against, Path(tmp)), "this": REPO}
         for method in args.methods:
             for world in args.worlds:

@@ -31,6 +31,7 @@ if str(REPO) not in sys.path:
 
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES  # noqa: E402
 from fwgp_ros.ros.messages import from_stamp, joint_state, point_stamped, to_stamp  # noqa: E402
+from fwgp_ros.share import python_path_first  # noqa: E402
 from sim_bridge.wam import CONTROL_PERIOD, WamSim  # noqa: E402
 
 GOAL_RATE_HZ = 499.0
@@ -112,10 +113,9 @@ def measure_node(args: argparse.Namespace) -> dict[str, Any]:
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
 
-    env = os.environ.copy()
+    env = python_path_first(REPO)
     env["ROS_DOMAIN_ID"] = str(args.domain_id)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO), env.get("PYTHONPATH")) if p)
     cmd = [sys.executable, "-m", "sim_bridge.sim_node", "--ros-args", "-p", "mode:=realtime",
            "-p", f"model:={args.model}", "-p", "diagnostics_period:=1.0"]
 

@@ -103,6 +103,7 @@ def analytic_ik(p: Params, lower: FloatArray, upper: FloatArray) -> AnalyticIK:
 
 
 def lwpr_ik(p: Params, lower: FloatArray, upper: FloatArray) -> LwprIK:
+    warm_up()
     model = velocity_model(
         init_D_velocity=p["init_D_velocity"], init_D_joints=p["init_D_joints"],
         init_alpha=p["init_alpha"], init_lambda=p["init_lambda"],

@@ -10,6 +10,8 @@ Every lookup of a data file goes through this module.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Mapping
 from pathlib import Path
 
 PACKAGE = "fwgp_ros"
@@ -70,3 +72,11 @@ def udp_loopback_env() -> dict[str, str]:
     the profile or ``FASTDDS_BUILTIN_TRANSPORTS`` say."""
     return {"FASTRTPS_DEFAULT_PROFILES_FILE": str(config_dir() / "fastdds_udp_localhost.xml"),
             "ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT"}
+
+
+def python_path_first(path: Path, env: Mapping[str, str] = os.environ) -> dict[str, str]:
+    """``env`` with ``path`` first on ``PYTHONPATH`` (what was there kept after it: a sourced
+    ROS install finds rclpy through it), so that a child process imports the package from
+    ``path`` — another checkout, an install — and not from this one."""
+    rest = env.get("PYTHONPATH")
+    return {**env, "PYTHONPATH": os.pathsep.join(filter(None, (str(path), rest)))}

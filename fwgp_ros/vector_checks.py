@@ -1,12 +1,12 @@
-"""Compiled tests on small vectors, for the checks every control period makes (and the clip
-of one value that the compiled control arithmetic shares).
+"""Compiled tests on small vectors, for the checks every control period makes, and the clip of
+one value that the compiled control arithmetic shares.
 
 On a 7-vector a numpy reduction (``.all()``, ``.any()``, ``.max()``, ``v @ v``) costs 3–6 µs of
 dispatch, a compiled loop about 1 µs; the headless loop makes about fifteen such tests a
-period. Each returns a decision, never a value the loop computes with, so a run is the same to
-the bit with either (but for a value within an ulp of a bound: the loop's sums and differences
-round differently from numpy's). The callers pass float64 vectors of matching lengths (numba
-checks no bounds).
+period. Each test returns a decision, never a value the loop computes with, so a run is the
+same to the bit with either (but for a value within an ulp of a bound: the loop's sums and
+differences round differently from numpy's); :func:`clipped` returns numpy's value exactly. The
+callers pass float64 vectors of matching lengths (numba checks no bounds).
 """
 
 from __future__ import annotations
@@ -23,8 +23,10 @@ FloatArray = NDArray[np.float64]
 
 @njit
 def clipped(x: float, lo: float, hi: float) -> float:
-    """np.clip of one value, NaN staying NaN (as np.minimum(np.maximum(x, lo), hi))."""
-    return lo if x < lo else hi if x > hi else x
+    """np.minimum(np.maximum(x, lo), hi) of one value, as numpy rounds it: a NaN (of x or a
+    bound) propagates, a tie of signed zeros gives the bound, lo > hi gives hi."""
+    m = x if (x > lo or x != x) else lo
+    return m if (m < hi or m != m) else hi
 
 
 @njit

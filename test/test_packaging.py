@@ -26,6 +26,7 @@ import pytest
 
 from fwgp_ros.bag.reader import BagReader
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES
+from fwgp_ros.share import python_path_first
 
 REPO = Path(__file__).resolve().parent.parent
 PACKAGE = "fwgp_ros"
@@ -127,10 +128,9 @@ def test_ros2_run_style_resolution_starts_wam_sim(
     assert prefix == install
     assert Path(get_package_share_directory(PACKAGE), "package.xml").is_file()
     exe = prefix / "lib" / PACKAGE / "wam_sim"  # what `ros2 run fwgp_ros wam_sim` executes
-    env = dict(ros_env)
-    env["AMENT_PREFIX_PATH"] = str(install)
     site = _site_packages(install)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(site), env.get("PYTHONPATH")) if p)
+    env = python_path_first(site, ros_env)
+    env["AMENT_PREFIX_PATH"] = str(install)
 
     # The installed copy, not the repo or an editable install, is what the child imports.
     where = subprocess.run(

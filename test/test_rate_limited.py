@@ -105,4 +105,3 @@ def test_the_excitation_noise_drawn_in_blocks_is_the_per_period_sequence_of_its_
     rng = np.random.default_rng(3)
     for _ in range(1201):  # past two block boundaries
         assert np.array_equal(ik.white_noise.draw(), rng.standard_normal(7))
-

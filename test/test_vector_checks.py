@@ -8,12 +8,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from fwgp_ros.share import SOURCE_ROOT
 from fwgp_ros.vector_checks import (
     all_finite,
     all_within,
     any_abs_above,
+    clipped,
     finite_within_radius,
     max_abs_difference,
 )
@@ -47,6 +49,18 @@ def test_each_test_agrees_with_numpy() -> None:
                 np.isfinite(v).all() and v @ v <= radius * radius)
 
 
+def test_clipped_is_numpys_clip_to_the_bit_on_every_special_value() -> None:
+    """The compiled control arithmetic clips with it where numpy clipped arrays: signed zeros,
+    NaN of the value or of a bound, and crossed bounds must come out as numpy's do."""
+    specials = (-np.inf, -1.0, -0.0, 0.0, 1.0, np.inf, np.nan)
+    for x in specials:
+        for lo in specials:
+            for hi in specials:
+                want = np.minimum(np.maximum(np.array([x]), lo), hi)[0]
+                got = clipped(x, lo, hi)
+                assert np.array([got]).tobytes() == np.array([want]).tobytes(), (x, lo, hi)
+
+
 def test_kernels_are_cached_in_the_user_cache_even_if_numba_was_imported_first(
         tmp_path: Path) -> None:
     """A user's script may import numba before fwgp_ros: the cache must still go to the
@@ -59,3 +73,22 @@ def test_kernels_are_cached_in_the_user_cache_even_if_numba_was_imported_first(
     subprocess.run([sys.executable, "-c", script], env=env, check=True, timeout=300,
                    cwd=SOURCE_ROOT)
     assert list((tmp_path / "fwgp_ros" / "numba").rglob("*vector_checks*.nbi"))
+
+
+def test_the_cache_folder_changes_with_any_kernel_source_and_only_with_one(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """numba keys a cached kernel by its own file only: a changed callee in another file must
+    give another cache folder, or the caller's stale copy (the old callee inlined) is loaded."""
+    from fwgp_ros import jit
+
+    package = tmp_path / "pkg"
+    package.mkdir()
+    (package / "callee.py").write_text("@njit\ndef clipped(x): return x\n")
+    (package / "caller.py").write_text("@njit\ndef f(x): return clipped(x)\n")
+    (package / "plain.py").write_text("def g(): pass\n")
+    monkeypatch.setattr(jit, "PACKAGES", (package,))
+    first = jit.kernel_sources_digest()
+    (package / "plain.py").write_text("def g(): return 1\n")
+    assert jit.kernel_sources_digest() == first  # no kernel there
+    (package / "callee.py").write_text("@njit\ndef clipped(x): return -x\n")
+    assert jit.kernel_sources_digest() != first

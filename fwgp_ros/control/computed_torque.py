@@ -111,6 +111,9 @@ class ComputedTorque:
     ) -> tuple[FloatArray, bool]:
         """Clamped torque [N m] for the state stamped ``stamp`` [s] and whether any joint
         saturated."""
+        # the kernel checks no bounds
+        if not q.shape == qd.shape == q_des.shape == qd_des.shape == qdd_des.shape == (7,):
+            raise ValueError("the control law takes vectors of the seven joints")
         accel = np.empty(7)
         self.speed_limited_periods += _commanded_acceleration(
             q, qd, q_des, qd_des, qdd_des, self.kp, self.kd, MAX_JOINT_SPEED, self.period, accel)

@@ -57,6 +57,11 @@ class JointReference:
         restarted, and the estimate starts over)."""
         if not self.takes(stamp):
             return False
+        target = np.asarray(target, dtype=float)
+        if (velocity is not None and np.shape(velocity) != target.shape) or (
+                self.stamp is not None and target.shape != self.target.shape):
+            raise ValueError(f"a target of shape {target.shape} (velocity "
+                             f"{np.shape(velocity)}) for a reference of {self.target.shape}")
         if self.stamp is not None and restarted(stamp, self.stamp):
             self.reset()
         if self.stamp is None or stamp - self.stamp > self.max_gap:
@@ -64,7 +69,6 @@ class JointReference:
             self.accel = np.zeros_like(target)
         else:
             dt = stamp - self.stamp
-            target = np.asarray(target, dtype=float)
             if velocity is None:
                 new_velocity = _low_passed_rate(self.velocity, target, self.target, dt,
                                                 dt / (self.velocity_tau + dt))

@@ -72,8 +72,10 @@ def guard_velocity(target: FloatArray, velocity: FloatArray, speed: FloatArray) 
     joint that sits at its limit further out (the reference carries the target along it); a
     velocity that is not finite is none (zeros)."""
     velocity = np.asarray(velocity, dtype=float)
-    if velocity.shape != target.shape:  # the kernel checks no bounds
-        raise ValueError(f"a velocity of shape {velocity.shape} for a target of {target.shape}")
+    # the kernel checks no bounds
+    if not velocity.shape == target.shape == speed.shape == JOINT_LOWER.shape:
+        raise ValueError(f"a velocity of shape {velocity.shape}, a target of {target.shape}, "
+                         f"speeds of {speed.shape} for {JOINT_LOWER.shape} joints")
     guarded = np.zeros(target.shape[0])
     _guarded_velocity(target, velocity, speed, guarded, JOINT_LOWER, JOINT_UPPER)
     return guarded
@@ -93,8 +95,9 @@ def add_guarded(guard: SpeedGuard, reference: JointReference, now: float, q: Flo
     source restarted) steps from the joints, not from the old timeline's target. A target the
     reference would not take (not newer) is dropped before the guard, which would find its stamp
     step 0 and count it as too fast."""
-    if np.shape(target) != guard.speed.shape:  # the kernels check no bounds
-        raise ValueError(f"a target of shape {np.shape(target)} for {guard.speed.shape} joints")
+    target = np.asarray(target, dtype=float)  # one compiled signature: float64 arrays
+    if target.shape != guard.speed.shape:  # the kernels check no bounds
+        raise ValueError(f"a target of shape {target.shape} for {guard.speed.shape} joints")
     if not reference.takes(stamp):
         return False, False, False
     if reference.stamp is not None and restarted(stamp, reference.stamp):

@@ -44,14 +44,14 @@ FloatArray = NDArray[np.float64]
 def damped_pseudo_inverse(
     jac: FloatArray, epsilon: float, rho_max: float
 ) -> tuple[FloatArray, FloatArray, float]:
-    """(J⁺, I − J⁺J, σ_min) for J (p×n, p ≤ n) with the variable damping above."""
+    """(J⁺, I − J⁺J, σ_min) for J (p×n) with the variable damping above."""
     u, sigma, vt = np.linalg.svd(jac, full_matrices=False)
     p, n = jac.shape
-    smallest = sigma[p - 1]
+    smallest = sigma[-1]
     rho2 = rho_max**2 * (1.0 - (smallest / epsilon) ** 2) if smallest < epsilon else 0.0
     gain = sigma / (sigma**2 + rho2)
     pinv, null = np.zeros((n, p)), np.eye(n)
-    for k in range(p):
+    for k in range(sigma.shape[0]):
         for i in range(n):
             for j in range(p):
                 pinv[i, j] += vt[k, i] * gain[k] * u[j, k]

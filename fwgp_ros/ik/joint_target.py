@@ -47,9 +47,12 @@ class JointTarget:
     def integrate(self, qdot: FloatArray, dt: float) -> FloatArray:
         """Move the target by ``qdot``·``dt`` within the speed and joint limits."""
         assert self.value is not None, "integrate() before hold()"
+        qdot = np.asarray(qdot, dtype=float)
+        if qdot.shape != self.value.shape:  # the kernel checks no bounds
+            raise ValueError(f"a velocity of shape {qdot.shape} for {self.value.shape} joints")
         moved, velocity = np.empty(self.value.shape), np.zeros(self.value.shape)
-        outcome = _integrated(self.value, np.asarray(qdot, dtype=float), dt, self.max_speed,
-                              self.lower, self.upper, moved, velocity)
+        outcome = _integrated(self.value, qdot, dt, self.max_speed, self.lower, self.upper, moved,
+                              velocity)
         self.velocity = velocity
         if outcome == NON_FINITE:
             self.non_finite += 1
