@@ -56,8 +56,9 @@ class DisturbanceObserver:
                 sent = last_tau
                 explained = self.inverse_dynamics(last_q, last_qd, (qd - last_qd) / dt)
                 gain = dt / (self.time_constant + dt)
-        _filtered(self.estimate, sent, explained, gain, bound)  # clipped: also after a live
-        return self.estimate.copy()  # change of the bound
+        # clipped into the bound whether updated or not: also after a live change of it
+        _filtered(self.estimate, sent, explained, gain, bound)
+        return self.estimate.copy()
 
     def sent(self, stamp: float, q: FloatArray, qd: FloatArray, tau: FloatArray) -> None:
         """The torque commanded for that state, held until the next."""
