@@ -11,6 +11,7 @@ revision REV).
     ./fwgp run bench.bench_pipeline --quick              # 10 s
     ./fwgp run bench.bench_pipeline --lockstep --against HEAD~1 --repeat 3 --json out.json
     ./fwgp run bench.bench_pipeline --compare composition --repeat 3   # issue 17's targets
+    ./fwgp run bench.bench_pipeline --composed --against HEAD~1 --repeat 3
 """
 
 from __future__ import annotations
@@ -239,18 +240,21 @@ def main() -> int:
     parser.add_argument("--against", metavar="REV", help="this tree vs git revision REV")
     parser.add_argument("--repeat", type=int, default=1, help="pairs of side-by-side runs")
     parser.add_argument("--lockstep", action="store_true")
+    parser.add_argument("--composed", action="store_true",
+                        help="with --against or alone: the fwgp_loop process")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     duration = 10.0 if args.quick else args.duration
     with tempfile.TemporaryDirectory() as tmp:
         if args.against:
             variants: tuple[Variant, ...] = (
-                Variant(args.against, tree=compile_kernels(checkout(args.against, Path(tmp)))),
-                Variant("this"))
+                Variant(args.against, tree=compile_kernels(checkout(args.against, Path(tmp))),
+                        composed=args.composed),
+                Variant("this", composed=args.composed))
         elif args.compare:
             variants = COMPARISONS[args.compare]
         else:
-            variants = (Variant("drain"),)
+            variants = (Variant("drain", composed=args.composed),)
         runs: dict[str, list[dict]] = {v.label: [] for v in variants}
         mode = "lockstep" if args.lockstep else "realtime"
         for repetition in range(args.repeat if len(variants) > 1 else 1):

@@ -93,7 +93,7 @@ def test_a_flood_of_models_costs_the_realtime_ik_one_preparation_a_period(
         ros_domain_id: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """Before, every fwgp/model message was decoded and factorised on arrival (O(m³)): a flood
     of them took the IK's period. Now each is only screened on arrival (O(m²)), and only the
-    newest of a period is built, checked and factorised, at the tick."""
+    newest of a period is built, checked and factorised, after the tick's target is out."""
     import rclpy
 
     from fwgp_ros.nodes import ik_node
@@ -116,10 +116,13 @@ def test_a_flood_of_models_costs_the_realtime_ik_one_preparation_a_period(
             node.on_model(model_to_msg(smaller, 0.0))  # the newest is the one used
             assert prepared == [] and built == []  # nothing of O(m³) on arrival
             node.tick()
+            assert prepared == []  # nor before the tick's target
+            node.after_tick()
             assert prepared == [smaller.size] and node.solver.basis_size == smaller.size
             assert len(built) == 1
             assert node.counts["models_superseded"] == 50
             node.tick()
+            node.after_tick()
             assert prepared == [smaller.size]  # nothing new: nothing prepared
         finally:
             node.destroy_node()
@@ -141,7 +144,7 @@ def test_a_model_not_finite_at_the_joints_makes_the_ik_hold_until_the_next_model
         node = ik_node.IkOptimizerNode()
         try:
             node.on_model(model_to_msg(small_model(), 0.0))
-            node.tick()
+            node.after_tick()
             assert node.can_act()
             q = THETA_REST + 0.01
             held = node.hold(q).copy()

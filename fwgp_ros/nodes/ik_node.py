@@ -93,8 +93,9 @@ class IkOptimizerNode(IkNode):
         """Every model is screened on arrival (layout, size, finite values, stamp: O(m²), no
         factorisation), so junk never displaces a good model. Lockstep: each is prepared at
         once and used from its stamp on. Realtime: the newest ``MODELS_KEPT`` screened models
-        of a period wait for the tick, which prepares the newest that is consistent (an O(m³)
-        check and factorisation), so a flood costs at most that many preparations a period."""
+        of a period wait for the end of the tick (:meth:`after_tick`), which prepares the
+        newest that is consistent (an O(m³) check and factorisation), so a flood costs at most
+        that many preparations a period."""
         screened = self.screened(msg)
         if screened is None:
             return
@@ -106,14 +107,19 @@ class IkOptimizerNode(IkNode):
         self.waiting_models.append(screened)
 
     def tick(self) -> None:
-        while self.waiting_models and not self.prepare(*self.waiting_models.pop()):
-            pass  # newest first, until one is consistent
-        self.counts["models_superseded"] += len(self.waiting_models)
-        self.waiting_models.clear()
         while self.pending_measured and self.pending_measured[0][0] <= self.state_stamp:
             stamp, x = self.pending_measured.popleft()
             self.correction.measured(stamp, x, self.recent_desired.value_at(stamp))
         super().tick()
+
+    def after_tick(self) -> None:
+        """Realtime: the period's newest consistent model, prepared after the target is out
+        (an O(m³) factorisation, 0.26 ms at 40 basis points: done before the solve, it held up
+        every tenth target); it is in force from the next tick."""
+        while self.waiting_models and not self.prepare(*self.waiting_models.pop()):
+            pass  # newest first, until one is consistent
+        self.counts["models_superseded"] += len(self.waiting_models)
+        self.waiting_models.clear()
 
     def screened(self, msg: Float64MultiArray) -> tuple[dict[str, np.ndarray], float] | None:
         """(state arrays, stamp) of a message that may be a usable model, else None (counted

@@ -180,6 +180,8 @@ class ComposedLoop:
                 node.tick()
                 node.end_tick(started)
             self.sim.write()
+            for node in self.chain:  # off the state → torque path, within the sim's tick
+                node.after_tick()
             self.sim.end_tick(sim_started)
             self.flush()
             for node in self.nodes:
@@ -202,6 +204,7 @@ class ComposedLoop:
                     return
                 started = node.begin_tick(time.monotonic())
                 node.tick()
+                node.after_tick()
                 node.end_tick(started)
             self.flush()
             if self.sim.sim.time != sim_time:

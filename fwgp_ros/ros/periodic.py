@@ -19,6 +19,7 @@ in ``spin_once``. Either way the loop's rate, period jitter and deadline misses 
 drives several nodes in one process through the same pieces: :meth:`~PeriodicNode.start_loop`,
 :meth:`~PeriodicNode.take_inputs` or :meth:`~PeriodicNode.wait_for_trigger`,
 :meth:`~PeriodicNode.begin_tick` / :meth:`~PeriodicNode.tick` / :meth:`~PeriodicNode.end_tick`,
+:meth:`~PeriodicNode.after_tick` (after the pass's torque),
 :meth:`~PeriodicNode.publish_diagnostics_if_due`, with the loop topics' publishers
 (:meth:`~PeriodicNode.advertise`) handing messages to the subscribers in the process
 (:meth:`~PeriodicNode.take_locally`).
@@ -127,6 +128,10 @@ class PeriodicNode(LoopingNode):
     # hooks ------------------------------------------------------------------------------
     def tick(self) -> None:
         raise NotImplementedError
+
+    def after_tick(self) -> None:
+        """Work for later ticks that no output of this one waits for; the node's own loop runs
+        it right after the tick, a composed loop after the pass's torque is applied."""
 
     def on_start(self) -> None:
         """Called once before the first tick."""
@@ -290,6 +295,7 @@ class PeriodicNode(LoopingNode):
                 dropped = clock.dropped_periods
             started = self.begin_tick(slot)
             self.tick()
+            self.after_tick()
             self.end_tick(started)
             self.publish_diagnostics_if_due(dropped)
 
