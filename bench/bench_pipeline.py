@@ -130,7 +130,8 @@ def run_variant(variant: Variant, duration: float, lockstep: bool, domain: int) 
 
 def summarize(windows: list[dict[str, str]], cpu: float) -> dict[str, float]:
     """One node's figures over its 1-s diagnostics windows: rates and p50s are medians over
-    the windows, p99s and maxima the worst window's (the windows hold no raw samples)."""
+    the windows, p99s and maxima the worst window's (the windows hold no raw samples); a p99
+    also as the median window's (``…_p99_typical_ms``: a second without a host stall)."""
     def values(key: str) -> np.ndarray:
         return np.array([float(w[key]) for w in windows if key in w] or [np.nan])
 
@@ -149,6 +150,8 @@ def summarize(windows: list[dict[str, str]], cpu: float) -> dict[str, float]:
             out[key] = float(np.median(values(key)))
         elif key.endswith(("_p99_ms", "_max_ms")) and not key.startswith("period"):
             out[key] = float(np.max(values(key)))
+            if key.endswith("_p99_ms"):
+                out[key.replace("_p99_ms", "_p99_typical_ms")] = float(np.median(values(key)))
     if "sequence_gaps" in keys:
         out["recorder_lost"] = float(windows[-1]["sequence_gaps"])
     if "real_time_factor" in keys:
@@ -184,9 +187,11 @@ def print_ratios(base: Variant, new: Variant, runs: dict[str, list[dict]]) -> No
     print(f"\nratio {new.label} / {base.label}, per pair of runs")
     for a, b in zip(runs[base.label], runs[new.label], strict=True):
         parts = [f"cores {total_cpu(a):.2f} → {total_cpu(b):.2f}"]
-        latency = [f.get("torque_controller", {}).get("state_to_torque_p99_ms") for f in (a, b)]
-        if None not in latency:
-            parts.append(f"state→torque p99 {latency[0]:.2f} → {latency[1]:.2f} ms")
+        for label, key in (("", "state_to_torque_p99_ms"),
+                           (" (typical second)", "state_to_torque_p99_typical_ms")):
+            latency = [f.get("torque_controller", {}).get(key) for f in (a, b)]
+            if None not in latency:
+                parts.append(f"state→torque p99{label} {latency[0]:.2f} → {latency[1]:.2f} ms")
         if "real_time_factor" in b.get("wam_sim", {}):
             rtf_a, rtf_b = (f["wam_sim"]["real_time_factor"] for f in (a, b))
             parts.append(f"RTF {rtf_a:.3f} → {rtf_b:.3f} ({rtf_b / rtf_a:.2f})")
