@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -236,6 +237,56 @@ def test_the_realtime_composed_loop_reports_every_node_in_a_namespace_and_stops_
     results = call(probe, SetParameters, "/robot2/torque_controller/set_parameters",
                    SetParameters.Request(parameters=[kp, bad])).results
     assert [r.successful for r in results] == [True, False], results
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=10) == 0
+    assert "Traceback" not in proc.log.read_text()  # type: ignore[attr-defined]
+
+
+def test_the_realtime_composed_loop_takes_a_model_and_a_command_from_outside(
+    probe, spawn, trained_model: Path
+) -> None:  # type: ignore[no-untyped-def]
+    """The inputs that can wait (``off_path``) are taken at the end of a pass and the model is
+    prepared after the torque (``after_tick``): both must still happen. A model published from
+    outside comes in force in the IK, and a user's command reaches the commander."""
+    from fwgp_ros.models.model_io import load_model
+    from fwgp_ros.ros import qos
+    from fwgp_ros.ros.model_msg import model_to_msg
+
+    gp = load_model(trained_model)
+    basis: list[float] = []
+    status: list[dict] = []  # type: ignore[type-arg]
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name.split(":")[0] == "/robot3/ik_optimizer":
+                basis.extend(float(kv.value) for kv in st.values if kv.key == "basis_size")
+
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
+    probe.node.create_subscription(String, "/robot3/trajectory/status",
+                                   lambda m: status.append(json.loads(m.data)), LATCHED)
+    model = probe.node.create_publisher(Float64MultiArray, "/robot3/fwgp/model", qos.MODEL_SUB)
+    command = probe.node.create_publisher(String, "/robot3/trajectory/command", 10)
+    proc = spawn("-m", "fwgp_ros.ros.composed", "--ros-args", "-r", "__ns:=/robot3",
+                 "--params-file", str(config_dir() / "figure_eight.yaml"))
+    probe.spin_until(lambda: proc.poll() is not None or (
+        model.get_subscription_count() > 0 and command.get_subscription_count() > 0), 90)
+    assert proc.poll() is None, proc.log.read_text()  # type: ignore[attr-defined]
+    now = probe.node.get_clock().now().nanoseconds * 1e-9
+    model.publish(model_to_msg(gp, now))
+    sent: list[float] = []
+
+    def commanded() -> bool:
+        """Sent once a second until the commander has it (a volatile topic: a message sent
+        before the commander's end of the match is complete is lost)."""
+        if any(s.get("active", {}).get("shape") == "circle" for s in status):
+            return True
+        if not sent or time.monotonic() - sent[-1] > 1.0:
+            command.publish(String(data="{shape: circle}"))
+            sent.append(time.monotonic())
+        return False
+
+    assert probe.spin_until(lambda: proc.poll() is not None or (
+        commanded() and gp.size in basis), 60), (gp.size, basis[-3:], status[-1:])
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=10) == 0
     assert "Traceback" not in proc.log.read_text()  # type: ignore[attr-defined]

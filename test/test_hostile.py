@@ -110,18 +110,27 @@ def test_a_flood_of_models_costs_the_realtime_ik_one_preparation_a_period(
     rclpy.init(domain_id=ros_domain_id)
     try:
         node = ik_node.IkOptimizerNode()
+
+        def state_and_desired(t: float) -> None:
+            node.on_state(joint_state(to_stamp(t), JOINT_NAMES, THETA_REST, np.zeros(7)))
+            node.on_desired(point_stamped(to_stamp(t + 0.002), "wam_base",
+                                          forward_kinematics(THETA_REST + 0.01)))
         try:
+            now = node.now()
+            state_and_desired(now)
             for _ in range(50):
                 node.on_model(model_to_msg(gp, 0.0))
             node.on_model(model_to_msg(smaller, 0.0))  # the newest is the one used
             assert prepared == [] and built == []  # nothing of O(m³) on arrival
-            node.tick()
-            assert prepared == []  # nor before the tick's target
+            node.tick()  # nor before the tick's target: it holds, no model in force yet
+            assert prepared == [] and node.counts["hold_ticks"] == 1
             node.after_tick()
             assert prepared == [smaller.size] and node.solver.basis_size == smaller.size
             assert len(built) == 1
             assert node.counts["models_superseded"] == 50
-            node.tick()
+            state_and_desired(now + 0.002)
+            node.tick()  # in force from the next tick
+            assert node.counts["solves"] == 1
             node.after_tick()
             assert prepared == [smaller.size]  # nothing new: nothing prepared
         finally:

@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from fwgp_ros.share import SOURCE_ROOT
 from fwgp_ros.vector_checks import (
@@ -76,7 +75,7 @@ def test_kernels_are_cached_in_the_user_cache_even_if_numba_was_imported_first(
 
 
 def test_the_cache_folder_changes_with_any_kernel_source_and_only_with_one(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        tmp_path: Path) -> None:
     """numba keys a cached kernel by its own file only: a changed callee in another file must
     give another cache folder, or the caller's stale copy (the old callee inlined) is loaded."""
     from fwgp_ros import jit
@@ -86,9 +85,24 @@ def test_the_cache_folder_changes_with_any_kernel_source_and_only_with_one(
     (package / "callee.py").write_text("@njit\ndef clipped(x): return x\n")
     (package / "caller.py").write_text("@njit\ndef f(x): return clipped(x)\n")
     (package / "plain.py").write_text("def g(): pass\n")
-    monkeypatch.setattr(jit, "PACKAGES", (package,))
-    first = jit.kernel_sources_digest()
+    first = jit.kernel_sources_digest([package])
     (package / "plain.py").write_text("def g(): return 1\n")
-    assert jit.kernel_sources_digest() == first  # no kernel there
+    (package / ".#caller.py").symlink_to(tmp_path / "gone")  # an editor's lock: no module
+    assert jit.kernel_sources_digest([package]) == first  # no kernel there
     (package / "callee.py").write_text("@njit\ndef clipped(x): return -x\n")
-    assert jit.kernel_sources_digest() != first
+    assert jit.kernel_sources_digest([package]) != first
+
+
+def test_a_user_s_cache_folder_gets_the_per_version_folders_and_a_child_its_own(
+        tmp_path: Path) -> None:
+    from fwgp_ros import jit
+
+    default = {"XDG_CACHE_HOME": str(tmp_path)}
+    assert jit.cache_base(default) == tmp_path / "fwgp_ros" / "numba"
+    assert jit.cache_base({"NUMBA_CACHE_DIR": "/x/cache"}) == Path("/x/cache")
+    # a child of a process that set it: the base again, not the parent's version
+    child = {"NUMBA_CACHE_DIR": "/x/cache/0123abcd", jit.BASE_VARIABLE: "/x/cache"}
+    assert jit.cache_base(child) == Path("/x/cache")
+    # a child whose caller chose another folder: that one
+    moved = {"NUMBA_CACHE_DIR": "/y/elsewhere", jit.BASE_VARIABLE: "/x/cache"}
+    assert jit.cache_base(moved) == Path("/y/elsewhere")

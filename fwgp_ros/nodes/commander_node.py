@@ -48,8 +48,8 @@ class TrajectoryCommanderNode(PeriodicNode):
         self.command_budget = TokenBucket(p["max_command_rate"])
         self.pub_desired = self.advertise(PointStamped, "task_space/desired", qos.STREAM_PUB)
         self.pub_status = self.create_publisher(String, "trajectory/status", qos.LATCHED)
-        self.subscribe(String, "trajectory/command", self.on_command, qos.COMMAND)
-        self.subscribe(NavPath, "trajectory/path", self.on_path, qos.COMMAND)
+        self.subscribe(String, "trajectory/command", self.on_command, qos.COMMAND, off_path=True)
+        self.subscribe(NavPath, "trajectory/path", self.on_path, qos.COMMAND, off_path=True)
         self.state_stamp: Time | None = None  # lockstep: of the newest measured state
         self.due: list[Time] = []  # lockstep: states not given their desired point yet
         if self.lockstep:

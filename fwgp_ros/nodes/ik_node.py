@@ -34,7 +34,7 @@ from fwgp_ros.timing import restarted
 
 MAX_MODEL_MEAN = 10.0  # m: a model predicting beyond it at its own basis points is garbage
 MAX_PENDING_MEASURED = 100  # measured points waiting for their state to be solved
-MODELS_KEPT = 3  # realtime: screened models a tick tries, newest first
+MODELS_KEPT = 3  # realtime: screened models after_tick tries, newest first
 
 
 class IkOptimizerNode(IkNode):
@@ -48,12 +48,13 @@ class IkOptimizerNode(IkNode):
         self.wait_for_models = True  # lockstep; off after a wait timed out, until a model comes
         self.evals: list[int] = []
         self.residual = float("nan")
-        # realtime: the newest screened (state, stamp) of the period, prepared at the tick
+        # realtime: the newest screened (state, stamp) of the period, prepared after the tick
         self.waiting_models: deque[tuple[dict[str, np.ndarray], float]] = deque(
             maxlen=MODELS_KEPT)
         self.counts.update(not_converged=0, bad_models=0, model_waits_expired=0,
                            models_superseded=0)
-        self.subscribe(Float64MultiArray, "fwgp/model", self.on_model, qos.MODEL_SUB)
+        self.subscribe(Float64MultiArray, "fwgp/model", self.on_model, qos.MODEL_SUB,
+                       off_path=True)
         self.measured_stamp = -np.inf
         self.pending_measured: deque[tuple[float, FloatArray]] = deque(
             maxlen=MAX_PENDING_MEASURED)

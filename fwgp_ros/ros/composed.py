@@ -20,10 +20,13 @@ manager owns its command interfaces. What none of them publishes stays a DDS sub
 ``fwgp/model`` from the learner, ``trajectory/command`` and ``trajectory/path`` from a user,
 or ``task_space/desired`` when the commander runs in its own process.
 
-**Timing.** Realtime: one absolute-deadline clock for the process; each pass ends by taking
-the DDS inputs from outside (a model, a command: used from the next pass, off the state →
-torque path) and the nodes' :meth:`~fwgp_ros.ros.periodic.PeriodicNode.after_tick`; services
-and parameters are served every ``SERVICE_PERIOD`` in the slack before the deadline.
+**Timing.** Realtime: one absolute-deadline clock for the process; each pass first takes the
+DDS inputs from outside on the state → torque path (a topic of the loop whose publisher runs
+in another process), and ends, after the step and the DDS copies, by taking those that can
+wait (``off_path``: a model, a command, used from the next pass) and the nodes'
+:meth:`~fwgp_ros.ros.periodic.PeriodicNode.after_tick`; services and parameters are served
+every ``SERVICE_PERIOD`` in the slack before the deadline. The simulator's tick spans the
+whole pass.
 Lockstep (the simulator in ``mode: lockstep``, the others on ``use_sim_time``): passes as
 fast as the CPU allows, each node ticking on what its peers handed it; a node that is not
 triggered by them and takes inputs from outside waits for those as its own lockstep loop does
@@ -173,6 +176,8 @@ class ComposedLoop:
             serve_due = serve_then_sleep(executor, serve_due, clock.remaining, stop)
             slot = clock.deadline
             clock.advance()
+            for node in self.nodes:
+                node.take_inputs(off_path=False)
             sim_started = self.sim.begin_tick(slot)  # the sim's tick spans the pass
             self.sim.read()
             for node in self.chain:
@@ -180,14 +185,14 @@ class ComposedLoop:
                 node.tick()
                 node.end_tick(started)
             self.sim.write()
-            # off the state → torque path, within the sim's tick: the inputs from outside (a
-            # model, a command) for the next pass, and what no output of this one waited for
+            self.flush()
+            # off the state → torque path, within the sim's tick: the inputs from outside that
+            # can wait (a model, a command) for the next pass, and what no output of this one
+            # waited for
             for node in self.nodes:
-                node.take_inputs()
-            for node in self.chain:
+                node.take_inputs(off_path=True)
                 node.after_tick()
             self.sim.end_tick(sim_started)
-            self.flush()
             for node in self.nodes:
                 node.publish_diagnostics_if_due(clock.dropped_periods)
 

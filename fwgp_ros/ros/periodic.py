@@ -19,7 +19,7 @@ in ``spin_once``. Either way the loop's rate, period jitter and deadline misses 
 drives several nodes in one process through the same pieces: :meth:`~PeriodicNode.start_loop`,
 :meth:`~PeriodicNode.take_inputs` or :meth:`~PeriodicNode.wait_for_trigger`,
 :meth:`~PeriodicNode.begin_tick` / :meth:`~PeriodicNode.tick` / :meth:`~PeriodicNode.end_tick`,
-:meth:`~PeriodicNode.after_tick` (after the pass's torque),
+:meth:`~PeriodicNode.after_tick`,
 :meth:`~PeriodicNode.publish_diagnostics_if_due`, with the loop topics' publishers
 (:meth:`~PeriodicNode.advertise`) handing messages to the subscribers in the process
 (:meth:`~PeriodicNode.take_locally`).
@@ -114,6 +114,7 @@ class PeriodicNode(LoopingNode):
         self._drained: dict[int, tuple[Subscription, Callable[[bytes], None],
                                        Callable[[Any], None]]] = {}
         self._drained_group = DrainedByOwner()
+        self._off_path: set[int] = set()  # ids of the drained subscriptions marked off_path
         self.stats = LoopStats(self.period)
         self.counts: dict[str, int] = {}  # the node's event counters, for its diagnostics
         self.rejected: dict[str, int] = {}  # inputs rejected in this diagnostics window
@@ -131,7 +132,8 @@ class PeriodicNode(LoopingNode):
 
     def after_tick(self) -> None:
         """Work for later ticks that no output of this one waits for; the node's own loop runs
-        it right after the tick, a composed loop after the pass's torque is applied."""
+        it right after the tick, a composed realtime loop after the pass's torque is applied
+        and sent, a composed lockstep loop right after the node's tick."""
 
     def on_start(self) -> None:
         """Called once before the first tick."""
@@ -148,17 +150,22 @@ class PeriodicNode(LoopingNode):
 
     # loop -------------------------------------------------------------------------------
     def subscribe(
-        self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile
+        self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
+        off_path: bool = False,
     ) -> Subscription:
         """A subscription that the realtime drain loop empties itself, or a normal one. Taken
         as bytes and decoded here: rclpy drops a message it cannot deserialize without a
-        trace, so only this way is a malformed one counted (``malformed``)."""
+        trace, so only this way is a malformed one counted (``malformed``). ``off_path``: an
+        input the node acts on from its next tick just as well (a model, a command), which a
+        composed realtime loop takes after the pass's torque (:meth:`take_inputs`)."""
         decoded = self.decoding(msg_type, topic, callback)
         if not self.drain_loop:
             return self.create_subscription(msg_type, topic, decoded, qos, raw=True)
         sub = self.create_subscription(msg_type, topic, _never, qos, raw=True,
                                        callback_group=self._drained_group)
         self._drained[id(sub)] = (sub, decoded, callback)
+        if off_path:
+            self._off_path.add(id(sub))
         return sub
 
     def decoding(
@@ -187,6 +194,7 @@ class PeriodicNode(LoopingNode):
         """Stop taking ``sub`` from DDS (a composed loop hands its messages over in-process
         instead: no copy twice); return its callback."""
         _, _, callback = self._drained.pop(id(sub))
+        self._off_path.discard(id(sub))
         self.destroy_subscription(sub)
         return callback
 
@@ -257,15 +265,17 @@ class PeriodicNode(LoopingNode):
         self._serve_due = now
         self.on_start()
 
-    def take_inputs(self) -> None:
+    def take_inputs(self, off_path: bool | None = None) -> None:
         """Hand every queued message the loop takes itself to its callback: realtime its
-        drained subscriptions (the executor serves the rest), lockstep every subscription,
-        ``/clock`` of the node's time source included."""
+        drained subscriptions (the executor serves the rest) — with ``off_path`` True or False
+        only those subscribed as off the state → torque path or only the others —, lockstep
+        every subscription, ``/clock`` of the node's time source included."""
         if self.lockstep:
             self._take_everything()
             return
-        for sub, decoded, _ in self._drained.values():
-            drain(sub, decoded)
+        for key, (sub, decoded, _) in self._drained.items():
+            if off_path is None or (key in self._off_path) == off_path:
+                drain(sub, decoded)
 
     def begin_tick(self, slot: float) -> float:
         """Start the tick of the slot beginning at ``slot`` [monotonic s]; return its start."""
