@@ -22,7 +22,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -56,7 +56,7 @@ def kernel_sources_digest(packages: Iterable[Path]) -> str:
     return digest.hexdigest()[:16]
 
 
-def cache_base(env: dict[str, str] | os._Environ[str]) -> Path:
+def cache_base(env: Mapping[str, str]) -> Path:
     """The user's ``NUMBA_CACHE_DIR``, else the user cache folder; a ``NUMBA_CACHE_DIR`` that
     this module set in a parent process is a per-version folder of its base."""
     given, ours = env.get("NUMBA_CACHE_DIR"), env.get(BASE_VARIABLE)

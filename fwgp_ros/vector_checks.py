@@ -1,5 +1,6 @@
-"""Compiled tests on small vectors, for the checks every control period makes, and the clip of
-one value that the compiled control arithmetic shares.
+"""Compiled tests on small vectors, for the checks every control period makes, and the few
+pieces of arithmetic that the compiled control code shares (a clip, a bounded step, the
+largest ratio to a bound).
 
 On a 7-vector a numpy reduction (``.all()``, ``.any()``, ``.max()``, ``v @ v``) costs 3–6 µs of
 dispatch, a compiled loop about 1 µs; the headless loop makes about fifteen such tests a
@@ -27,6 +28,22 @@ def clipped(x: float, lo: float, hi: float) -> float:
     bound) propagates, a tie of signed zeros gives the bound, lo > hi gives hi."""
     m = x if (x > lo or x != x) else lo
     return m if (m < hi or m != m) else hi
+
+
+@njit
+def stepped(start: float, target: float, step: float) -> float:
+    """start moved toward target by at most ``step``: start + clip(target − start, ±step)."""
+    return start + clipped(target - start, -step, step)
+
+
+@njit
+def largest_ratio(v: FloatArray, bounds: FloatArray) -> float:
+    """max_i |v_i| / bounds_i over the entries of ``bounds`` (``v`` may go on: the arm's dofs
+    come first), at least 0 (a NaN ratio is passed over)."""
+    ratio = 0.0
+    for i in range(bounds.shape[0]):
+        ratio = max(ratio, abs(v[i]) / bounds[i])
+    return ratio
 
 
 @njit
@@ -84,6 +101,8 @@ def _compile() -> None:
     period does not pay for it (an empty cache costs seconds, beyond every input timeout)."""
     v = np.zeros(3)
     clipped(0.0, 0.0, 0.0)
+    stepped(0.0, 0.0, 0.0)
+    largest_ratio(v, v + 1.0)
     all_finite(v)
     all_within(v, v, v)
     any_abs_above(v, v)

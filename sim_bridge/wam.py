@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from fwgp_ros.jit import njit
 from fwgp_ros.kinematics.wam_dh import JOINT_NAMES, MAX_JOINT_SPEED, THETA_REST
 from fwgp_ros.share import models_dir
+from fwgp_ros.vector_checks import largest_ratio
 from sim_bridge.mjcf import STRING_DAMPING
 
 FloatArray = NDArray[np.float64]
@@ -36,15 +37,6 @@ def _within(qvel: FloatArray, qacc: FloatArray, change: FloatArray, period: floa
         if abs(qvel[i] + period * (qacc[i] + change[i])) >= guard[i]:
             return False
     return True
-
-
-@njit
-def _fastest(qvel: FloatArray, limits: FloatArray) -> float:
-    """The largest ratio of an arm joint's speed to its limit."""
-    ratio = 0.0
-    for i in range(limits.shape[0]):
-        ratio = max(ratio, abs(qvel[i]) / limits[i])
-    return ratio
 
 
 def model_path(model: str) -> Path:
@@ -143,7 +135,7 @@ class WamSim:
         self._qacc, self._qvel = self.data.qacc, self.data.qvel  # views, valid for the model
         self._guard = SPEED_GUARD * self.speed_limits
         _within(self._qvel, self._qacc, self._dqacc[0], control_period, self._guard)  # compile now
-        _fastest(self._qvel, self.speed_limits)
+        largest_ratio(self._qvel, self.speed_limits)
         self._lower = -self.torque_limits
         self._others = np.setdiff1d(np.arange(self.model.nv), self._vadr)  # the ball's dofs
         self._full_m = np.zeros((self.model.nv, self.model.nv))
@@ -197,7 +189,7 @@ class WamSim:
     def _cap_speeds(self) -> None:
         """The drives' hard cap: an arm joint beyond its speed limit is set to the limit, by an
         impulse that leaves the ball's dofs their momentum (M_oa Δq̇_a + M_oo Δq̇_o = 0)."""
-        fastest = _fastest(self._qvel, self.speed_limits)
+        fastest = largest_ratio(self._qvel, self.speed_limits)
         if fastest <= 1.0:
             return
         self.speed_capped_steps += 1

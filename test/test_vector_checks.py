@@ -16,7 +16,9 @@ from fwgp_ros.vector_checks import (
     any_abs_above,
     clipped,
     finite_within_radius,
+    largest_ratio,
     max_abs_difference,
+    stepped,
 )
 
 
@@ -43,6 +45,12 @@ def test_each_test_agrees_with_numpy() -> None:
         expected = np.abs(v - other).max()
         got = max_abs_difference(v, other)
         assert got == expected or (np.isnan(got) and np.isnan(expected))
+        if np.isfinite(v).all():  # (a NaN ratio it passes over, where np.max gives NaN)
+            assert largest_ratio(v, bound) == max(0.0, np.max(np.abs(v) / bound))
+            want = other + np.clip(np.clip(v, lower, upper) - other, -bound, bound)
+            got = np.array([stepped(o, c, b) for o, c, b in
+                            zip(other, np.clip(v, lower, upper), bound, strict=True)])
+            assert got.tobytes() == want.tobytes()
         for radius in (1.0, 4.0, 1e300):
             assert finite_within_radius(v, radius) == bool(
                 np.isfinite(v).all() and v @ v <= radius * radius)

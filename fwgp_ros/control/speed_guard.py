@@ -16,15 +16,13 @@ headless period.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from fwgp_ros.control.reference import JointReference
 from fwgp_ros.jit import njit
 from fwgp_ros.kinematics.wam_dh import JOINT_LOWER, JOINT_UPPER, MAX_JOINT_SPEED, FloatArray
 from fwgp_ros.timing import STAMP_TOLERANCE, restarted
-from fwgp_ros.vector_checks import clipped
+from fwgp_ros.vector_checks import all_finite, clipped, largest_ratio, stepped
 
 BURST_PERIODS = 5  # the bank's size: the IK's jitter, the pipelined start's early targets
 
@@ -130,9 +128,7 @@ def _stepped_toward(start: FloatArray, target: FloatArray, speed: FloatArray, dt
     """start + clip(clip(target, lower, upper) − start, ±speed · dt)."""
     out = np.empty(start.shape[0])
     for i in range(start.shape[0]):
-        limited = clipped(target[i], lower[i], upper[i])
-        step = speed[i] * dt
-        out[i] = start[i] + clipped(limited - start[i], -step, step)
+        out[i] = stepped(start[i], clipped(target[i], lower[i], upper[i]), speed[i] * dt)
     return out
 
 
@@ -163,11 +159,9 @@ def _moved(limited: FloatArray, target: FloatArray, speed: FloatArray,
 def _guarded_velocity(target: FloatArray, velocity: FloatArray, speed: FloatArray,
                       out: FloatArray, lower: FloatArray, upper: FloatArray) -> None:
     """:func:`guard_velocity` into ``out`` (zeros: a velocity not finite)."""
-    ratio = 0.0
-    for i in range(velocity.shape[0]):
-        if not math.isfinite(velocity[i]):
-            return
-        ratio = max(ratio, abs(velocity[i]) / speed[i])
+    if not all_finite(velocity):
+        return
+    ratio = largest_ratio(velocity, speed)
     for i in range(velocity.shape[0]):
         out[i] = velocity[i] / ratio if ratio > 1.0 else velocity[i]
     _stop_outward(target, out, lower, upper)

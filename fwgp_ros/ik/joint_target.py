@@ -10,13 +10,11 @@ compiled call, in numpy's order of operations.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
 from fwgp_ros.jit import njit
-from fwgp_ros.vector_checks import clipped
+from fwgp_ros.vector_checks import all_finite, clipped, largest_ratio
 
 FloatArray = NDArray[np.float64]
 
@@ -71,14 +69,11 @@ def _integrated(value: FloatArray, qdot: FloatArray, dt: float, max_speed: Float
                 velocity: FloatArray) -> int:
     """The step into ``moved`` and its velocity into ``velocity``; MOVED, SPEED_LIMITED or
     NON_FINITE (nothing written)."""
-    n = value.shape[0]
     step = qdot * dt
-    ratio = 0.0
-    for i in range(n):
-        if not math.isfinite(step[i]):
-            return NON_FINITE
-        ratio = max(ratio, abs(step[i]) / (max_speed[i] * dt))
-    for i in range(n):
+    if not all_finite(step):
+        return NON_FINITE
+    ratio = largest_ratio(step, max_speed * dt)
+    for i in range(value.shape[0]):
         if ratio > 1.0:
             step[i] /= ratio
         moved[i] = clipped(value[i] + step[i], lower[i], upper[i])

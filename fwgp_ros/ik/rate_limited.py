@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel, IKResult
 from fwgp_ros.jit import njit
 from fwgp_ros.normals import BlockNormals
-from fwgp_ros.vector_checks import clipped, max_abs_difference
+from fwgp_ros.vector_checks import clipped, max_abs_difference, stepped
 
 FloatArray = NDArray[np.float64]
 
@@ -152,4 +152,4 @@ def _advance(nominal: FloatArray, step: FloatArray, noise: FloatArray, excitatio
         excitation[i] = excitation[i] * rho + (1.0 - rho) * noise[i]
         applied_out[i] = gain * excitation[i]
         goal = clipped(nominal_out[i] + applied_out[i], lower[i], upper[i])
-        target_out[i] = start[i] + clipped(goal - start[i], -max_step[i], max_step[i])
+        target_out[i] = stepped(start[i], goal, max_step[i])
