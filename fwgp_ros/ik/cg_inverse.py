@@ -280,7 +280,7 @@ def _solve(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray, C
     touching = margin <= 0.0
     free = _free(TH[P], G[P], lo, hi) if touching else np.ones(n)
     gf = G[P] * free
-    gg = gf @ gf
+    gg = _dot(gf, gf)
     d = -gf
     tol2, gtol2 = tol * tol, gtol * gtol
     iterations, since_restart = 0, 0
@@ -292,13 +292,13 @@ def _solve(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray, C
         if count[0] >= max_evals:
             break
         iterations += 1
-        gd = G[P] @ d
+        gd = _dot(G[P], d)
         if not gd < 0.0:  # PR+ lost descent: restart
             d, gd, since_restart = -gf, -gg, 0
-        dd = d @ d
+        dd = _dot(d, d)
         norm_d = math.sqrt(dd)
         Jd = JJ[P] @ d
-        curv = 2.0 * (Jd @ Jd) + lam * dd
+        curv = 2.0 * _dot(Jd, Jd) + lam * dd
         a0 = -gd / curv if curv > 0.0 else 1.0 / norm_d
         a_safe = 0.0 if touching else (margin - moved) / norm_d
         new, a, capped = _line_search(model, pool, problem, P, d, gd, a0, a_safe)
@@ -316,12 +316,12 @@ def _solve(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray, C
             changed = had_free and bool((new_free != free).any())
             free = new_free
         gf_new = G[new] * free
-        gg_new = gf_new @ gf_new
+        gg_new = _dot(gf_new, gf_new)
         since_restart += 1
         if capped or changed or since_restart >= n:
             d, since_restart = -gf_new, 0
         else:
-            beta = max(0.0, (gg_new - gf_new @ gf) / gg)
+            beta = max(0.0, (gg_new - _dot(gf_new, gf)) / gg)
             d = beta * d - gf_new
         P, gf, gg = new, gf_new, gg_new
     return TH[P].copy(), count[0], pool[4][P], converged, iterations
@@ -339,19 +339,36 @@ def _point(model: Args, pool: Args, problem: Args, s: int) -> None:
     x_d, rest, lam = problem[0], problem[1], problem[2]
     count[0] += 1
     theta, J = TH[s], JJ[s]
-    x = np.empty(J.shape[0])
-    _evaluate(kind, table, basis, alpha, C, amplitude, inv_w, scale, theta, x, J)
-    r = -x
-    p = x_d.shape[0]
-    r[:p] += x_d
-    dt = theta - rest
-    rr = r[:p] @ r[:p]
-    rr_all = r @ r
-    f = rr_all + 0.5 * lam * (dt @ dt)
-    G[s] = lam * dt - 2.0 * (r @ J)
+    q, p = J.shape[0], x_d.shape[0]
+    r = np.empty(q)
+    _evaluate(kind, table, basis, alpha, C, amplitude, inv_w, scale, theta, r, J)
+    rr = 0.0
+    for i in range(q):  # r = x_d − x, the penalties' targets 0
+        r[i] = -r[i] + x_d[i] if i < p else -r[i]
+        if i < p:
+            rr += r[i] * r[i]
+    rr_all = rr
+    for i in range(p, q):
+        rr_all += r[i] * r[i]
+    dd = 0.0
+    for i in range(theta.shape[0]):
+        dd += (theta[i] - rest[i]) * (theta[i] - rest[i])
+    f = rr_all + 0.5 * lam * dd
+    rJ = r @ J  # BLAS, as before: its order of additions is not a plain loop's
+    for i in range(theta.shape[0]):
+        G[s, i] = lam * (theta[i] - rest[i]) - 2.0 * rJ[i]
     if not math.isfinite(f):  # a model failure is just a very bad point
         f, rr, rr_all = math.inf, math.inf, math.inf
     F[s], RR[s], RRA[s] = f, rr, rr_all
+
+
+@njit
+def _dot(a: FloatArray, b: FloatArray) -> float:
+    """a·b summed in index order (BLAS's ddot adds vectors this short the same way)."""
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
 
 
 @njit
@@ -386,11 +403,12 @@ def _trial(model: Args, pool: Args, problem: Args, P: int, s: int, d: FloatArray
     """Evaluate θ_P + a·d into slot s; φ'(a) = ∇F·d (its F made inf if φ' is not finite)."""
     TH = pool[0]
     lo, hi = problem[3], problem[4]
-    TH[s] = TH[P] + a * d
+    for i in range(d.shape[0]):
+        TH[s, i] = TH[P, i] + a * d[i]
     if a >= a_max:  # land on the bound that capped the step (θ + a·d may round 1 ulp short)
         TH[s] = np.minimum(np.maximum(TH[s], lo), hi)
     _point(model, pool, problem, s)
-    gd = pool[1][s] @ d
+    gd = _dot(pool[1][s], d)
     if not math.isfinite(gd):
         pool[3][s] = math.inf
     return gd
