@@ -22,8 +22,13 @@ class BlockNormals:
 
     def draw(self) -> FloatArray:
         """The next period's ``width`` standard normal draws (a view: read, do not keep)."""
+        row = self.upcoming()
+        self.next += 1
+        return row
+
+    def upcoming(self) -> FloatArray:
+        """What :meth:`draw` returns next, not yet taken (for a step that may fail)."""
         if self.next == self.block.shape[0]:
             self.block = self.rng.standard_normal((BLOCK, self.block.shape[1]))
             self.next = 0
-        self.next += 1
-        return self.block[self.next - 1]
+        return self.block[self.next]

@@ -25,8 +25,8 @@ Tolerance: with λ > 0 the minimiser of F itself misses x_d by about λ‖θ −
 ≈ 2e-5 m for the WAM; below that CG would spend its evaluations trading residual for posture along
 the null space of J. Hence the default ``tol`` of 5e-5 m (0.05 mm).
 
-**Compiled.** The whole solve is one call of a numba kernel (:func:`_solve`): at 500 Hz a numpy
-CG spent ~90 % of its time in Python call overhead. The kernel evaluates the models it knows
+**Compiled.** The whole solve is one call of a numba kernel (:func:`solve_kernel`): at 500 Hz a
+numpy CG spent ~90 % of its time in Python call overhead. The kernel evaluates the models it knows
 itself — a :class:`KernelModel`: the GP mean, the GP mean with the variance penalty √β·σ(θ)
 appended (:mod:`fwgp_ros.ik.variance_penalty`), the analytic DH kinematics
 (:data:`true_kinematics`) — and calls back into Python (numba's object mode, ~5 µs an
@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cache
 from typing import Any, NamedTuple, Protocol
@@ -100,7 +101,7 @@ class KernelModel:
     def __call__(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
         theta = check_vector("theta", theta, self.inputs)
         x, J = np.empty(self.outputs), np.empty((self.outputs, self.inputs))
-        _evaluate(self.kind, self.table, self.basis, self.alpha, self.C, self.amplitude,
+        evaluate(self.kind, self.table, self.basis, self.alpha, self.C, self.amplitude,
                   self.inv_w, self.scale, theta, x, J)
         return x, J
 
@@ -172,6 +173,12 @@ class CGInverse:
         ``trust_radius`` [rad]: the solution stays within it of θ_current on every joint — a
         learned model is only trusted near the data the arm is gathering (docs/algorithms.md).
         """
+        args = self.arguments(model, x_desired, theta_current, penalties, trust_radius)
+        return result(*calling_back(model, solve_kernel, args))
+
+    def arguments(self, model: ForwardModel, x_desired: ArrayLike, theta_current: ArrayLike,
+                  penalties: int, trust_radius: float) -> Args:
+        """:func:`solve_kernel`'s arguments for :meth:`solve`'s, checked (ValueError)."""
         n = self._lower.shape[0]
         x_d = np.asarray(x_desired, dtype=float)
         if x_d.ndim != 1 or x_d.size == 0:
@@ -185,26 +192,33 @@ class CGInverse:
             if (model.outputs, model.inputs) != (q, n):
                 raise ValueError(f"model returned x ({model.outputs},), J ({model.outputs}, "
                                  f"{model.inputs}); expected ({q},), ({q}, {n})")
-            theta, evals, rr, converged, iterations = self._solve(model, x_d, theta0,
-                                                                  trust_radius)
         else:
-            outer = getattr(_python_model, "model", None)
-            _python_model.model = model  # what the kernel's evaluations call (reentrant)
-            try:
-                theta, evals, rr, converged, iterations = self._solve(
-                    _python_kind(q), x_d, theta0, trust_radius)
-            finally:
-                _python_model.model = outer
-        if evals == 0:
-            raise ValueError("forward model is not finite at theta_current")
-        return IKResult(theta, evals, math.sqrt(rr), converged, iterations)
+            model = _python_kind(q)
+        return (model.kind, model.table, model.basis, model.alpha, model.C, model.amplitude,
+                model.inv_w, model.scale, x_d, theta0, self._lower, self._upper,
+                float(trust_radius), self._rest, self.lam, self.max_evals, self.tol, self.gtol,
+                model.outputs)
 
-    def _solve(self, model: KernelModel, x_d: FloatArray, theta0: FloatArray,
-               trust_radius: float) -> tuple[FloatArray, int, float, bool, int]:
-        return _solve(model.kind, model.table, model.basis, model.alpha, model.C,
-                      model.amplitude, model.inv_w, model.scale, x_d, theta0, self._lower,
-                      self._upper, float(trust_radius), self._rest, self.lam, self.max_evals,
-                      self.tol, self.gtol, model.outputs)
+
+def result(theta: FloatArray, evals: int, rr: float, converged: bool, iterations: int,
+           *_: Any) -> IKResult:
+    """The :class:`IKResult` of :func:`solve_kernel`'s outputs (and a caller's after them)."""
+    if evals == 0:
+        raise ValueError("forward model is not finite at theta_current")
+    return IKResult(theta, evals, math.sqrt(rr), converged, iterations)
+
+
+def calling_back(model: ForwardModel, kernel: Callable[..., Any], args: Args) -> Any:
+    """``kernel(*args)``; if ``model`` is a Python callable, the one its evaluations call back
+    (reentrant: a model may solve within its call)."""
+    if isinstance(model, KernelModel):
+        return kernel(*args)
+    outer = getattr(_python_model, "model", None)
+    _python_model.model = model
+    try:
+        return kernel(*args)
+    finally:
+        _python_model.model = outer
 
 
 # ------------------------------------------------------------------------ compiled kernel
@@ -229,7 +243,7 @@ def _call_python(theta: FloatArray, q: int) -> tuple[FloatArray, FloatArray]:
 
 
 @njit
-def _evaluate(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray,
+def evaluate(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray,
               C: FloatArray, amplitude: float, inv_w: FloatArray, scale: float,
               theta: FloatArray, x: FloatArray, J: FloatArray) -> None:
     """x (q,) and J (q×n) of the model at θ."""
@@ -253,7 +267,7 @@ def _evaluate(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray
 
 
 @njit
-def _solve(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray, C: FloatArray,
+def solve_kernel(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray, C: FloatArray,
            amplitude: float, inv_w: FloatArray, scale: float, x_d: FloatArray,
            theta_start: FloatArray, limit_lo: FloatArray, limit_hi: FloatArray,
            trust_radius: float, rest: FloatArray, lam: float, max_evals: int, tol: float,
@@ -280,7 +294,7 @@ def _solve(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray, C
     touching = margin <= 0.0
     free = _free(TH[P], G[P], lo, hi) if touching else np.ones(n)
     gf = G[P] * free
-    gg = _dot(gf, gf)
+    gg = dot(gf, gf)
     d = -gf
     tol2, gtol2 = tol * tol, gtol * gtol
     iterations, since_restart = 0, 0
@@ -292,13 +306,13 @@ def _solve(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray, C
         if count[0] >= max_evals:
             break
         iterations += 1
-        gd = _dot(G[P], d)
+        gd = dot(G[P], d)
         if not gd < 0.0:  # PR+ lost descent: restart
             d, gd, since_restart = -gf, -gg, 0
-        dd = _dot(d, d)
+        dd = dot(d, d)
         norm_d = math.sqrt(dd)
         Jd = JJ[P] @ d
-        curv = 2.0 * _dot(Jd, Jd) + lam * dd
+        curv = 2.0 * dot(Jd, Jd) + lam * dd
         a0 = -gd / curv if curv > 0.0 else 1.0 / norm_d
         a_safe = 0.0 if touching else (margin - moved) / norm_d
         new, a, capped = _line_search(model, pool, problem, P, d, gd, a0, a_safe)
@@ -316,12 +330,12 @@ def _solve(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray, C
             changed = had_free and bool((new_free != free).any())
             free = new_free
         gf_new = G[new] * free
-        gg_new = _dot(gf_new, gf_new)
+        gg_new = dot(gf_new, gf_new)
         since_restart += 1
         if capped or changed or since_restart >= n:
             d, since_restart = -gf_new, 0
         else:
-            beta = max(0.0, (gg_new - _dot(gf_new, gf)) / gg)
+            beta = max(0.0, (gg_new - dot(gf_new, gf)) / gg)
             d = beta * d - gf_new
         P, gf, gg = new, gf_new, gg_new
     return TH[P].copy(), count[0], pool[4][P], converged, iterations
@@ -341,7 +355,7 @@ def _point(model: Args, pool: Args, problem: Args, s: int) -> None:
     theta, J = TH[s], JJ[s]
     q, p = J.shape[0], x_d.shape[0]
     r = np.empty(q)
-    _evaluate(kind, table, basis, alpha, C, amplitude, inv_w, scale, theta, r, J)
+    evaluate(kind, table, basis, alpha, C, amplitude, inv_w, scale, theta, r, J)
     rr = 0.0
     for i in range(q):  # r = x_d − x, the penalties' targets 0
         r[i] = -r[i] + x_d[i] if i < p else -r[i]
@@ -363,7 +377,7 @@ def _point(model: Args, pool: Args, problem: Args, s: int) -> None:
 
 
 @njit
-def _dot(a: FloatArray, b: FloatArray) -> float:
+def dot(a: FloatArray, b: FloatArray) -> float:
     """a·b summed in index order (BLAS's ddot adds vectors this short the same way)."""
     s = 0.0
     for i in range(a.shape[0]):
@@ -408,7 +422,7 @@ def _trial(model: Args, pool: Args, problem: Args, P: int, s: int, d: FloatArray
     if a >= a_max:  # land on the bound that capped the step (θ + a·d may round 1 ulp short)
         TH[s] = np.minimum(np.maximum(TH[s], lo), hi)
     _point(model, pool, problem, s)
-    gd = _dot(pool[1][s], d)
+    gd = dot(pool[1][s], d)
     if not math.isfinite(gd):
         pool[3][s] = math.inf
     return gd

@@ -30,11 +30,21 @@ bit across the change.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from fwgp_ros.ik.cg_inverse import CGInverse, ForwardModel, IKResult
+from fwgp_ros.ik.cg_inverse import (
+    CGInverse,
+    ForwardModel,
+    IKResult,
+    calling_back,
+    dot,
+    evaluate,
+    result,
+    solve_kernel,
+)
 from fwgp_ros.jit import njit
 from fwgp_ros.normals import BlockNormals
 from fwgp_ros.vector_checks import clipped, max_abs_difference, stepped
@@ -103,29 +113,64 @@ class RateLimitedIK:
         one exactly in lockstep and headless, whose runs must repeat to the bit)."""
         share = max(share, 0.0)
         max_step = self.max_step if share == 1.0 else self.max_step * share
+        allowed = self.catch_up if share == 1.0 else self.catch_up * share
         start = self.hold(q)
         nominal = start - self.applied if self.nominal is None else self.nominal
-        result = self.solver.solve(model, x_desired, q - self.applied, penalties,
-                                   self.trust_radius)
-        step = _clipped_difference(result.theta, nominal, max_step)
-        if math.isfinite(self.catch_up):
-            allowed = self.catch_up if share == 1.0 else self.catch_up * share
-            if self.x_previous is not None:
-                dx = x_desired - self.x_previous
-                allowed += math.sqrt(dx @ dx)
-            _, J = model(nominal)
-            dx = J[: x_desired.shape[0]] @ step
-            moved = math.sqrt(dx @ dx)
-            if moved > allowed:
-                step *= allowed / moved
+        solve = self.solver.arguments(model, x_desired, q - self.applied, penalties,
+                                      self.trust_radius)
+        previous = _NONE if self.x_previous is None else self.x_previous
+        out = tuple(np.empty(start.shape[0]) for _ in range(3))  # nominal, applied, target
+        outputs = calling_back(model, _step, (
+            solve, nominal, max_step, allowed, previous, self.noise, self.excitation,
+            self.white_noise.upcoming(), self.rho, self.drive, self.residual_on, self.max_gain,
+            start, self.lower, self.upper, *out))
+        solved = result(*outputs)  # ValueError, nothing changed, if the model is not finite
+        self.white_noise.draw()
         self.x_previous = np.array(x_desired, dtype=float)
-        gain = min(max(result.residual / self.residual_on - 1.0, 0.0), self.max_gain)
-        self.excited_steps += gain > 0.0
-        self.nominal, self.applied, self.target = (np.empty(start.shape[0]) for _ in range(3))
-        _advance(nominal, step, self.noise, self.excitation, self.white_noise.draw(), self.rho,
-                 self.drive, gain, start, max_step, self.lower, self.upper, self.nominal,
-                 self.applied, self.target)
-        return result
+        self.excited_steps += outputs[-1] > 0.0
+        self.nominal, self.applied, self.target = out
+        return solved
+
+
+_NONE = np.empty(0)  # no previous desired point
+
+
+@njit
+def _step(solve: tuple[Any, ...], nominal: FloatArray, max_step: FloatArray, allowed: float,
+          previous: FloatArray, noise: FloatArray, excitation: FloatArray, white: FloatArray,
+          rho: float, drive: float, residual_on: float, max_gain: float, start: FloatArray,
+          lower: FloatArray, upper: FloatArray, nominal_out: FloatArray,
+          applied_out: FloatArray, target_out: FloatArray
+          ) -> tuple[FloatArray, int, float, bool, int, float]:
+    """One period in one call: the inversion (:func:`solve_kernel`'s outputs, then the
+    excitation's gain), the step toward its solution within ``max_step`` and the catch-up
+    limit (``allowed`` m beyond the desired point's own step; inf: none), and
+    :func:`_advance`. Nothing changes if the model is not finite at the start (0
+    evaluations)."""
+    theta, evals, rr, converged, iterations = solve_kernel(*solve)
+    if evals == 0:
+        return theta, evals, rr, converged, iterations, 0.0
+    step = _clipped_difference(theta, nominal, max_step)
+    if math.isfinite(allowed):
+        x_desired = solve[8]
+        p = x_desired.shape[0]
+        if previous.shape[0] == p:
+            dx = x_desired - previous
+            allowed += math.sqrt(dot(dx, dx))
+        x, J = np.empty(solve[18]), np.empty((solve[18], nominal.shape[0]))
+        evaluate(*solve[:8], nominal, x, J)
+        moved_by = J[:p] @ step  # BLAS, as numpy's product: the same bits
+        moved = math.sqrt(dot(moved_by, moved_by))
+        if moved > allowed:
+            step *= allowed / moved
+    gain = math.sqrt(rr) / residual_on - 1.0  # clamped to [0, max_gain] as Python's max, min
+    if 0.0 > gain:
+        gain = 0.0
+    if max_gain < gain:
+        gain = max_gain
+    _advance(nominal, step, noise, excitation, white, rho, drive, gain, start, max_step,
+             lower, upper, nominal_out, applied_out, target_out)
+    return theta, evals, rr, converged, iterations, gain
 
 
 @njit
