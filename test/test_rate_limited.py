@@ -105,3 +105,38 @@ def test_the_excitation_noise_drawn_in_blocks_is_the_per_period_sequence_of_its_
     rng = np.random.default_rng(3)
     for _ in range(1201):  # past two block boundaries
         assert np.array_equal(ik.white_noise.draw(), rng.standard_normal(7))
+
+
+def _not_finite(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return np.full(3, np.nan), np.full((3, 7), np.nan)
+
+
+def _raising(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    raise RuntimeError("the model's own failure")
+
+
+def _far(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A model whose every point is 1 m out along each axis: nothing near is in its reach."""
+    return np.full(3, 1.0), np.zeros((3, 7))
+
+
+@pytest.mark.parametrize(("model", "error"), [(_not_finite, ValueError),
+                                              (_raising, RuntimeError)])
+def test_a_step_whose_model_fails_changes_no_state_and_takes_no_noise_draw(
+    model: object, error: type[Exception]
+) -> None:
+    """A failed step (the model not finite at the joints, or raising) leaves the IK as the
+    hold it began with left it: the next steps are those of an IK that never saw it, the
+    excitation's noise included (an unreachable target, so the excitation acts), and the
+    catch-up's previous desired point is not the failed step's."""
+    failed, twin = make(catch_up_speed=0.1), make(catch_up_speed=0.1)
+    q = THETA_REST.copy()
+    x_d = np.zeros(3)
+    with pytest.raises(error):
+        failed.step(model, x_d + 0.5, q)  # type: ignore[arg-type]
+    for _ in range(30):
+        failed.step(_far, x_d, q)
+        twin.step(_far, x_d, q)
+        assert np.array_equal(failed.target, twin.target)
+        q = twin.target.copy()
+    assert failed.excited_steps == twin.excited_steps == 30

@@ -102,7 +102,7 @@ class KernelModel:
         theta = check_vector("theta", theta, self.inputs)
         x, J = np.empty(self.outputs), np.empty((self.outputs, self.inputs))
         evaluate(self.kind, self.table, self.basis, self.alpha, self.C, self.amplitude,
-                  self.inv_w, self.scale, theta, x, J)
+                 self.inv_w, self.scale, theta, x, J)
         return x, J
 
 
@@ -187,6 +187,8 @@ class CGInverse:
         theta0 = check_vector("theta_current", theta_current, n)
         if not trust_radius > 0:
             raise ValueError(f"trust_radius must be > 0, got {trust_radius}")
+        if int(penalties) < 0:
+            raise ValueError(f"penalties must be >= 0, got {penalties}")
         q = x_d.shape[0] + int(penalties)
         if isinstance(model, KernelModel):
             if (model.outputs, model.inputs) != (q, n):
@@ -244,8 +246,8 @@ def _call_python(theta: FloatArray, q: int) -> tuple[FloatArray, FloatArray]:
 
 @njit
 def evaluate(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray,
-              C: FloatArray, amplitude: float, inv_w: FloatArray, scale: float,
-              theta: FloatArray, x: FloatArray, J: FloatArray) -> None:
+             C: FloatArray, amplitude: float, inv_w: FloatArray, scale: float,
+             theta: FloatArray, x: FloatArray, J: FloatArray) -> None:
     """x (q,) and J (q×n) of the model at θ."""
     if kind == DH_KINEMATICS:
         dh_forward(table, theta, x, J)
@@ -267,11 +269,12 @@ def evaluate(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray,
 
 
 @njit
-def solve_kernel(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray, C: FloatArray,
-           amplitude: float, inv_w: FloatArray, scale: float, x_d: FloatArray,
-           theta_start: FloatArray, limit_lo: FloatArray, limit_hi: FloatArray,
-           trust_radius: float, rest: FloatArray, lam: float, max_evals: int, tol: float,
-           gtol: float, q: int) -> tuple[FloatArray, int, float, bool, int]:
+def solve_kernel(kind: int, table: FloatArray, basis: FloatArray, alpha: FloatArray,
+                 C: FloatArray, amplitude: float, inv_w: FloatArray, scale: float,
+                 x_d: FloatArray, theta_start: FloatArray, limit_lo: FloatArray,
+                 limit_hi: FloatArray, trust_radius: float, rest: FloatArray, lam: float,
+                 max_evals: int, tol: float, gtol: float,
+                 q: int) -> tuple[FloatArray, int, float, bool, int]:
     """The solve: (θ, evaluations, ‖r‖², converged, iterations); 0 evaluations: not finite at
     the start. Points live in 4 slots (current, bracket ends, trial) of the arrays below."""
     n = theta_start.shape[0]
@@ -368,7 +371,7 @@ def _point(model: Args, pool: Args, problem: Args, s: int) -> None:
     for i in range(theta.shape[0]):
         dd += (theta[i] - rest[i]) * (theta[i] - rest[i])
     f = rr_all + 0.5 * lam * dd
-    rJ = r @ J  # BLAS, as before: its order of additions is not a plain loop's
+    rJ = r @ J  # BLAS, as before: its order of additions is no plain loop's
     for i in range(theta.shape[0]):
         G[s, i] = lam * (theta[i] - rest[i]) - 2.0 * rJ[i]
     if not math.isfinite(f):  # a model failure is just a very bad point
@@ -378,7 +381,8 @@ def _point(model: Args, pool: Args, problem: Args, s: int) -> None:
 
 @njit
 def dot(a: FloatArray, b: FloatArray) -> float:
-    """a·b summed in index order (BLAS's ddot adds vectors this short the same way)."""
+    """a·b summed in index order: as OpenBLAS's x86-64 ddot adds vectors of under 16 (no fused
+    multiply-add; measured bit-equal on the runner's problems), so the solve kept its bits."""
     s = 0.0
     for i in range(a.shape[0]):
         s += a[i] * b[i]

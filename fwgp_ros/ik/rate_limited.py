@@ -22,9 +22,10 @@ the excitation applied, so it never accumulates into a random walk of the null s
 (measured: 32 bases added in 30 s instead of 1993). It also moves the untrained arm off its
 single basis point, the stationary point where CG cannot start.
 
-The elementwise arithmetic around the solve is compiled, in numpy's order of operations; the
-products that numpy hands to BLAS (the catch-up's J·step) stay numpy's, so runs repeat to the
-bit across the change.
+A period is one compiled call (:func:`_step`): the solve, the step toward its solution, the
+catch-up limit and the excitation, in the order of operations the numpy code had (its J·step
+through numba's BLAS, SciPy's OpenBLAS, which gave numpy's bits on every product measured),
+so runs repeated to the bit across the change.
 """
 
 from __future__ import annotations
@@ -159,7 +160,7 @@ def _step(solve: tuple[Any, ...], nominal: FloatArray, max_step: FloatArray, all
             allowed += math.sqrt(dot(dx, dx))
         x, J = np.empty(solve[18]), np.empty((solve[18], nominal.shape[0]))
         evaluate(*solve[:8], nominal, x, J)
-        moved_by = J[:p] @ step  # BLAS, as numpy's product: the same bits
+        moved_by = J[:p] @ step  # BLAS (SciPy's OpenBLAS): numpy's bits, measured
         moved = math.sqrt(dot(moved_by, moved_by))
         if moved > allowed:
             step *= allowed / moved
