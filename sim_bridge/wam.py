@@ -132,7 +132,12 @@ class WamSim:
         from scipy.optimize import lsq_linear
 
         self._lsq_linear = lsq_linear
-        self._qacc, self._qvel = self.data.qacc, self.data.qvel  # views, valid for the model
+        # views into the data's buffers, valid for its life: a read through ``self.data``
+        # makes a new array object each time, a third of what a period's reads cost
+        self._qacc, self._qvel = self.data.qacc, self.data.qvel
+        self._arm_q, self._arm_qd = self.data.qpos[:7], self.data.qvel[:7]
+        self._tool_xpos = self.data.site_xpos[self._tool]
+        self._ball_xpos = self.data.site_xpos[self._ball] if self.has_ball else None
         self._guard = SPEED_GUARD * self.speed_limits
         _within(self._qvel, self._qacc, self._dqacc[0], control_period, self._guard)  # compile now
         largest_ratio(self._qvel, self.speed_limits)
@@ -266,18 +271,18 @@ class WamSim:
 
     @property
     def positions(self) -> FloatArray:
-        return self.data.qpos[:7].copy()  # the arm's joints come first (checked at init)
+        return self._arm_q.copy()  # the arm's joints come first (checked at init)
 
     @property
     def velocities(self) -> FloatArray:
-        return self.data.qvel[:7].copy()
+        return self._arm_qd.copy()
 
     def tool_position(self) -> FloatArray:
         """Flange position [m] in ``wam_base``."""
-        return self.data.site_xpos[self._tool].copy()
+        return self._tool_xpos.copy()
 
     def ball_position(self) -> FloatArray:
         """Ball centre [m] in ``wam_base`` (ball model only)."""
-        if not self.has_ball:
+        if self._ball_xpos is None:
             raise ValueError("this model has no ball")
-        return self.data.site_xpos[self._ball].copy()
+        return self._ball_xpos.copy()

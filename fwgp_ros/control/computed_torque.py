@@ -54,7 +54,11 @@ class ComputedTorque:
         dofs = [self.model.joint(n).dofadr[0] for n in JOINT_NAMES]
         if dofs != list(range(7)):
             raise ValueError(f"{model_file}: the arm's joints must be its first seven dofs")
-        self._dof = slice(0, 7)  # a slice: a third of the cost of indexing by an array
+        # views of the arm's dofs in the data's buffers, valid for its life: a read through
+        # ``self.data`` makes a new array object each time
+        d = self.data
+        self._q, self._qd, self._qdd = d.qpos[:7], d.qvel[:7], d.qacc[:7]
+        self._tau = d.qfrc_inverse[:7]
         if mass_scale is not None:
             bodies = np.array([self.model.joint(n).bodyid[0] for n in JOINT_NAMES])
             self.model.body_mass[bodies] *= mass_scale
@@ -78,12 +82,11 @@ class ComputedTorque:
 
     def inverse_dynamics(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
         """The model's joint torques [N m] for that motion (a copy)."""
-        d = self.data
-        d.qpos[self._dof] = q
-        d.qvel[self._dof] = qd
-        d.qacc[self._dof] = qdd
-        mujoco.mj_inverse(self.model, d)
-        return d.qfrc_inverse[self._dof].copy()
+        self._q[:] = q
+        self._qd[:] = qd
+        self._qdd[:] = qdd
+        mujoco.mj_inverse(self.model, self.data)
+        return self._tau.copy()
 
     def _scaled_into_limits(self, q: FloatArray, qd: FloatArray, tau: FloatArray,
                             disturbance: FloatArray | None) -> FloatArray:
