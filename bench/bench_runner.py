@@ -3,10 +3,13 @@
 Experiment A's figure eight for ``--duration`` s of sim time per method and world, each run in
 its own process: a 0.5 s run first (it loads the compiled kernels from their cache), then the
 timed one. Prints × real time and, with ``--against REV``, the same runs of git revision REV
-alternating with this tree's, their ratio, and whether the two trees' traces are bit-identical
-(every column but the IK's own timing), so a speed-up that changes a result shows.
+alternating with this tree's, their ratio (the median of each pair's), and whether the two
+trees' traces are bit-identical (every column but the IK's own timing), so a speed-up that
+changes a result shows. With ``--concurrent`` the two runs of a pair go at once, one a core:
+the host's speed moves by up to 1.5 x within a minute, and two runs side by side in time meet
+the same window, where runs one after the other may not.
 
-    ./fwgp run bench.bench_runner --duration 20 --against HEAD~1 --repeat 2 [--json out.json]
+    ./fwgp run bench.bench_runner --duration 60 --against HEAD~1 --repeat 7 --concurrent
 
 Goals: FWGP >= 20 x real time, analytic >= 30 x.
 """
@@ -19,6 +22,7 @@ import json
 import subprocess
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from statistics import median
 from typing import Any
@@ -69,6 +73,8 @@ def main() -> int:
     parser.add_argument("--worlds", nargs="+", default=["ideal", "realistic"])
     parser.add_argument("--against", metavar="REV", help="this tree vs git revision REV")
     parser.add_argument("--repeat", type=int, default=1, help="runs per variant")
+    parser.add_argument("--concurrent", action="store_true",
+                        help="with --against: each pair's two runs at once, one a core")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--one", nargs=2, metavar=("METHOD", "WORLD"), help=argparse.SUPPRESS)
     parser.add_argument("--tree", type=Path, help=argparse.SUPPRESS)
@@ -88,8 +94,11 @@ def main() -> int:
             for world in args.worlds:
                 runs: dict[str, list[dict[str, Any]]] = {name: [] for name in trees}
                 for _ in range(args.repeat):
-                    for name, tree in trees.items():
-                        runs[name].append(in_process(tree, method, world, args.duration))
+                    with ThreadPoolExecutor(len(trees) if args.concurrent else 1) as pool:
+                        done = pool.map(in_process, trees.values(), [method] * len(trees),
+                                        [world] * len(trees), [args.duration] * len(trees))
+                        for name, run in zip(trees, done):
+                            runs[name].append(run)
                 row = {name: {"rtf_median": median(r["rtf"] for r in rs),
                               "rtf": [round(r["rtf"], 2) for r in rs],
                               "digests": sorted({r["digest"] for r in rs})}
@@ -98,10 +107,12 @@ def main() -> int:
                 for name, r in row.items():
                     line += f"  {name}: {r['rtf_median']:5.2f} x real time {r['rtf']}"
                 if args.against:
-                    ratio = row["this"]["rtf_median"] / row[args.against]["rtf_median"]
+                    pairs = [t["rtf"] / b["rtf"] for t, b in zip(runs["this"], runs[args.against])]
+                    ratio = median(pairs)
                     same = row["this"]["digests"] == row[args.against]["digests"]
-                    row["ratio"], row["identical"] = ratio, same
-                    line += f"  ratio {ratio:.2f}  traces {'identical' if same else 'DIFFER'}"
+                    row["ratio"], row["pair_ratios"], row["identical"] = ratio, pairs, same
+                    line += (f"  ratio {ratio:.2f} {[round(p, 2) for p in pairs]}  traces "
+                             f"{'identical' if same else 'DIFFER'}")
                 print(line, flush=True)
                 results[f"{method}/{world}"] = row
     if args.json:
