@@ -32,6 +32,7 @@ from fwgp_ros.ros.message_types import message_class
 STORE = get_typestore(Stores.ROS2_JAZZY)
 # The WARNs of a node waiting for its first inputs (docs/architecture.md, Diagnostics).
 STARTUP_WAITS = {"no recent effort command: holding", "no model yet: holding",
+                 "no joint_states yet: not commanding",
                  "no recent task_space/desired: holding", "no samples yet",
                  "waiting for the start point"}
 

@@ -211,7 +211,9 @@ class TorqueControllerNode(PeriodicNode):
         state_age = now - self.state_received
         command_age = now - self.command_received
         problems = []
-        if not state_age <= self.p["state_timeout"]:
+        if self.state_stamp is None:  # a startup wait, not an outage
+            problems.append("no joint_states yet: not commanding")
+        elif not state_age <= self.p["state_timeout"]:
             problems.append("joint_states stale: not commanding")
         elif self.tracker.hold_posture is not None:
             problems.append("joint_command stale: holding")
