@@ -341,6 +341,13 @@ def test_ik_ignores_bad_states_desired_points_and_models_and_stays_in_the_limits
     states.publish(joint_state(ahead, JOINT_NAMES, np.array(targets[-1].position)))
     desired.publish(point_stamped(ahead, "wam_base", x_rest))
     probe.spin_for(SETTLE)
+    # The state stream starts over first, and the IK ticks before the desired one does: the
+    # target it makes then carries the old desired point's stamp, far ahead of the new states.
+    n_targets = len(targets)
+    k += 1
+    states.publish(joint_state(to_stamp(t + k * PERIOD), JOINT_NAMES,
+                               np.array(targets[-1].position)))
+    assert probe.spin_until(lambda: len(targets) > n_targets, 10)
     for _ in range(50):
         k += 1
         stamp = to_stamp(t + k * PERIOD)

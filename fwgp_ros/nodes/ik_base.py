@@ -188,7 +188,9 @@ class IkNode(PeriodicNode):
             return
         if restarted(stamp, self.desired_stamp):
             self.stamps_restarted("task_space/desired", stamp, self.desired_stamp)
-            self.desired_stamp = self.solved_desired = -np.inf
+            # a target made from the old stream's stamp is no bar to the new one's (the
+            # states may have started over a tick before, and their target carried it)
+            self.desired_stamp = self.solved_desired = self.published_stamp = -np.inf
             self.recent_desired.clear()
         if self.lockstep and self.lead is None:
             self.learn_lead(stamp)  # repeated points too: before time starts only they come
